@@ -1,0 +1,1882 @@
+//! Validation: from the syntax tree to a [`Mechanism`], every problem reported at its token.
+//!
+//! Three passes:
+//! 1. declarations: the tables of parameters, links and joints (the first of a name wins) and
+//!    the parameter defaults, so items may come in any order;
+//! 2. items in source order: fields, values and names, so errors come out roughly in the order
+//!    the user reads them;
+//! 3. the joint tree: one parent joint per link, no cycles, every link hanging from `ground`.
+//!
+//! Each check is careful not to cascade: a value that already failed is not checked again, a
+//! joint with an unresolved parent ends the walk up the tree silently, and a link whose would-be
+//! parent joint has an error is not also reported as "not connected".
+
+use std::collections::HashMap;
+
+use proc_macro2::Span;
+use quote::{ToTokens, quote};
+use syn::{BinOp, Expr, Ident, Lit, UnOp};
+
+use crate::ast::{self, EntryValue, Item};
+use crate::ctxt::Ctxt;
+use crate::model::{self, JointKind, Mechanism, Scalar, Vec2};
+
+/// The fixed base: a valid parent, never a child, never a link name.
+const GROUND: &str = "ground";
+/// The only named constant in values.
+const PI: &str = "PI";
+
+const REVOLUTE: &str = "revolute";
+const PRISMATIC: &str = "prismatic";
+
+const MASS: &str = "mass";
+const INERTIA: &str = "inertia";
+const COG: &str = "cog";
+const POINTS: &str = "points";
+
+const PARENT: &str = "parent";
+const CHILD: &str = "child";
+const AT: &str = "at";
+const ANGLE: &str = "angle";
+const AXIS: &str = "axis";
+const ACTIVE: &str = "active";
+
+/// What a field's entry must look like.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Shape {
+    /// `key: value`
+    Value,
+    /// bare `key`
+    Flag,
+    /// `key { ... }`
+    Block,
+}
+
+struct FieldSpec {
+    name: &'static str,
+    shape: Shape,
+    required: bool,
+}
+
+const fn field(name: &'static str, shape: Shape, required: bool) -> FieldSpec {
+    FieldSpec {
+        name,
+        shape,
+        required,
+    }
+}
+
+const LINK_FIELDS: &[FieldSpec] = &[
+    field(MASS, Shape::Value, true),
+    field(INERTIA, Shape::Value, true),
+    field(COG, Shape::Value, true),
+    field(POINTS, Shape::Block, false),
+];
+
+const JOINT_FIELDS: &[FieldSpec] = &[
+    field(PARENT, Shape::Value, true),
+    field(CHILD, Shape::Value, true),
+    field(AT, Shape::Value, false),
+    field(ANGLE, Shape::Value, false),
+    field(AXIS, Shape::Value, false),
+    field(ACTIVE, Shape::Flag, false),
+];
+
+/// Checks a parsed definition; on failure the error holds every problem found.
+pub fn check(def: &ast::Definition) -> syn::Result<Mechanism> {
+    let cx = Ctxt::new();
+    let mech = check_in(&cx, def);
+    cx.check()?;
+    mech.ok_or_else(|| {
+        syn::Error::new(
+            def.name.span(),
+            "internal error in cog_mechanism: the definition was rejected without a message",
+        )
+    })
+}
+
+fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
+    check_header_attrs(cx, &def.attrs);
+    let decls = Decls::collect(def);
+    let params = ParamTable::evaluate(&decls);
+    let values = Values {
+        cx,
+        scope: Scope::Runtime,
+        decls: &decls,
+        table: &params,
+    };
+
+    // Pass 2: the items in source order.
+    let mut gravity_item: Option<&ast::Gravity> = None;
+    let mut gravity = None;
+    let mut links: Vec<Option<model::Link>> = vec![None; decls.links.len()];
+    let mut joints: Vec<Option<JointOut>> = (0..decls.joints.len()).map(|_| None).collect();
+    // Links that must not be reported as "not connected": their parent joint has an error.
+    let mut excused = vec![false; decls.links.len()];
+    let mut any_joint = false;
+    for item in &def.items {
+        match item {
+            Item::Error(err) => cx.syn_error(err.error.clone()),
+            Item::Param(p) => {
+                if let Some(i) = decls.param(p) {
+                    params.report(cx, i);
+                    continue;
+                }
+                doc_strings(cx, &p.attrs, "a parameter");
+                let msg = if p.name == PI {
+                    "`PI` is the constant π and cannot name a parameter".to_owned()
+                } else {
+                    format!(
+                        "duplicate parameter `{}`: `param {0}` is already declared above",
+                        p.name
+                    )
+                };
+                cx.error_spanned_by(&p.name, msg);
+                let consts = values.with_scope(Scope::Const);
+                consts.scalar(&p.value, p.eq_token.span, "the default");
+            }
+            Item::Gravity(g) => {
+                doc_strings(cx, &g.attrs, "`gravity`");
+                let first = gravity_item.is_none();
+                if !first {
+                    cx.error_spanned_by(
+                        g.gravity_token,
+                        "duplicate `gravity`: it is already given above",
+                    );
+                }
+                let vector = values.vector(&g.value, g.colon_token.span, "`gravity`");
+                if first {
+                    gravity_item = Some(g);
+                    gravity = vector;
+                }
+            }
+            Item::Link(l) => {
+                // Doc comments on links are accepted but not forwarded (the model has none).
+                doc_strings(cx, &l.attrs, "a link");
+                let index = decls.link(l);
+                if l.name == GROUND {
+                    cx.error_spanned_by(
+                        &l.name,
+                        "`ground` is the fixed base and cannot name a link; choose another name",
+                    );
+                } else if index.is_none() {
+                    cx.error_spanned_by(
+                        &l.name,
+                        format!(
+                            "duplicate link `{}`: `link {0}` is already declared above",
+                            l.name
+                        ),
+                    );
+                }
+                let checked = check_link(&values, l);
+                if let Some(i) = index {
+                    links[i] = checked;
+                }
+            }
+            Item::Joint(j) => {
+                any_joint = true;
+                doc_strings(cx, &j.attrs, "a joint");
+                let index = decls.joint(j);
+                if index.is_none() {
+                    cx.error_spanned_by(
+                        &j.name,
+                        format!(
+                            "duplicate joint `{}`: `joint {0}` is already declared above",
+                            j.name
+                        ),
+                    );
+                }
+                let checked = check_joint(&values, &decls, j, &mut excused);
+                match index {
+                    Some(i) => joints[i] = Some(checked),
+                    // Its child would otherwise look unconnected.
+                    None => {
+                        if let Some((child, _)) = checked.child {
+                            excused[child] = true;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if !any_joint && !decls.recovered.joint {
+        cx.error_spanned_by(
+            &def.name,
+            format!(
+                "mechanism `{}` has no joints; add at least one `joint`",
+                def.name
+            ),
+        );
+    }
+
+    // Pass 3: the tree.
+    let tree = check_tree(cx, &decls, &joints, &excused, any_joint);
+    if cx.error_count() > 0 {
+        return None;
+    }
+    let (topo, parent_joint) = tree?;
+    let attrs = &def.attrs;
+    Some(Mechanism {
+        attrs: quote!(#(#attrs)*),
+        vis: def.vis.to_token_stream(),
+        name: def.name.to_string(),
+        params: params.params,
+        gravity: gravity.unwrap_or_else(zero2),
+        links: links.into_iter().collect::<Option<_>>()?,
+        joints: joints
+            .into_iter()
+            .map(|j| j.and_then(|j| j.model))
+            .collect::<Option<_>>()?,
+        topo,
+        parent_joint,
+    })
+}
+
+/// Pass 1: the declared names. The first declaration of a name is the one referred to.
+struct Decls<'a> {
+    params: Vec<&'a ast::Param>,
+    param_index: HashMap<String, usize>,
+    links: Vec<&'a ast::Link>,
+    link_index: HashMap<String, usize>,
+    joints: Vec<&'a ast::Joint>,
+    joint_index: HashMap<String, usize>,
+    recovered: Recovered,
+}
+
+/// What the malformed items (already reported) might have declared: references to those names
+/// and checks that need every joint are not reported, as they would only repeat the error.
+#[derive(Default)]
+struct Recovered {
+    /// Names of malformed items that may be links or parameters.
+    names: Vec<String>,
+    /// A malformed item of unknown name: any name may be declared.
+    unnamed: bool,
+    /// A malformed item may be a joint: any link may have a parent, there may be joints.
+    joint: bool,
+}
+
+impl Recovered {
+    fn note(&mut self, err: &ast::ItemError) {
+        let keyword = err.keyword.as_ref().map(Ident::to_string);
+        match (keyword.as_deref(), &err.name) {
+            (Some("gravity"), _) => {}
+            (Some("joint"), _) => self.joint = true,
+            (Some("param" | "link"), Some(name)) => self.names.push(name.to_string()),
+            (Some(_), Some(name)) => {
+                self.names.push(name.to_string());
+                self.joint = true;
+            }
+            _ => {
+                self.unnamed = true;
+                self.joint = true;
+            }
+        }
+    }
+
+    fn may_declare(&self, name: &Ident) -> bool {
+        self.unnamed || self.names.iter().any(|n| name == n)
+    }
+}
+
+impl<'a> Decls<'a> {
+    fn collect(def: &'a ast::Definition) -> Self {
+        let mut decls = Decls {
+            params: Vec::new(),
+            param_index: HashMap::new(),
+            links: Vec::new(),
+            link_index: HashMap::new(),
+            joints: Vec::new(),
+            joint_index: HashMap::new(),
+            recovered: Recovered::default(),
+        };
+        for item in &def.items {
+            match item {
+                Item::Param(p) if p.name != PI => {
+                    register(&mut decls.params, &mut decls.param_index, &p.name, p);
+                }
+                Item::Link(l) if l.name != GROUND => {
+                    register(&mut decls.links, &mut decls.link_index, &l.name, l);
+                }
+                Item::Joint(j) => register(&mut decls.joints, &mut decls.joint_index, &j.name, j),
+                Item::Error(err) => decls.recovered.note(err),
+                _ => {}
+            }
+        }
+        decls
+    }
+
+    /// The index of `p` if it is the registered declaration of its name.
+    fn param(&self, p: &ast::Param) -> Option<usize> {
+        let i = *self.param_index.get(&p.name.to_string())?;
+        std::ptr::eq(self.params[i], p).then_some(i)
+    }
+
+    fn link(&self, l: &ast::Link) -> Option<usize> {
+        let i = *self.link_index.get(&l.name.to_string())?;
+        std::ptr::eq(self.links[i], l).then_some(i)
+    }
+
+    fn joint(&self, j: &ast::Joint) -> Option<usize> {
+        let i = *self.joint_index.get(&j.name.to_string())?;
+        std::ptr::eq(self.joints[i], j).then_some(i)
+    }
+
+    /// Link names in declaration order.
+    fn link_names(&self) -> impl Iterator<Item = String> + '_ {
+        self.links.iter().map(|l| l.name.to_string())
+    }
+}
+
+fn register<'a, T>(
+    list: &mut Vec<&'a T>,
+    index: &mut HashMap<String, usize>,
+    name: &Ident,
+    item: &'a T,
+) {
+    index.entry(name.to_string()).or_insert_with(|| {
+        list.push(item);
+        list.len() - 1
+    });
+}
+
+/// The parameters with their defaults, evaluated before the items that use them.
+struct ParamTable {
+    params: Vec<model::Param>,
+    /// Whether each default evaluated; a broken one silences value checks that use it.
+    ok: Vec<bool>,
+    /// The problems found in each default, reported in pass 2 at the parameter's place.
+    errors: Vec<Option<syn::Error>>,
+}
+
+impl ParamTable {
+    fn evaluate(decls: &Decls) -> Self {
+        let mut table = ParamTable {
+            params: Vec::new(),
+            ok: Vec::new(),
+            errors: Vec::new(),
+        };
+        for p in &decls.params {
+            // A separate context, so these errors can be reported in source order later.
+            let cx = Ctxt::new();
+            let docs = doc_strings(&cx, &p.attrs, "a parameter");
+            let values = Values {
+                cx: &cx,
+                scope: Scope::Const,
+                decls,
+                table: &table,
+            };
+            let default = values
+                .scalar(&p.value, p.eq_token.span, "the default")
+                .and_then(|s| values.eval(&s));
+            table.params.push(model::Param {
+                name: p.name.to_string(),
+                default: default.unwrap_or(f64::NAN),
+                docs,
+            });
+            table.ok.push(default.is_some());
+            table.errors.push(cx.check().err());
+        }
+        table
+    }
+
+    fn report(&self, cx: &Ctxt, i: usize) {
+        if let Some(err) = &self.errors[i] {
+            cx.syn_error(err.clone());
+        }
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Scope {
+    /// A parameter default: numbers, `PI` and arithmetic only.
+    Const,
+    /// Any other value: parameters too.
+    Runtime,
+}
+
+/// Interprets value tokens as [`Scalar`]s and vectors, against the declared parameters.
+#[derive(Clone, Copy)]
+struct Values<'a> {
+    cx: &'a Ctxt,
+    scope: Scope,
+    decls: &'a Decls<'a>,
+    table: &'a ParamTable,
+}
+
+const VALUE_HELP: &str =
+    "a value is made of numbers, parameters, `PI`, `+`, `-`, `*`, `/` and parentheses";
+
+impl Values<'_> {
+    fn with_scope(self, scope: Scope) -> Self {
+        Values { scope, ..self }
+    }
+
+    /// Parses the tokens of one value; `before` is the `:` or `=` (where a missing value is
+    /// reported) and `what` names the value in that message.
+    fn expr(&self, value: &ast::Value, before: Span, what: &str) -> Option<Expr> {
+        if value.is_empty() {
+            self.cx
+                .error_at(before, format!("missing value for {what}"));
+            return None;
+        }
+        let parser = |input: syn::parse::ParseStream| {
+            let expr: Expr = input.parse()?;
+            if !input.is_empty() {
+                // `2 m`: most likely a forgotten `*`. (A forgotten `,` before the next field
+                // ends the value already, see `ast`.)
+                return Err(input.error("expected an operator (`+ - * /`) or the end of the value"));
+            }
+            Ok(expr)
+        };
+        match syn::parse::Parser::parse2(parser, value.tokens.clone()) {
+            Ok(expr) => Some(expr),
+            Err(err) => {
+                self.cx.syn_error(err);
+                None
+            }
+        }
+    }
+
+    /// A finite scalar value.
+    fn scalar(&self, value: &ast::Value, before: Span, what: &str) -> Option<Scalar> {
+        let expr = self.expr(value, before, what)?;
+        self.finite_scalar(&expr)
+    }
+
+    /// A scalar that must be positive with the parameter defaults (masses, inertias).
+    fn positive(&self, value: &ast::Value, before: Span, what: &str) -> Option<Scalar> {
+        let expr = self.expr(value, before, &format!("`{what}`"))?;
+        let scalar = self.finite_scalar(&expr)?;
+        if let Some(x) = self.eval(&scalar)
+            && x <= 0.0
+        {
+            let with = self.with_defaults(&scalar);
+            self.cx
+                .error_spanned_by(&expr, format!("{what} must be positive, found {x}{with}"));
+            return None;
+        }
+        Some(scalar)
+    }
+
+    /// A planar vector `[x, y]` of finite scalars.
+    fn vector(&self, value: &ast::Value, before: Span, what: &str) -> Option<Vec2> {
+        let expr = self.expr(value, before, what)?;
+        self.vector_expr(&expr)
+    }
+
+    fn vector_expr(&self, expr: &Expr) -> Option<Vec2> {
+        let Expr::Array(array) = ungroup(expr) else {
+            self.cx
+                .error_spanned_by(expr, "expected a planar vector [x, y]");
+            return None;
+        };
+        let n = array.elems.len();
+        if n != 2 {
+            let msg = format!("expected a planar vector [x, y] (2 elements), found {n}");
+            if n > 2 {
+                // Point at what should go.
+                let extra = array.elems.iter().skip(2);
+                self.cx.error_spanned_by(quote!(#(#extra)*), msg);
+            } else {
+                self.cx.error_at(array.bracket_token.span.join(), msg);
+            }
+            return None;
+        }
+        let x = self.finite_scalar(&array.elems[0]);
+        let y = self.finite_scalar(&array.elems[1]);
+        Some([x?, y?])
+    }
+
+    /// A scalar that evaluates to a finite number (if it can be evaluated at all).
+    fn finite_scalar(&self, expr: &Expr) -> Option<Scalar> {
+        let scalar = self.scalar_expr(expr)?;
+        if let Some(x) = self.eval(&scalar)
+            && !x.is_finite()
+        {
+            let with = self.with_defaults(&scalar);
+            self.cx
+                .error_spanned_by(expr, format!("value is not finite: it is {x}{with}"));
+            return None;
+        }
+        Some(scalar)
+    }
+
+    /// Converts an expression, reporting every unsupported part of it.
+    fn scalar_expr(&self, expr: &Expr) -> Option<Scalar> {
+        match expr {
+            Expr::Lit(lit) => self.literal(&lit.lit),
+            Expr::Path(path) => self.name(path),
+            Expr::Paren(paren) => self.scalar_expr(&paren.expr),
+            Expr::Group(group) => self.scalar_expr(&group.expr),
+            Expr::Unary(unary) => {
+                let operand = self.scalar_expr(&unary.expr);
+                match unary.op {
+                    UnOp::Neg(_) => Some(Scalar::Neg(Box::new(operand?))),
+                    _ => {
+                        self.cx.error_spanned_by(
+                            unary.op,
+                            format!(
+                                "operator `{}` is not supported; {VALUE_HELP}",
+                                op_str(&unary.op)
+                            ),
+                        );
+                        None
+                    }
+                }
+            }
+            Expr::Binary(binary) => {
+                let left = self.scalar_expr(&binary.left);
+                let right = self.scalar_expr(&binary.right);
+                let make = match binary.op {
+                    BinOp::Add(_) => Scalar::Add,
+                    BinOp::Sub(_) => Scalar::Sub,
+                    BinOp::Mul(_) => Scalar::Mul,
+                    BinOp::Div(_) => Scalar::Div,
+                    _ => {
+                        self.cx.error_spanned_by(
+                            binary.op,
+                            format!(
+                                "operator `{}` is not supported; {VALUE_HELP}",
+                                op_str(&binary.op)
+                            ),
+                        );
+                        return None;
+                    }
+                };
+                Some(make(Box::new(left?), Box::new(right?)))
+            }
+            Expr::Array(array) => {
+                self.cx.error_at(
+                    array.bracket_token.span.join(),
+                    "expected a scalar, found a vector",
+                );
+                None
+            }
+            Expr::Call(_) | Expr::MethodCall(_) | Expr::Macro(_) => {
+                self.cx.error_spanned_by(
+                    expr,
+                    format!("function calls are not supported; {VALUE_HELP}"),
+                );
+                None
+            }
+            _ => {
+                self.cx
+                    .error_spanned_by(expr, format!("unsupported value; {VALUE_HELP}"));
+                None
+            }
+        }
+    }
+
+    fn literal(&self, lit: &Lit) -> Option<Scalar> {
+        let parsed = match lit {
+            Lit::Int(int) if int.suffix().is_empty() => int.base10_parse::<f64>(),
+            Lit::Float(float) if float.suffix().is_empty() => float.base10_parse::<f64>(),
+            Lit::Int(_) | Lit::Float(_) => {
+                self.cx
+                    .error_spanned_by(lit, "remove the type suffix: values are plain numbers");
+                return None;
+            }
+            _ => {
+                self.cx.error_spanned_by(
+                    lit,
+                    format!(
+                        "expected a number, found `{}`; {VALUE_HELP}",
+                        lit.to_token_stream()
+                    ),
+                );
+                return None;
+            }
+        };
+        match parsed {
+            Ok(x) => Some(Scalar::Lit(x)),
+            Err(err) => {
+                self.cx.syn_error(err);
+                None
+            }
+        }
+    }
+
+    fn name(&self, path: &syn::ExprPath) -> Option<Scalar> {
+        let Some(ident) = path.path.get_ident().filter(|_| path.qself.is_none()) else {
+            let is_pi = path.path.segments.last().is_some_and(|s| s.ident == PI);
+            let msg = if is_pi {
+                "write `PI` without a path".to_owned()
+            } else {
+                format!("paths are not supported; {VALUE_HELP}")
+            };
+            self.cx.error_spanned_by(path, msg);
+            return None;
+        };
+        if ident == PI {
+            return Some(Scalar::Lit(std::f64::consts::PI));
+        }
+        let index = self.decls.param_index.get(&ident.to_string()).copied();
+        if index.is_none() && self.decls.recovered.may_declare(ident) {
+            return None;
+        }
+        match (self.scope, index) {
+            (Scope::Runtime, Some(i)) => Some(Scalar::Param(i)),
+            (Scope::Runtime, None) => {
+                let mut declared: Vec<(&String, &usize)> = self.decls.param_index.iter().collect();
+                declared.sort_by_key(|&(_, i)| *i);
+                let msg = if declared.is_empty() {
+                    format!("unknown parameter `{ident}`; no parameters are declared")
+                } else {
+                    let list: Vec<&str> = declared.iter().map(|(n, _)| n.as_str()).collect();
+                    format!(
+                        "unknown parameter `{ident}`; declared parameters: {}",
+                        list.join(", ")
+                    )
+                };
+                self.cx.error_spanned_by(ident, msg);
+                None
+            }
+            // Defaults are plain numbers: a default computed from another parameter's default
+            // would silently stop following it once that parameter is changed at runtime.
+            (Scope::Const, Some(_)) => {
+                self.cx.error_spanned_by(
+                    ident,
+                    format!(
+                        "a parameter default must be a constant; it cannot use parameter `{ident}`"
+                    ),
+                );
+                None
+            }
+            (Scope::Const, None) => {
+                self.cx.error_spanned_by(
+                    ident,
+                    format!(
+                        "unknown name `{ident}`; a parameter default is made of numbers, `PI`, \
+                         `+`, `-`, `*`, `/` and parentheses"
+                    ),
+                );
+                None
+            }
+        }
+    }
+
+    /// Evaluates with the parameter defaults; `None` if it uses a parameter whose default is
+    /// itself in error (that error is reported already).
+    fn eval(&self, scalar: &Scalar) -> Option<f64> {
+        let uses_broken = uses_param(scalar, &|i| !self.table.ok[i]);
+        (!uses_broken).then(|| scalar.eval_default(&self.table.params))
+    }
+
+    /// " with the parameter defaults" if the value uses a parameter.
+    fn with_defaults(&self, scalar: &Scalar) -> &'static str {
+        if uses_param(scalar, &|_| true) {
+            " with the parameter defaults"
+        } else {
+            ""
+        }
+    }
+}
+
+fn uses_param(scalar: &Scalar, pred: &dyn Fn(usize) -> bool) -> bool {
+    match scalar {
+        Scalar::Lit(_) => false,
+        Scalar::Param(i) => pred(*i),
+        Scalar::Neg(a) => uses_param(a, pred),
+        Scalar::Add(a, b) | Scalar::Sub(a, b) | Scalar::Mul(a, b) | Scalar::Div(a, b) => {
+            uses_param(a, pred) || uses_param(b, pred)
+        }
+    }
+}
+
+fn ungroup(expr: &Expr) -> &Expr {
+    match expr {
+        Expr::Group(group) => ungroup(&group.expr),
+        _ => expr,
+    }
+}
+
+fn op_str(op: &impl ToTokens) -> String {
+    op.to_token_stream().to_string()
+}
+
+fn zero2() -> Vec2 {
+    [Scalar::Lit(0.0), Scalar::Lit(0.0)]
+}
+
+/// The derives of the generated struct are fixed by the code generator; a user derive would
+/// collide with them ("conflicting implementations"), so say so at the attribute instead.
+fn check_header_attrs(cx: &Ctxt, attrs: &[syn::Attribute]) {
+    for attr in attrs {
+        if attr.path().is_ident("derive") {
+            cx.error_spanned_by(
+                attr,
+                "the derives of a mechanism struct are generated; remove this attribute",
+            );
+        }
+    }
+}
+
+/// The doc comments among `attrs`; any other attribute is an error.
+fn doc_strings(cx: &Ctxt, attrs: &[syn::Attribute], on: &str) -> Vec<String> {
+    let mut docs = Vec::new();
+    for attr in attrs {
+        if let syn::Meta::NameValue(nv) = &attr.meta
+            && nv.path.is_ident("doc")
+            && let Expr::Lit(syn::ExprLit {
+                lit: Lit::Str(s), ..
+            }) = &nv.value
+        {
+            docs.push(s.value());
+        } else {
+            cx.error_spanned_by(attr, format!("only doc comments are allowed on {on}"));
+        }
+    }
+    docs
+}
+
+/// A field's entry, as far as it could be matched against the field table.
+#[derive(Clone, Copy)]
+enum Slot<'a> {
+    Missing,
+    /// Present but of the wrong shape (reported).
+    Invalid,
+    Found(&'a ast::Entry),
+}
+
+struct Fields<'a> {
+    specs: &'static [FieldSpec],
+    slots: Vec<Slot<'a>>,
+}
+
+impl<'a> Fields<'a> {
+    fn slot(&self, name: &str) -> Slot<'a> {
+        let i = self.specs.iter().position(|s| s.name == name);
+        i.map_or(Slot::Missing, |i| self.slots[i])
+    }
+
+    fn entry(&self, name: &str) -> Option<&'a ast::Entry> {
+        match self.slot(name) {
+            Slot::Found(entry) => Some(entry),
+            _ => None,
+        }
+    }
+
+    /// The value of a `key: value` field and its `:`.
+    fn value(&self, name: &str) -> Option<(&'a ast::Value, Span)> {
+        match &self.entry(name)?.value {
+            EntryValue::Value { colon_token, value } => Some((value, colon_token.span)),
+            _ => None,
+        }
+    }
+
+    /// An optional value field: its value, the default if absent, `None` if malformed.
+    fn value_or<T>(
+        &self,
+        name: &str,
+        default: impl FnOnce() -> T,
+        check: impl FnOnce(&'a ast::Value, Span) -> Option<T>,
+    ) -> Option<T> {
+        match self.slot(name) {
+            Slot::Missing => Some(default()),
+            Slot::Invalid => None,
+            Slot::Found(_) => {
+                let (value, colon) = self.value(name)?;
+                check(value, colon)
+            }
+        }
+    }
+
+    fn block(&self, name: &str) -> Option<&'a ast::Body> {
+        match &self.entry(name)?.value {
+            EntryValue::Block(body) => Some(body),
+            _ => None,
+        }
+    }
+}
+
+/// Matches the entries of a body against `specs`: unknown, duplicate, malformed and missing
+/// fields are reported here, and so are the syntax errors of the body and its blocks.
+fn fields<'a>(
+    cx: &Ctxt,
+    owner_kind: &str,
+    owner: &Ident,
+    body: &'a ast::Body,
+    specs: &'static [FieldSpec],
+) -> Fields<'a> {
+    report_syntax_errors(cx, body);
+    let mut slots = vec![Slot::Missing; specs.len()];
+    for entry in &body.entries {
+        let key = &entry.key;
+        let Some(i) = specs.iter().position(|s| key == s.name) else {
+            let expected: Vec<&str> = specs.iter().map(|s| s.name).collect();
+            cx.error_spanned_by(
+                key,
+                format!(
+                    "unknown {owner_kind} field `{key}`; expected one of: {}",
+                    expected.join(", ")
+                ),
+            );
+            continue;
+        };
+        if !matches!(slots[i], Slot::Missing) {
+            cx.error_spanned_by(
+                key,
+                format!(
+                    "duplicate field `{key}` in {owner_kind} `{owner}`: it is already given above"
+                ),
+            );
+            continue;
+        }
+        let shape = match entry.value {
+            EntryValue::Value { .. } => Shape::Value,
+            EntryValue::Flag => Shape::Flag,
+            EntryValue::Block(_) => Shape::Block,
+        };
+        let wanted = specs[i].shape;
+        if shape == wanted {
+            slots[i] = Slot::Found(entry);
+            continue;
+        }
+        slots[i] = Slot::Invalid;
+        let msg = match wanted {
+            Shape::Value => format!("field `{key}` needs a value: `{key}: ...`"),
+            Shape::Flag => format!("`{key}` is a flag and takes no value: write `{key}` alone"),
+            Shape::Block => {
+                format!("`{key}` takes a block: `{key} {{ name: [x, y], ... }}`")
+            }
+        };
+        cx.error_spanned_by(key, msg);
+    }
+    // With a syntax error in the body, the "missing" field may be the malformed one.
+    if body.errors.is_empty() {
+        let missing: Vec<String> = specs
+            .iter()
+            .zip(&slots)
+            .filter(|(spec, slot)| spec.required && matches!(slot, Slot::Missing))
+            .map(|(spec, _)| format!("`{}`", spec.name))
+            .collect();
+        if !missing.is_empty() {
+            let plural = if missing.len() > 1 { "s" } else { "" };
+            cx.error_spanned_by(
+                owner,
+                format!(
+                    "{owner_kind} `{owner}` is missing field{plural} {}",
+                    missing.join(", ")
+                ),
+            );
+        }
+    }
+    Fields { specs, slots }
+}
+
+fn report_syntax_errors(cx: &Ctxt, body: &ast::Body) {
+    for err in &body.errors {
+        cx.syn_error(err.clone());
+    }
+    for entry in &body.entries {
+        if let EntryValue::Block(block) = &entry.value {
+            report_syntax_errors(cx, block);
+        }
+    }
+}
+
+fn check_link(values: &Values, link: &ast::Link) -> Option<model::Link> {
+    let cx = values.cx;
+    let f = fields(cx, "link", &link.name, &link.body, LINK_FIELDS);
+    let mass = f
+        .value(MASS)
+        .and_then(|(v, colon)| values.positive(v, colon, MASS));
+    let inertia = f
+        .value(INERTIA)
+        .and_then(|(v, colon)| values.positive(v, colon, INERTIA));
+    let cog = f
+        .value(COG)
+        .and_then(|(v, colon)| values.vector(v, colon, "`cog`"));
+    let points = match f.slot(POINTS) {
+        Slot::Missing => Some(Vec::new()),
+        Slot::Invalid => None,
+        Slot::Found(_) => f.block(POINTS).and_then(|b| check_points(values, link, b)),
+    };
+    Some(model::Link {
+        name: link.name.to_string(),
+        mass: mass?,
+        inertia: inertia?,
+        cog: cog?,
+        points: points?,
+    })
+}
+
+fn check_points(values: &Values, link: &ast::Link, body: &ast::Body) -> Option<Vec<model::Point>> {
+    let cx = values.cx;
+    let mut points = Vec::new();
+    let mut ok = true;
+    let mut seen: Vec<&Ident> = Vec::new();
+    for entry in &body.entries {
+        let name = &entry.key;
+        if seen.contains(&name) {
+            cx.error_spanned_by(
+                name,
+                format!(
+                    "duplicate point `{name}` in link `{}`: it is already declared above",
+                    link.name
+                ),
+            );
+            ok = false;
+        }
+        seen.push(name);
+        let EntryValue::Value { colon_token, value } = &entry.value else {
+            cx.error_spanned_by(name, format!("expected a point `{name}: [x, y]`"));
+            ok = false;
+            continue;
+        };
+        match values.vector(value, colon_token.span, &format!("point `{name}`")) {
+            Some(at) => points.push(model::Point {
+                name: name.to_string(),
+                at,
+            }),
+            None => ok = false,
+        }
+    }
+    ok.then_some(points)
+}
+
+/// One end of a joint.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum End {
+    Ground,
+    Link(usize),
+}
+
+/// What the tree check needs from a joint, plus its model if it is complete.
+struct JointOut {
+    name: Ident,
+    /// `None` if missing or unresolved (already reported).
+    parent: Option<End>,
+    /// Child link index and the token naming it.
+    child: Option<(usize, Ident)>,
+    model: Option<model::Joint>,
+}
+
+fn check_joint(
+    values: &Values,
+    decls: &Decls,
+    joint: &ast::Joint,
+    excused: &mut [bool],
+) -> JointOut {
+    let cx = values.cx;
+    let kind_name = joint.kind.to_string();
+    let prismatic = match kind_name.as_str() {
+        REVOLUTE => Some(false),
+        PRISMATIC => Some(true),
+        _ => {
+            cx.error_spanned_by(
+                &joint.kind,
+                format!("unknown joint kind `{kind_name}`; expected `revolute` or `prismatic`"),
+            );
+            None
+        }
+    };
+    let f = fields(cx, "joint", &joint.name, &joint.body, JOINT_FIELDS);
+    if prismatic == Some(false)
+        && let Some(entry) = f.entry(AXIS)
+    {
+        cx.error_spanned_by(
+            &entry.key,
+            "`axis` is only valid on a prismatic joint; a revolute joint turns about z",
+        );
+    }
+
+    let parent = f
+        .value(PARENT)
+        .and_then(|(v, colon)| link_name(cx, v, colon, PARENT))
+        .and_then(|ident| resolve_link(cx, decls, &ident, false, excused));
+    let child_ident = f
+        .value(CHILD)
+        .and_then(|(v, colon)| link_name(cx, v, colon, CHILD));
+    let child = child_ident.and_then(|ident| {
+        let end = resolve_link(cx, decls, &ident, true, excused)?;
+        match end {
+            End::Link(i) => Some((i, ident)),
+            End::Ground => None,
+        }
+    });
+    let at = f.value_or(AT, zero2, |v, colon| values.vector(v, colon, "`at`"));
+    let angle = f.value_or(
+        ANGLE,
+        || Scalar::Lit(0.0),
+        |v, colon| values.scalar(v, colon, "`angle`"),
+    );
+    let kind = match prismatic {
+        Some(false) => Some(JointKind::Revolute),
+        Some(true) => f
+            .value_or(
+                AXIS,
+                || [Scalar::Lit(1.0), Scalar::Lit(0.0)],
+                |v, colon| check_axis(values, v, colon),
+            )
+            .map(|axis| JointKind::Prismatic { axis }),
+        None => None,
+    };
+
+    let model = match (kind, parent, &child, at, angle) {
+        (Some(kind), Some(parent), Some((child, _)), Some(at), Some(angle)) => Some(model::Joint {
+            name: joint.name.to_string(),
+            kind,
+            parent: match parent {
+                End::Ground => None,
+                End::Link(i) => Some(i),
+            },
+            child: *child,
+            at,
+            angle,
+            active: f.entry(ACTIVE).is_some(),
+        }),
+        _ => None,
+    };
+    JointOut {
+        name: joint.name.clone(),
+        parent,
+        child,
+        model,
+    }
+}
+
+/// A prismatic axis: a parameter-free axis must not be zero and is normalised here, so that the
+/// joint coordinate is a distance. An axis using parameters is kept as written.
+fn check_axis(values: &Values, value: &ast::Value, colon: Span) -> Option<Vec2> {
+    let expr = values.expr(value, colon, "`axis`")?;
+    let axis = values.vector_expr(&expr)?;
+    if axis.iter().any(|s| uses_param(s, &|_| true)) {
+        return Some(axis);
+    }
+    let [x, y] = [&axis[0], &axis[1]].map(|s| s.eval_default(&[]));
+    let norm = x.hypot(y);
+    if norm == 0.0 {
+        values
+            .cx
+            .error_spanned_by(&expr, "a prismatic `axis` must not be the zero vector");
+        return None;
+    }
+    Some([Scalar::Lit(x / norm), Scalar::Lit(y / norm)])
+}
+
+/// The single link name of a `parent`/`child` field.
+fn link_name(cx: &Ctxt, value: &ast::Value, colon: Span, what: &str) -> Option<Ident> {
+    if value.is_empty() {
+        cx.error_at(colon, format!("missing value for `{what}`"));
+        return None;
+    }
+    match syn::parse2::<Ident>(value.tokens.clone()) {
+        Ok(ident) => Some(ident),
+        Err(_) => {
+            cx.error_spanned_by(
+                &value.tokens,
+                format!("expected a link name or `{GROUND}` for `{what}`"),
+            );
+            None
+        }
+    }
+}
+
+fn resolve_link(
+    cx: &Ctxt,
+    decls: &Decls,
+    ident: &Ident,
+    as_child: bool,
+    excused: &mut [bool],
+) -> Option<End> {
+    if ident == GROUND {
+        if as_child {
+            cx.error_spanned_by(
+                ident,
+                "`ground` cannot be a child: it is the fixed base; name a link",
+            );
+            return None;
+        }
+        return Some(End::Ground);
+    }
+    if let Some(&i) = decls.link_index.get(&ident.to_string()) {
+        return Some(End::Link(i));
+    }
+    if decls.recovered.may_declare(ident) {
+        return None;
+    }
+    let name = ident.to_string();
+    let msg = match closest(&name, decls.link_names()) {
+        Some(guess) => {
+            // That link is most likely the intended child: don't also call it unconnected.
+            if as_child {
+                excused[decls.link_index[&guess]] = true;
+            }
+            format!("unknown link `{name}`; did you mean `{guess}`?")
+        }
+        None => {
+            let mut names: Vec<String> = decls.link_names().collect();
+            if !as_child {
+                names.insert(0, GROUND.to_owned());
+            }
+            if names.is_empty() {
+                format!("unknown link `{name}`; no links are declared")
+            } else {
+                format!(
+                    "unknown link `{name}`; expected one of: {}",
+                    names.join(", ")
+                )
+            }
+        }
+    };
+    cx.error_spanned_by(ident, msg);
+    None
+}
+
+/// The declared name closest to `name`, if within edit distance 2 (and not a total rewrite).
+fn closest(name: &str, candidates: impl Iterator<Item = String>) -> Option<String> {
+    let len = name.chars().count();
+    candidates
+        .map(|c| (edit_distance(name, &c), c))
+        .filter(|(d, _)| *d <= 2 && *d < len)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
+/// Levenshtein distance (insertions, deletions, substitutions).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let substitution = diagonal + usize::from(ca != cb);
+            diagonal = row[j + 1];
+            row[j + 1] = substitution.min(row[j] + 1).min(diagonal + 1);
+        }
+    }
+    row[b.len()]
+}
+
+/// Pass 3: one parent joint per link, no cycles, every link connected to `ground`.
+///
+/// Returns the parent-first joint order and each link's parent joint, or `None` if the tree is
+/// incomplete (always with an error reported, here or earlier).
+fn check_tree(
+    cx: &Ctxt,
+    decls: &Decls,
+    joints: &[Option<JointOut>],
+    excused: &[bool],
+    any_joint: bool,
+) -> Option<(Vec<usize>, Vec<usize>)> {
+    let n = decls.links.len();
+    let mut parent_joint: Vec<Option<usize>> = vec![None; n];
+    // Joints the walk up the tree must stop at: their parent is unknown or meaningless.
+    let mut broken = vec![false; joints.len()];
+    for (j, joint) in joints.iter().enumerate() {
+        let Some(joint) = joint else { continue };
+        if joint.parent.is_none() {
+            broken[j] = true;
+        }
+        let Some((child, child_ident)) = &joint.child else {
+            continue;
+        };
+        if joint.parent == Some(End::Link(*child)) {
+            cx.error_spanned_by(
+                child_ident,
+                format!(
+                    "joint `{}` attaches link `{child_ident}` to itself",
+                    joint.name
+                ),
+            );
+            broken[j] = true;
+        }
+        match parent_joint[*child] {
+            // Why only one: a second parent closes a kinematic loop, which needs a cut joint
+            // and loop-closure constraints that the model does not carry yet.
+            Some(first) => {
+                let first = joints[first]
+                    .as_ref()
+                    .map_or(String::new(), |j| j.name.to_string());
+                cx.error_spanned_by(
+                    child_ident,
+                    format!(
+                        "link `{child_ident}` already has parent joint `{first}`; a tree joint \
+                         must be the only parent of its child (loop-closing joints are not \
+                         supported yet)"
+                    ),
+                );
+            }
+            None => parent_joint[*child] = Some(j),
+        }
+    }
+
+    let parent_link = |j: usize| match joints[j].as_ref().and_then(|j| j.parent) {
+        Some(End::Link(p)) if !broken[j] => Some(p),
+        _ => None,
+    };
+
+    // Walk up from every link; a link seen twice on one walk closes a cycle.
+    #[derive(Clone, Copy, PartialEq)]
+    enum Mark {
+        New,
+        OnPath,
+        Done,
+    }
+    let mut mark = vec![Mark::New; n];
+    for start in 0..n {
+        let mut path = Vec::new();
+        let mut link = start;
+        loop {
+            match mark[link] {
+                Mark::Done => break,
+                Mark::OnPath => {
+                    let from = path.iter().position(|&l| l == link).unwrap_or(0);
+                    report_cycle(cx, decls, joints, &parent_joint, &path[from..]);
+                    break;
+                }
+                Mark::New => {}
+            }
+            mark[link] = Mark::OnPath;
+            path.push(link);
+            match parent_joint[link].and_then(parent_link) {
+                Some(p) => link = p,
+                None => break,
+            }
+        }
+        for l in path {
+            mark[l] = Mark::Done;
+        }
+    }
+
+    if any_joint && !decls.recovered.joint {
+        for (l, link) in decls.links.iter().enumerate() {
+            if parent_joint[l].is_none() && !excused[l] {
+                cx.error_spanned_by(
+                    &link.name,
+                    format!(
+                        "link `{}` is not connected: no joint has it as child",
+                        link.name
+                    ),
+                );
+            }
+        }
+    }
+
+    if cx.error_count() > 0 {
+        return None;
+    }
+    let parent_joint: Vec<usize> = parent_joint.into_iter().collect::<Option<_>>()?;
+    // Parent-first order, otherwise declaration order: each joint is preceded by the not yet
+    // placed joints above it.
+    let mut placed = vec![false; joints.len()];
+    let mut topo = Vec::with_capacity(joints.len());
+    for j in 0..joints.len() {
+        let mut chain = Vec::new();
+        let mut next = Some(j);
+        while let Some(k) = next
+            && !placed[k]
+        {
+            placed[k] = true;
+            chain.push(k);
+            next = parent_link(k).map(|p| parent_joint[p]);
+        }
+        topo.extend(chain.into_iter().rev());
+    }
+    Some((topo, parent_joint))
+}
+
+/// Reports a cycle at its first-declared joint. `cycle` lists links child-first: each link's
+/// parent joint has the next link as parent, and the last link's has the first.
+fn report_cycle(
+    cx: &Ctxt,
+    decls: &Decls,
+    joints: &[Option<JointOut>],
+    parent_joint: &[Option<usize>],
+    cycle: &[usize],
+) {
+    let Some((pos, joint)) = cycle
+        .iter()
+        .enumerate()
+        .filter_map(|(pos, &l)| Some((pos, parent_joint[l]?)))
+        .min_by_key(|&(_, j)| j)
+    else {
+        return;
+    };
+    let Some(joint) = &joints[joint] else { return };
+    // Parent → child, starting at the reported joint's parent.
+    let len = cycle.len();
+    let names: Vec<String> = (0..=len)
+        .map(|k| {
+            decls.links[cycle[(pos + 1 + len * 2 - k) % len]]
+                .name
+                .to_string()
+        })
+        .collect();
+    cx.error_spanned_by(
+        &joint.name,
+        format!(
+            "joint `{}` is part of a cycle that never reaches `ground`: {}",
+            joint.name,
+            names.join(" → ")
+        ),
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proc_macro2::TokenStream;
+
+    fn mechanism(tokens: TokenStream) -> Mechanism {
+        let def = syn::parse2::<ast::Definition>(tokens).expect("parses");
+        match check(&def) {
+            Ok(mech) => mech,
+            Err(err) => panic!("unexpected errors: {:?}", messages(err)),
+        }
+    }
+
+    fn messages(err: syn::Error) -> Vec<String> {
+        err.into_iter().map(|e| e.to_string()).collect()
+    }
+
+    fn errors(tokens: TokenStream) -> Vec<String> {
+        let def = syn::parse2::<ast::Definition>(tokens).expect("parses");
+        match check(&def) {
+            Ok(_) => panic!("expected errors"),
+            Err(err) => messages(err),
+        }
+    }
+
+    /// A valid arm to start error cases from.
+    fn two_link() -> TokenStream {
+        quote! {
+            /// The paper's Fig. 4(a) two-link arm.
+            pub struct TwoLink;
+
+            /// Gravity, m/s².
+            param g = 9.81;
+            param m = 1.54e-2;
+
+            gravity: [0.0, -g];
+
+            link link1 { mass: m, inertia: 1.29e-5, cog: [0.05, 0.0], points { tip: [0.10, 0.0] } }
+            link link2 { mass: m, inertia: 1.29e-5, cog: [0.05, 0.0], }
+
+            /// Shoulder.
+            joint th1: revolute { parent: ground, child: link1, at: [0.0, 0.0], active }
+            joint th2: revolute { parent: link1, child: link2, at: [0.10, 0.0], active }
+        }
+    }
+
+    #[test]
+    fn resolves_the_two_link_arm() {
+        let mech = mechanism(two_link());
+        assert_eq!(mech.name, "TwoLink");
+        assert_eq!(mech.vis.to_string(), "pub");
+        assert!(mech.attrs.to_string().contains("two-link arm"));
+        assert_eq!(mech.params.len(), 2);
+        assert_eq!(mech.params[0].name, "g");
+        assert_eq!(mech.params[0].default, 9.81);
+        assert_eq!(mech.params[0].docs, [" Gravity, m/s²."]);
+        assert_eq!(mech.params[1].default, 1.54e-2);
+        assert!(mech.params[1].docs.is_empty());
+        assert_eq!(
+            mech.gravity,
+            [Scalar::Lit(0.0), Scalar::Neg(Box::new(Scalar::Param(0)))]
+        );
+
+        let names: Vec<&str> = mech.links.iter().map(|l| l.name.as_str()).collect();
+        assert_eq!(names, ["link1", "link2"]);
+        let l1 = &mech.links[0];
+        assert_eq!(l1.mass, Scalar::Param(1));
+        assert_eq!(l1.inertia, Scalar::Lit(1.29e-5));
+        assert_eq!(l1.cog, [Scalar::Lit(0.05), Scalar::Lit(0.0)]);
+        assert_eq!(l1.points.len(), 1);
+        assert_eq!(l1.points[0].name, "tip");
+        assert_eq!(l1.points[0].at, [Scalar::Lit(0.10), Scalar::Lit(0.0)]);
+        assert!(mech.links[1].points.is_empty());
+
+        let (th1, th2) = (&mech.joints[0], &mech.joints[1]);
+        assert_eq!(mech.joints.len(), 2);
+        assert_eq!(th1.name, "th1");
+        assert_eq!(th1.kind, JointKind::Revolute);
+        assert_eq!(th1.parent, None);
+        assert_eq!(th1.child, 0);
+        assert_eq!(th1.angle, Scalar::Lit(0.0));
+        assert!(th1.active);
+        assert_eq!(th2.parent, Some(0));
+        assert_eq!(th2.child, 1);
+        assert_eq!(th2.at, [Scalar::Lit(0.10), Scalar::Lit(0.0)]);
+        assert_eq!(mech.topo, [0, 1]);
+        assert_eq!(mech.parent_joint, [0, 1]);
+    }
+
+    #[test]
+    fn applies_defaults() {
+        let mech = mechanism(quote! {
+            struct Slider;
+            link cart { mass: 2, inertia: 1, cog: [0, 0] }
+            link pole { mass: 1, inertia: 0.5, cog: [0, 0.5] }
+            joint x: prismatic { parent: ground, child: cart }
+            joint phi: revolute { parent: cart, child: pole, angle: 0.5 * PI }
+        });
+        assert!(mech.attrs.is_empty());
+        assert!(mech.vis.is_empty());
+        assert!(mech.params.is_empty());
+        assert_eq!(mech.gravity, zero2());
+        // Integer literals are accepted as numbers.
+        assert_eq!(mech.links[0].mass, Scalar::Lit(2.0));
+        let x = &mech.joints[0];
+        assert_eq!(
+            x.kind,
+            JointKind::Prismatic {
+                axis: [Scalar::Lit(1.0), Scalar::Lit(0.0)]
+            }
+        );
+        assert_eq!(x.at, zero2());
+        assert_eq!(x.angle, Scalar::Lit(0.0));
+        assert!(!x.active);
+        assert_eq!(
+            mech.joints[1].angle,
+            Scalar::Mul(
+                Box::new(Scalar::Lit(0.5)),
+                Box::new(Scalar::Lit(std::f64::consts::PI))
+            )
+        );
+    }
+
+    #[test]
+    fn normalises_a_literal_axis() {
+        let mech = mechanism(quote! {
+            struct S;
+            param a = 1.0;
+            link l { mass: 1, inertia: 1, cog: [0, 0] }
+            link k { mass: 1, inertia: 1, cog: [0, 0] }
+            joint j: prismatic { parent: ground, child: l, axis: [3, -4] }
+            joint i: prismatic { parent: l, child: k, axis: [a, 0] }
+        });
+        let axes: Vec<&JointKind> = mech.joints.iter().map(|j| &j.kind).collect();
+        assert_eq!(
+            axes,
+            [
+                &JointKind::Prismatic {
+                    axis: [Scalar::Lit(0.6), Scalar::Lit(-0.8)]
+                },
+                &JointKind::Prismatic {
+                    axis: [Scalar::Param(0), Scalar::Lit(0.0)]
+                },
+            ]
+        );
+    }
+
+    #[test]
+    fn orders_joints_parent_first() {
+        // Declared child-first, and the links in yet another order.
+        let mech = mechanism(quote! {
+            struct Tree;
+            link c { mass: 1, inertia: 1, cog: [0, 0] }
+            link b { mass: 1, inertia: 1, cog: [0, 0] }
+            link a { mass: 1, inertia: 1, cog: [0, 0] }
+            link d { mass: 1, inertia: 1, cog: [0, 0] }
+            joint jc: revolute { parent: b, child: c }
+            joint jd: revolute { parent: a, child: d }
+            joint jb: revolute { parent: a, child: b }
+            joint ja: revolute { parent: ground, child: a }
+        });
+        let names: Vec<&str> = mech
+            .topo
+            .iter()
+            .map(|&j| mech.joints[j].name.as_str())
+            .collect();
+        assert_eq!(names, ["ja", "jb", "jc", "jd"]);
+        assert_eq!(mech.topo, [3, 2, 0, 1]);
+        // Links c, b, a, d have parent joints jc, jb, ja, jd.
+        assert_eq!(mech.parent_joint, [0, 2, 3, 1]);
+        assert_eq!(mech.joints[0].parent, Some(1));
+        assert_eq!(mech.joints[0].child, 0);
+    }
+
+    #[test]
+    fn items_come_in_any_order() {
+        let mech = mechanism(quote! {
+            pub(crate) struct S;
+            joint j: revolute { child: l, parent: ground, active, at: [0, h] }
+            link l { cog: [0, 0], inertia: m / 12, mass: m }
+            param m = 2;
+            param h = -(1 + 1) / 4;
+        });
+        assert_eq!(mech.vis.to_string(), "pub (crate)");
+        assert_eq!(mech.params[1].default, -0.5);
+        assert_eq!(
+            mech.links[0].inertia,
+            Scalar::Div(Box::new(Scalar::Param(0)), Box::new(Scalar::Lit(12.0)))
+        );
+        assert_eq!(mech.joints[0].at, [Scalar::Lit(0.0), Scalar::Param(1)]);
+    }
+
+    #[test]
+    fn unknown_parameter() {
+        let mut tokens = two_link();
+        tokens.extend(quote! {
+            link link3 { mass: m3, inertia: 1, cog: [0, 0] }
+            joint th3: revolute { parent: link2, child: link3 }
+        });
+        assert_eq!(
+            errors(tokens),
+            ["unknown parameter `m3`; declared parameters: g, m"]
+        );
+    }
+
+    #[test]
+    fn unsupported_values() {
+        let errs = errors(quote! {
+            struct S;
+            param p = "one";
+            param q = g;
+            param g = 1;
+            link l { mass: sin(1.0), inertia: 2 % 3, cog: [std::f64::consts::PI, x.abs()] }
+            joint j: revolute { parent: ground, child: l, angle: 1.0f32 }
+        });
+        assert_eq!(
+            errs,
+            [
+                format!("expected a number, found `\"one\"`; {VALUE_HELP}"),
+                "a parameter default must be a constant; it cannot use parameter `g`".to_owned(),
+                format!("function calls are not supported; {VALUE_HELP}"),
+                format!("operator `%` is not supported; {VALUE_HELP}"),
+                "write `PI` without a path".to_owned(),
+                format!("function calls are not supported; {VALUE_HELP}"),
+                "remove the type suffix: values are plain numbers".to_owned(),
+            ]
+        );
+    }
+
+    #[test]
+    fn wrong_vector_lengths() {
+        let errs = errors(quote! {
+            struct S;
+            gravity: [0.0, -9.81, 0.0];
+            link l { mass: 1, inertia: 1, cog: [0.05], points { p: 1.0, q: [[1, 2], 3] } }
+            joint j: revolute { parent: ground, child: l, at: [], angle: [1, 2] }
+        });
+        assert_eq!(
+            errs,
+            [
+                "expected a planar vector [x, y] (2 elements), found 3",
+                "expected a planar vector [x, y] (2 elements), found 1",
+                "expected a planar vector [x, y]",
+                "expected a scalar, found a vector",
+                "expected a planar vector [x, y] (2 elements), found 0",
+                "expected a scalar, found a vector",
+            ]
+        );
+    }
+
+    #[test]
+    fn non_positive_and_non_finite_values() {
+        let errs = errors(quote! {
+            struct S;
+            param m = 0.0;
+            param big = 1e400;
+            link a { mass: 0, inertia: -1.5e-3, cog: [0, 0] }
+            link b { mass: m, inertia: 1 / m, cog: [0, 1 / 0] }
+            link c { mass: big, inertia: 1, cog: [0, 0] }
+            joint ja: revolute { parent: ground, child: a }
+            joint jb: revolute { parent: a, child: b }
+            joint jc: revolute { parent: b, child: c }
+        });
+        assert_eq!(
+            errs,
+            [
+                "value is not finite: it is inf",
+                "mass must be positive, found 0",
+                "inertia must be positive, found -0.0015",
+                "mass must be positive, found 0 with the parameter defaults",
+                "value is not finite: it is inf with the parameter defaults",
+                "value is not finite: it is inf",
+                // `c` uses the broken `big`: no second error for it.
+            ]
+        );
+    }
+
+    #[test]
+    fn zero_axis_and_axis_on_revolute() {
+        let errs = errors(quote! {
+            struct S;
+            link a { mass: 1, inertia: 1, cog: [0, 0] }
+            link b { mass: 1, inertia: 1, cog: [0, 0] }
+            joint ja: prismatic { parent: ground, child: a, axis: [0.0, 0] }
+            joint jb: revolute { parent: a, child: b, axis: [1, 0] }
+        });
+        assert_eq!(
+            errs,
+            [
+                "a prismatic `axis` must not be the zero vector",
+                "`axis` is only valid on a prismatic joint; a revolute joint turns about z",
+            ]
+        );
+    }
+
+    #[test]
+    fn unknown_links_suggest_a_close_name() {
+        let mut tokens = two_link();
+        tokens.extend(quote! {
+            link link3 { mass: 1, inertia: 1, cog: [0, 0] }
+            joint th3: revolute { parent: lnik2, child: link3 }
+            joint th4: revolute { parent: link1, child: elbow }
+            joint th5: revolute { parent: link1, child: lik3 }
+        });
+        assert_eq!(
+            errors(tokens),
+            [
+                "unknown link `lnik2`; did you mean `link2`?",
+                "unknown link `elbow`; expected one of: link1, link2, link3",
+                "unknown link `lik3`; did you mean `link3`?",
+            ]
+        );
+    }
+
+    #[test]
+    fn ground_is_reserved() {
+        let errs = errors(quote! {
+            struct S;
+            link ground { mass: 1, inertia: 1, cog: [0, 0] }
+            link a { mass: 1, inertia: 1, cog: [0, 0] }
+            joint j: revolute { parent: ground, child: a }
+            joint k: revolute { parent: a, child: ground }
+        });
+        assert_eq!(
+            errs,
+            [
+                "`ground` is the fixed base and cannot name a link; choose another name",
+                "`ground` cannot be a child: it is the fixed base; name a link",
+            ]
+        );
+    }
+
+    #[test]
+    fn duplicates() {
+        let errs = errors(quote! {
+            struct S;
+            param g = 1;
+            param g = 2;
+            param PI = 3;
+            gravity: [0, -g];
+            gravity: [0, 0];
+            link a { mass: 1, inertia: 1, cog: [0, 0], mass: 2, points { p: [0, 0], p: [1, 0] } }
+            link a { mass: 1, inertia: 1, cog: [0, 0] }
+            joint j: revolute { parent: ground, child: a, active, active }
+            joint j: revolute { parent: ground, child: a }
+        });
+        assert_eq!(
+            errs,
+            [
+                "duplicate parameter `g`: `param g` is already declared above",
+                "`PI` is the constant π and cannot name a parameter",
+                "duplicate `gravity`: it is already given above",
+                "duplicate field `mass` in link `a`: it is already given above",
+                "duplicate point `p` in link `a`: it is already declared above",
+                "duplicate link `a`: `link a` is already declared above",
+                "duplicate field `active` in joint `j`: it is already given above",
+                "duplicate joint `j`: `joint j` is already declared above",
+            ]
+        );
+    }
+
+    #[test]
+    fn missing_and_unknown_fields() {
+        let errs = errors(quote! {
+            struct S;
+            link a { mas: 1, cog: [0, 0] }
+            link b { inertia: 1 }
+            joint j: revolve { parent: ground, child: a, actve }
+            joint k: revolute { child: b, at: }
+        });
+        assert_eq!(
+            errs,
+            [
+                "unknown link field `mas`; expected one of: mass, inertia, cog, points",
+                "link `a` is missing fields `mass`, `inertia`",
+                "link `b` is missing fields `mass`, `cog`",
+                "unknown joint kind `revolve`; expected `revolute` or `prismatic`",
+                "unknown joint field `actve`; expected one of: parent, child, at, angle, axis, \
+                 active",
+                "joint `k` is missing field `parent`",
+                "missing value for `at`",
+            ]
+        );
+    }
+
+    #[test]
+    fn wrong_field_shapes() {
+        let errs = errors(quote! {
+            struct S;
+            link a { mass, inertia { }, cog: [0, 0], points: [1, 0] }
+            joint j: revolute { parent: ground, child: a, active: true }
+            joint k: revolute { parent: a + 1, child: b c }
+        });
+        assert_eq!(
+            errs,
+            [
+                "field `mass` needs a value: `mass: ...`",
+                "field `inertia` needs a value: `inertia: ...`",
+                "`points` takes a block: `points { name: [x, y], ... }`",
+                "`active` is a flag and takes no value: write `active` alone",
+                "expected a link name or `ground` for `parent`",
+                "expected a link name or `ground` for `child`",
+            ]
+        );
+    }
+
+    #[test]
+    fn second_parent_of_a_link() {
+        let mut tokens = two_link();
+        tokens.extend(quote! {
+            joint th3: revolute { parent: ground, child: link2 }
+        });
+        assert_eq!(
+            errors(tokens),
+            [
+                "link `link2` already has parent joint `th2`; a tree joint must be the only \
+                 parent of its child (loop-closing joints are not supported yet)"
+            ]
+        );
+    }
+
+    #[test]
+    fn cycles_and_unconnected_links() {
+        let errs = errors(quote! {
+            struct S;
+            link a { mass: 1, inertia: 1, cog: [0, 0] }
+            link b { mass: 1, inertia: 1, cog: [0, 0] }
+            link c { mass: 1, inertia: 1, cog: [0, 0] }
+            link d { mass: 1, inertia: 1, cog: [0, 0] }
+            link e { mass: 1, inertia: 1, cog: [0, 0] }
+            link f { mass: 1, inertia: 1, cog: [0, 0] }
+            joint jb: revolute { parent: c, child: b }
+            joint jc: revolute { parent: a, child: c }
+            joint ja: revolute { parent: b, child: a }
+            joint jd: revolute { parent: ground, child: d }
+            joint je: revolute { parent: e, child: e }
+            // `f` hangs from nothing.
+        });
+        assert_eq!(
+            errs,
+            [
+                "joint `je` attaches link `e` to itself",
+                "joint `jb` is part of a cycle that never reaches `ground`: c → b → a → c",
+                "link `f` is not connected: no joint has it as child",
+            ]
+        );
+    }
+
+    #[test]
+    fn no_joints() {
+        let errs = errors(quote! {
+            struct Empty;
+            link a { mass: 1, inertia: 1, cog: [0, 0] }
+        });
+        assert_eq!(
+            errs,
+            ["mechanism `Empty` has no joints; add at least one `joint`"]
+        );
+    }
+
+    #[test]
+    fn attributes() {
+        let errs = errors(quote! {
+            #[derive(Clone)]
+            /// Docs are fine.
+            struct S;
+            #[allow(unused)]
+            param g = 1;
+            #[inline]
+            link a { mass: 1, inertia: 1, cog: [0, 0] }
+            joint j: revolute { parent: ground, child: a }
+        });
+        assert_eq!(
+            errs,
+            [
+                "the derives of a mechanism struct are generated; remove this attribute",
+                "only doc comments are allowed on a parameter",
+                "only doc comments are allowed on a link",
+            ]
+        );
+    }
+
+    #[test]
+    fn reports_every_problem_at_once() {
+        let errs = errors(quote! {
+            pub struct Broken;
+            param g = 9.81;
+            link link1 { mass: 0, inertia: 1.29e-5, cog: [0.05, 0.0, 0.0] }
+            link link2 { mas: 1, inertia: 1, cog: [0, 0] }
+            lnk link3 { }
+            joint th1: revolute { parent: ground, child: link1 }
+            joint th2: revolute { parent: lnk1, child: link2, angle: gg }
+        });
+        assert_eq!(
+            errs,
+            [
+                "mass must be positive, found 0",
+                "expected a planar vector [x, y] (2 elements), found 3",
+                "unknown link field `mas`; expected one of: mass, inertia, cog, points",
+                "link `link2` is missing field `mass`",
+                "unknown item `lnk`; expected one of: param, gravity, link, joint",
+                "unknown link `lnk1`; did you mean `link1`?",
+                "unknown parameter `gg`; declared parameters: g",
+            ]
+        );
+    }
+
+    #[test]
+    fn syntax_errors_do_not_cause_missing_field_errors() {
+        let errs = errors(quote! {
+            struct S;
+            link a { mass = 1, inertia: 1, cog: [0, 0] }
+            joint j: revolute { parent: ground, child: a }
+        });
+        assert_eq!(errs, ["expected `:` after field name `mass`"]);
+    }
+
+    #[test]
+    fn malformed_items_do_not_cascade() {
+        // The malformed link, parameter and joint would have declared `upper`, `m` and the
+        // parent of `lower`: no "unknown link", "unknown parameter" or "not connected".
+        let errs = errors(quote! {
+            struct S;
+            link upper mass: m, inertia: 1, cog: [0, 0];
+            param m 1.0;
+            link lower { mass: m, inertia: 1, cog: [0, 0] }
+            joint shoulder: revolute { parent: ground, child: upper }
+            joint elbow revolute { parent: upper, child: lower }
+        });
+        assert_eq!(
+            errs,
+            ["expected curly braces", "expected `=`", "expected `:`"]
+        );
+        // A malformed item without a name hides every unknown name.
+        let errs = errors(quote! {
+            struct S;
+            link 7 { }
+            link a { mass: q, inertia: 1, cog: [0, 0] }
+            joint j: revolute { parent: ground, child: b }
+        });
+        assert_eq!(errs, ["expected identifier"]);
+    }
+
+    #[test]
+    fn missing_separator_between_fields() {
+        let errs = errors(quote! {
+            struct S;
+            link a { mass: 1 inertia: 1, cog: [0, 0] }
+            joint j: revolute { parent: ground, child: a }
+        });
+        assert_eq!(errs, ["expected `,` between fields"]);
+    }
+
+    #[test]
+    fn edit_distances() {
+        assert_eq!(edit_distance("link1", "link1"), 0);
+        assert_eq!(edit_distance("lnk1", "link1"), 1);
+        assert_eq!(edit_distance("lnik1", "link1"), 2);
+        assert_eq!(edit_distance("", "abc"), 3);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        let names = || ["upper".to_owned(), "lower".to_owned()].into_iter();
+        assert_eq!(closest("uper", names()), Some("upper".to_owned()));
+        assert_eq!(closest("x", names()), None);
+    }
+}

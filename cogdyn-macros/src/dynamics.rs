@@ -1,0 +1,415 @@
+//! Symbolic kinematics and dynamics of a checked planar tree.
+//!
+//! Everything here is expressions in one [`Graph`]; nothing is emitted yet.
+//!
+//! - Poses are built parent-first: a child frame reuses its parent's origin and absolute angle,
+//!   so `sin`/`cos` appear of absolute angles (`θ1 + θ2` → `s12`, `c12`) exactly as the paper
+//!   writes them, and a link shares every expression of its parent.
+//! - `G_i = ∂q_i/∂θ` by scalar differentiation of these compact poses. In the plane, rotations
+//!   commute, so this already yields the geometric form `∂p_i/∂θ_k = z × (p_i − o_k)`.
+//! - `Ġ_i θ̇ = Σ_k ∂(G_i θ̇)/∂θ_k · θ̇_k` (chain rule over θ only; θ̇ is an independent input).
+//! - Inverse dynamics takes the matrix–vector path `τ = Σ_i G_iᵀ (M_i (G_i θ̈ + Ġ_i θ̇) + b_i)`;
+//!   `H` is formed only for the mass-matrix and forward-dynamics functions.
+
+use crate::model::{JointKind, Mechanism, Scalar, Vec2};
+use crate::sym::{Graph, NodeId};
+
+/// A planar pose: origin and absolute angle of a frame in the ground frame.
+#[derive(Clone, Copy)]
+struct Frame {
+    x: NodeId,
+    y: NodeId,
+    phi: NodeId,
+}
+
+/// Symbols of one coordinate.
+#[derive(Clone, Copy)]
+pub struct Coord {
+    pub q: NodeId,
+    pub qd: NodeId,
+    pub qdd: NodeId,
+}
+
+/// The symbolic model: one graph and the node ids of every generated quantity.
+pub struct Symbolic {
+    pub g: Graph,
+    /// Per joint (declaration order).
+    pub coords: Vec<Coord>,
+    /// Per parameter (declaration order).
+    pub params: Vec<NodeId>,
+    /// Per link: COG pose `q_i = [x, y, φ]`.
+    pub poses: Vec<[NodeId; 3]>,
+    /// Per link: `G_i`, row-major `[row][coordinate]`.
+    pub jac: Vec<[Vec<NodeId>; 3]>,
+    /// Per link: `Ġ_i`, row-major.
+    pub jac_dot: Vec<[Vec<NodeId>; 3]>,
+    /// Per link: `Ġ_i θ̇`.
+    pub jac_dot_qd: Vec<[NodeId; 3]>,
+    /// Per link: mass and inertia about the COG.
+    pub mass: Vec<NodeId>,
+    pub inertia: Vec<NodeId>,
+    pub gravity: [NodeId; 2],
+    /// Named points: (link index, name, position [x, y], Jacobian rows, J̇θ̇).
+    pub points: Vec<PointSym>,
+}
+
+pub struct PointSym {
+    pub link: usize,
+    pub name: String,
+    pub pos: [NodeId; 2],
+    pub jac: [Vec<NodeId>; 2],
+    pub jac_dot_qd: [NodeId; 2],
+}
+
+/// Display name of a coordinate: `th1` and `theta1` read as `θ1`.
+fn pretty(name: &str) -> String {
+    for prefix in ["theta", "th"] {
+        if let Some(rest) = name.strip_prefix(prefix)
+            && !rest.is_empty()
+            && rest.chars().all(|c| c.is_ascii_digit() || c == '_')
+        {
+            return format!("θ{}", rest.trim_start_matches('_'));
+        }
+    }
+    name.to_string()
+}
+
+/// `name` with a combining mark after its first character (θ̇1, θ̈1).
+fn with_mark(name: &str, mark: char) -> String {
+    let mut chars = name.chars();
+    match chars.next() {
+        Some(first) => format!("{first}{mark}{}", chars.as_str()),
+        None => String::new(),
+    }
+}
+
+impl Symbolic {
+    pub fn build(m: &Mechanism, names: &crate::codegen::Names) -> Self {
+        let mut g = Graph::new();
+        let coords: Vec<Coord> = m
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(k, j)| {
+                let label = (k + 1).to_string();
+                let disp = pretty(&j.name);
+                Coord {
+                    q: g.var(&names.q[k], &disp, Some(&label)),
+                    qd: g.var(&names.qd[k], &with_mark(&disp, '\u{307}'), None),
+                    qdd: g.var(&names.qdd[k], &with_mark(&disp, '\u{308}'), None),
+                }
+            })
+            .collect();
+        let params: Vec<NodeId> = m
+            .params
+            .iter()
+            .zip(&names.params)
+            .map(|(p, rust)| g.var(rust, &p.name, None))
+            .collect();
+        let zero = g.constant(0.0);
+        let mut sym = Symbolic {
+            g,
+            coords,
+            params,
+            poses: Vec::new(),
+            jac: Vec::new(),
+            jac_dot: Vec::new(),
+            jac_dot_qd: Vec::new(),
+            mass: Vec::new(),
+            inertia: Vec::new(),
+            gravity: [zero, zero],
+            points: Vec::new(),
+        };
+        sym.gravity = [sym.scalar(&m.gravity[0]), sym.scalar(&m.gravity[1])];
+        sym.kinematics(m);
+        sym
+    }
+
+    /// Converts a definition scalar to a node (literals fold, parameters stay symbols).
+    pub fn scalar(&mut self, s: &Scalar) -> NodeId {
+        match s {
+            Scalar::Lit(x) => self.g.constant(*x),
+            Scalar::Param(i) => self.params[*i],
+            Scalar::Neg(a) => {
+                let a = self.scalar(a);
+                self.g.neg(a)
+            }
+            Scalar::Add(a, b) => {
+                let (a, b) = (self.scalar(a), self.scalar(b));
+                self.g.add(a, b)
+            }
+            Scalar::Sub(a, b) => {
+                let (a, b) = (self.scalar(a), self.scalar(b));
+                self.g.sub(a, b)
+            }
+            Scalar::Mul(a, b) => {
+                let (a, b) = (self.scalar(a), self.scalar(b));
+                self.g.mul(a, b)
+            }
+            Scalar::Div(a, b) => {
+                let (a, b) = (self.scalar(a), self.scalar(b));
+                self.g.div(a, b)
+            }
+        }
+    }
+
+    fn vec2(&mut self, v: &Vec2) -> [NodeId; 2] {
+        [self.scalar(&v[0]), self.scalar(&v[1])]
+    }
+
+    /// `origin + R(φ)·v`.
+    fn transform(&mut self, f: Frame, v: [NodeId; 2]) -> [NodeId; 2] {
+        let r = self.rotate(f.phi, v);
+        [self.g.add(f.x, r[0]), self.g.add(f.y, r[1])]
+    }
+
+    /// `R(φ)·v`.
+    fn rotate(&mut self, phi: NodeId, v: [NodeId; 2]) -> [NodeId; 2] {
+        let g = &mut self.g;
+        let (s, c) = (g.sin(phi), g.cos(phi));
+        let (cx, sy) = (g.mul(c, v[0]), g.mul(s, v[1]));
+        let (sx, cy) = (g.mul(s, v[0]), g.mul(c, v[1]));
+        [g.sub(cx, sy), g.add(sx, cy)]
+    }
+
+    fn kinematics(&mut self, m: &Mechanism) {
+        let zero = self.g.constant(0.0);
+        let ground = Frame {
+            x: zero,
+            y: zero,
+            phi: zero,
+        };
+        let mut frames: Vec<Option<Frame>> = vec![None; m.links.len()];
+        for &j in &m.topo {
+            let joint = &m.joints[j];
+            let parent = match joint.parent {
+                None => ground,
+                Some(p) => frames[p].expect("topological order puts parents first"),
+            };
+            let at = self.vec2(&joint.at);
+            let [ox, oy] = self.transform(parent, at);
+            let offset = self.scalar(&joint.angle);
+            let phi_j = self.g.add(parent.phi, offset);
+            let q = self.coords[j].q;
+            let child = match &joint.kind {
+                JointKind::Revolute => Frame {
+                    x: ox,
+                    y: oy,
+                    phi: self.g.add(phi_j, q),
+                },
+                JointKind::Prismatic { axis } => {
+                    let axis = self.vec2(axis);
+                    let d = self.rotate(phi_j, axis);
+                    let (dx, dy) = (self.g.mul(q, d[0]), self.g.mul(q, d[1]));
+                    Frame {
+                        x: self.g.add(ox, dx),
+                        y: self.g.add(oy, dy),
+                        phi: phi_j,
+                    }
+                }
+            };
+            frames[joint.child] = Some(child);
+        }
+        let frames: Vec<Frame> = frames
+            .into_iter()
+            .map(|f| f.expect("every link has a parent joint"))
+            .collect();
+
+        for (i, link) in m.links.iter().enumerate() {
+            let cog = self.vec2(&link.cog);
+            let [x, y] = self.transform(frames[i], cog);
+            let pose = [x, y, frames[i].phi];
+            let jac = pose.map(|e| self.jacobian_row(e));
+            let jac_dot = jac.clone().map(|row| {
+                row.iter()
+                    .map(|&e| self.time_derivative(e))
+                    .collect::<Vec<_>>()
+            });
+            let jac_dot_qd = [0, 1, 2].map(|r| self.jdot_qd(&jac[r]));
+            self.poses.push(pose);
+            self.jac.push(jac);
+            self.jac_dot.push(jac_dot);
+            self.jac_dot_qd.push(jac_dot_qd);
+            let mass = self.scalar(&link.mass);
+            let inertia = self.scalar(&link.inertia);
+            self.mass.push(mass);
+            self.inertia.push(inertia);
+            for p in &link.points {
+                let at = self.vec2(&p.at);
+                let pos = self.transform(frames[i], at);
+                let jac = pos.map(|e| self.jacobian_row(e));
+                let jac_dot_qd = [self.jdot_qd(&jac[0]), self.jdot_qd(&jac[1])];
+                self.points.push(PointSym {
+                    link: i,
+                    name: p.name.clone(),
+                    pos,
+                    jac,
+                    jac_dot_qd,
+                });
+            }
+        }
+    }
+
+    /// `[∂e/∂θ_1, …, ∂e/∂θ_M]`.
+    fn jacobian_row(&mut self, e: NodeId) -> Vec<NodeId> {
+        (0..self.coords.len())
+            .map(|k| self.g.diff(e, self.coords[k].q))
+            .collect()
+    }
+
+    /// `d e/dt = Σ_k ∂e/∂θ_k θ̇_k`.
+    fn time_derivative(&mut self, e: NodeId) -> NodeId {
+        let chain: Vec<(NodeId, NodeId)> = self.coords.iter().map(|c| (c.q, c.qd)).collect();
+        self.g.time_derivative(e, &chain)
+    }
+
+    /// `J̇ θ̇ = d/dt(J θ̇)` with θ̇ held as an input.
+    fn jdot_qd(&mut self, row: &[NodeId]) -> NodeId {
+        let v = self.dot_qd(row);
+        self.time_derivative(v)
+    }
+
+    /// `row · θ̇`.
+    pub fn dot_qd(&mut self, row: &[NodeId]) -> NodeId {
+        let terms: Vec<NodeId> = row
+            .iter()
+            .zip(&self.coords)
+            .map(|(&a, c)| self.g.mul(a, c.qd))
+            .collect();
+        self.g.sum(&terms)
+    }
+
+    /// `row · θ̈`.
+    fn dot_qdd(&mut self, row: &[NodeId]) -> NodeId {
+        let terms: Vec<NodeId> = row
+            .iter()
+            .zip(&self.coords)
+            .map(|(&a, c)| self.g.mul(a, c.qdd))
+            .collect();
+        self.g.sum(&terms)
+    }
+
+    /// Diagonal of `M_i`: `[m, m, I]`.
+    fn link_mass(&self, i: usize) -> [NodeId; 3] {
+        [self.mass[i], self.mass[i], self.inertia[i]]
+    }
+
+    /// `b_i = [−m g_x, −m g_y, 0]`: gravity moved to the left-hand side, as in eq. (10).
+    fn link_bias(&mut self, i: usize) -> [NodeId; 3] {
+        let m = self.mass[i];
+        let (gx, gy) = (self.gravity[0], self.gravity[1]);
+        let (fx, fy) = (self.g.mul(m, gx), self.g.mul(m, gy));
+        [self.g.neg(fx), self.g.neg(fy), self.g.constant(0.0)]
+    }
+
+    /// `Σ_i G_iᵀ F_i` for per-link forces `F_i`.
+    fn project(&mut self, forces: &[[NodeId; 3]]) -> Vec<NodeId> {
+        (0..self.coords.len())
+            .map(|k| {
+                let mut terms = Vec::new();
+                for (i, f) in forces.iter().enumerate() {
+                    for (r, &fr) in f.iter().enumerate() {
+                        let gik = self.jac[i][r][k];
+                        if !self.g.is_zero(gik) {
+                            terms.push(self.g.mul(gik, fr));
+                        }
+                    }
+                }
+                self.g.sum(&terms)
+            })
+            .collect()
+    }
+
+    /// `τ = Σ_i G_iᵀ (M_i (G_i θ̈ + Ġ_i θ̇) + b_i)`, the paper's eq. (15) by matrix–vector products.
+    pub fn inverse_dynamics(&mut self) -> Vec<NodeId> {
+        let forces: Vec<[NodeId; 3]> = (0..self.mass.len())
+            .map(|i| {
+                let mass = self.link_mass(i);
+                let bias = self.link_bias(i);
+                [0, 1, 2].map(|r| {
+                    let row = self.jac[i][r].clone();
+                    let acc = self.dot_qdd(&row);
+                    let acc = self.g.add(acc, self.jac_dot_qd[i][r]);
+                    let inertial = self.g.mul(mass[r], acc);
+                    self.g.add(inertial, bias[r])
+                })
+            })
+            .collect();
+        self.project(&forces)
+    }
+
+    /// `B = Gᵀ (M Ġ θ̇ + b)` (eq. 18 with its missing dot restored).
+    pub fn bias(&mut self) -> Vec<NodeId> {
+        let forces: Vec<[NodeId; 3]> = (0..self.mass.len())
+            .map(|i| {
+                let mass = self.link_mass(i);
+                let bias = self.link_bias(i);
+                [0, 1, 2].map(|r| {
+                    let inertial = self.g.mul(mass[r], self.jac_dot_qd[i][r]);
+                    self.g.add(inertial, bias[r])
+                })
+            })
+            .collect();
+        self.project(&forces)
+    }
+
+    /// `Gᵀ b`: the generalized gravity forces.
+    pub fn gravity_torques(&mut self) -> Vec<NodeId> {
+        let forces: Vec<[NodeId; 3]> = (0..self.mass.len()).map(|i| self.link_bias(i)).collect();
+        self.project(&forces)
+    }
+
+    /// Upper triangle of `H = Gᵀ M G`, row-major `(k, l)` with `l ≥ k`.
+    pub fn mass_matrix_upper(&mut self) -> Vec<((usize, usize), NodeId)> {
+        let n = self.coords.len();
+        let mut out = Vec::new();
+        for k in 0..n {
+            for l in k..n {
+                let mut terms = Vec::new();
+                for i in 0..self.mass.len() {
+                    let mass = self.link_mass(i);
+                    for (r, &mr) in mass.iter().enumerate() {
+                        let (a, b) = (self.jac[i][r][k], self.jac[i][r][l]);
+                        if !self.g.is_zero(a) && !self.g.is_zero(b) {
+                            let ab = self.g.mul(a, b);
+                            terms.push(self.g.mul(mr, ab));
+                        }
+                    }
+                }
+                out.push(((k, l), self.g.sum(&terms)));
+            }
+        }
+        out
+    }
+
+    /// `T = ½ Σ_i (m_i |ṗ_i|² + I_i φ̇_i²)` with `q̇_i = G_i θ̇`.
+    pub fn kinetic_energy(&mut self) -> NodeId {
+        let mut terms = Vec::new();
+        for i in 0..self.mass.len() {
+            let mass = self.link_mass(i);
+            for (r, &mr) in mass.iter().enumerate() {
+                let row = self.jac[i][r].clone();
+                let v = self.dot_qd(&row);
+                let v2 = self.g.powi(v, 2);
+                terms.push(self.g.mul(mr, v2));
+            }
+        }
+        let twice = self.g.sum(&terms);
+        let half = self.g.constant(0.5);
+        self.g.mul(half, twice)
+    }
+
+    /// `V = −Σ_i m_i g·p_i`.
+    pub fn potential_energy(&mut self) -> NodeId {
+        let mut terms = Vec::new();
+        for i in 0..self.mass.len() {
+            let [x, y, _] = self.poses[i];
+            let gx = self.g.mul(self.gravity[0], x);
+            let gy = self.g.mul(self.gravity[1], y);
+            let gp = self.g.add(gx, gy);
+            terms.push(self.g.mul(self.mass[i], gp));
+        }
+        let sum = self.g.sum(&terms);
+        self.g.neg(sum)
+    }
+}

@@ -1,0 +1,39 @@
+//! Procedural macro of [cogdyn](https://docs.rs/cogdyn).
+//!
+//! The macro is a thin shim: every phase is an ordinary module tested on `proc_macro2` tokens.
+//! Data flows one way: `ast` (DSL syntax) → `check` (names, tree, values; all errors with spans)
+//! → `model` (resolved mechanism) → `kin`/`dynamics` (symbolic `g_i(θ)`, `G_i`, `Ġ_i θ̇`, …, in
+//! `sym`) → `codegen` (straight-line Rust).
+
+mod ast;
+mod check;
+mod codegen;
+mod ctxt;
+mod dynamics;
+mod model;
+mod sym;
+
+/// Generates closed-form COG-Jacobian dynamics for a planar link mechanism.
+///
+/// See the `cogdyn` crate documentation for the language and the generated API.
+#[proc_macro]
+pub fn cog_mechanism(input: proc_macro::TokenStream) -> proc_macro::TokenStream {
+    expand(input.into()).into()
+}
+
+/// The whole macro on `proc_macro2` tokens: parse, check, generate.
+fn expand(input: proc_macro2::TokenStream) -> proc_macro2::TokenStream {
+    let def = match syn::parse2::<ast::Definition>(input) {
+        Ok(def) => def,
+        Err(err) => return err.into_compile_error(),
+    };
+    match check::check(&def) {
+        Ok(mech) => codegen::generate(&mech),
+        // A placeholder struct keeps one error from cascading into "cannot find type".
+        Err(err) => {
+            let mut out = err.into_compile_error();
+            out.extend(codegen::fallback(&def));
+            out
+        }
+    }
+}

@@ -1,0 +1,279 @@
+//! Math-notation strings for doc comments: `−0.05·sin(θ1 + θ2) − 0.1·sin(θ1)`.
+//!
+//! Display names of the variables, `·` for products, superscripts for integer powers, `a/b` for
+//! quotients, `−` (U+2212) for minus, the fewest parentheses that keep the meaning, and the
+//! same term order as the emitted code (positive terms, then subtracted ones, then the
+//! constant). Shared subexpressions are written out at every use, so a string can be much
+//! larger than its DAG: use [`Graph::display_bounded`] where that matters.
+
+use super::expr::{Graph, Node, NodeId, val};
+
+/// Binding strength, weakest first (as in `emit`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Prec {
+    Add,
+    Mul,
+    Unary,
+    Atom,
+}
+
+struct Text {
+    s: String,
+    prec: Prec,
+}
+
+impl Text {
+    fn at(self, min: Prec) -> String {
+        if self.prec < min {
+            format!("({})", self.s)
+        } else {
+            self.s
+        }
+    }
+}
+
+fn number(x: f64) -> String {
+    if x < 0.0 {
+        format!("−{}", -x)
+    } else {
+        format!("{x}")
+    }
+}
+
+fn superscript(n: u32) -> String {
+    const DIGITS: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
+    n.to_string()
+        .chars()
+        .map(|c| DIGITS[c as usize - '0' as usize])
+        .collect()
+}
+
+impl Graph {
+    /// Math-notation string of `e`, e.g. `−0.05·sin(θ1 + θ2) − 0.1·sin(θ1)`.
+    pub fn display(&self, e: NodeId) -> String {
+        self.text(e, usize::MAX).expect("no limit").s
+    }
+
+    /// Like [`Graph::display`], or `None` if the string would be longer than `max_len` bytes
+    /// (stops early, so it is cheap on huge expressions).
+    pub fn display_bounded(&self, e: NodeId, max_len: usize) -> Option<String> {
+        self.text(e, max_len).map(|t| t.s)
+    }
+
+    fn text(&self, id: NodeId, max: usize) -> Option<Text> {
+        let t = match self.node(id) {
+            Node::Const(c) => {
+                let c = val(*c);
+                Text {
+                    s: number(c),
+                    prec: if c < 0.0 { Prec::Unary } else { Prec::Atom },
+                }
+            }
+            Node::Var(i) => Text {
+                s: self.vars[*i as usize].display.clone(),
+                prec: Prec::Atom,
+            },
+            Node::Add(c, ts) => {
+                let mut pos = Vec::new();
+                let mut neg = Vec::new();
+                for &t in ts.iter() {
+                    match self.node(t) {
+                        Node::Mul(k, fs) if val(*k) < 0.0 => {
+                            neg.push(self.product_text(-val(*k), fs, max)?.at(Prec::Mul))
+                        }
+                        _ => pos.push(self.text(t, max)?.at(Prec::Mul)),
+                    }
+                }
+                let c = val(*c);
+                if c > 0.0 {
+                    pos.push(number(c));
+                } else if c < 0.0 {
+                    neg.push(number(-c));
+                }
+                let mut s = String::new();
+                for (i, (minus, t)) in pos
+                    .iter()
+                    .map(|t| (false, t))
+                    .chain(neg.iter().map(|t| (true, t)))
+                    .enumerate()
+                {
+                    s.push_str(match (i, minus) {
+                        (0, false) => "",
+                        (0, true) => "−",
+                        (_, false) => " + ",
+                        (_, true) => " − ",
+                    });
+                    s.push_str(t);
+                }
+                Text { s, prec: Prec::Add }
+            }
+            Node::Mul(k, fs) => self.product_text(val(*k), fs, max)?,
+            Node::Powi(b, n) => {
+                let base = self.text(*b, max)?.at(Prec::Atom);
+                let p = format!("{base}{}", superscript(n.unsigned_abs()));
+                if *n > 0 {
+                    Text {
+                        s: p,
+                        prec: Prec::Atom,
+                    }
+                } else {
+                    Text {
+                        s: format!("1/{p}"),
+                        prec: Prec::Mul,
+                    }
+                }
+            }
+            Node::Sin(a) => Text {
+                s: format!("sin({})", self.text(*a, max)?.s),
+                prec: Prec::Atom,
+            },
+            Node::Cos(a) => Text {
+                s: format!("cos({})", self.text(*a, max)?.s),
+                prec: Prec::Atom,
+            },
+            Node::Sqrt(a) => Text {
+                s: format!("√({})", self.text(*a, max)?.s),
+                prec: Prec::Atom,
+            },
+            Node::Atan2([y, x]) => Text {
+                s: format!(
+                    "atan2({}, {})",
+                    self.text(*y, max)?.s,
+                    self.text(*x, max)?.s
+                ),
+                prec: Prec::Atom,
+            },
+        };
+        (t.s.len() <= max).then_some(t)
+    }
+
+    /// `k·f1·f2/(g1·g2)` for `k · Π fs` (the factors with negative powers go below the line).
+    fn product_text(&self, k: f64, fs: &[NodeId], max: usize) -> Option<Text> {
+        let mut num = Vec::new();
+        let mut den = Vec::new();
+        if k.abs() != 1.0 {
+            num.push(Text {
+                s: number(k.abs()),
+                prec: Prec::Atom,
+            });
+        }
+        for &f in fs {
+            match self.node(f) {
+                Node::Powi(b, n) if *n < 0 => {
+                    let base = self.text(*b, max)?;
+                    den.push(match n {
+                        -1 => base,
+                        _ => Text {
+                            s: format!("{}{}", base.at(Prec::Atom), superscript(n.unsigned_abs())),
+                            prec: Prec::Atom,
+                        },
+                    });
+                }
+                _ => num.push(self.text(f, max)?),
+            }
+        }
+        let mut prec = if num.len() == 1 && den.is_empty() {
+            num[0].prec
+        } else {
+            Prec::Mul
+        };
+        let mut s = if num.is_empty() {
+            "1".to_owned()
+        } else {
+            num.into_iter()
+                .map(|t| t.at(Prec::Mul))
+                .collect::<Vec<_>>()
+                .join("·")
+        };
+        if !den.is_empty() {
+            let d = if den.len() == 1 {
+                den.pop().expect("one item").at(Prec::Atom)
+            } else {
+                format!(
+                    "({})",
+                    den.into_iter()
+                        .map(|t| t.at(Prec::Mul))
+                        .collect::<Vec<_>>()
+                        .join("·")
+                )
+            };
+            s = format!("{s}/{d}");
+        }
+        if k < 0.0 {
+            s = format!("−{s}");
+            prec = if prec == Prec::Atom {
+                Prec::Unary
+            } else {
+                Prec::Mul
+            };
+        }
+        Some(Text { s, prec })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn two_link_strings() {
+        let mut g = Graph::new();
+        let th1 = g.var("th1", "θ1", Some("1"));
+        let th2 = g.var("th2", "θ2", Some("2"));
+        let dth1 = g.var("dth1", "θ̇1", Some("1"));
+        let dth2 = g.var("dth2", "θ̇2", Some("2"));
+        let l1 = g.var("l1", "l1", None);
+        let lg2 = g.var("lg2", "l_G2", None);
+        let a = g.add(th1, th2);
+        let s12 = g.sin(a);
+        let s1 = g.sin(th1);
+        let t1 = g.scale(-0.05, s12);
+        let t2 = g.scale(0.1, s1);
+        let e = g.sub(t1, t2);
+        assert_eq!(g.display(e), "−0.05·sin(θ1 + θ2) − 0.1·sin(θ1)");
+        let ls = g.mul(l1, s1);
+        let e = g.neg(ls);
+        assert_eq!(g.display(e), "−l1·sin(θ1)");
+        // K12 = ∂/∂t of −l_G2·sin(θ1 + θ2), i.e. −l_G2·(θ̇1 + θ̇2)·cos(θ1 + θ2).
+        let x = g.mul(lg2, s12);
+        let x = g.neg(x);
+        let k12 = g.time_derivative(x, &[(th1, dth1), (th2, dth2)]);
+        assert_eq!(
+            g.display(k12),
+            "−θ̇1·l_G2·cos(θ1 + θ2) − θ̇2·l_G2·cos(θ1 + θ2)"
+        );
+    }
+
+    #[test]
+    fn operators_and_parentheses() {
+        let mut g = Graph::new();
+        let x = g.var("x", "x", None);
+        let y = g.var("y", "y", None);
+        let xy = g.add(x, y);
+        let x2 = g.powi(x, 2);
+        let one = g.one;
+        let den = g.add(one, x2);
+        let q = g.div(y, den);
+        assert_eq!(g.display(q), "y/(x² + 1)");
+        let sq = g.powi(xy, 2);
+        assert_eq!(g.display(sq), "(x + y)²");
+        let d = g.sub(x, y);
+        let m = g.mul(d, y);
+        assert_eq!(g.display(m), "y·(x − y)");
+        let r = g.sqrt(den);
+        let a = g.atan2(y, r);
+        assert_eq!(g.display(a), "atan2(y, √(x² + 1))");
+        let inv = g.powi(xy, -3);
+        assert_eq!(g.display(inv), "1/(x + y)³");
+        let p = g.mul(x, y);
+        let q = g.div(g.one, p);
+        assert_eq!(g.display(q), "1/(x·y)");
+        let n = g.neg(d);
+        assert_eq!(g.display(n), "y − x");
+        let k = g.constant(-1.5);
+        let e = g.add(x, k);
+        assert_eq!(g.display(e), "x − 1.5");
+        assert_eq!(g.display_bounded(e, 3), None);
+        assert_eq!(g.display_bounded(e, 20).as_deref(), Some("x − 1.5"));
+    }
+}

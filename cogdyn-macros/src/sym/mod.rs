@@ -1,0 +1,25 @@
+//! The symbolic expression engine: a hash-consed DAG of scalar expressions with simplification
+//! at construction, memoised derivatives, numeric evaluation, and emission as straight-line Rust.
+//!
+//! - [`expr`]: the arena ([`Graph`], [`NodeId`]), constructors and canonical forms.
+//! - [`diff`](Graph::diff): partial and total time derivatives.
+//! - [`eval`](Graph::eval): numeric values (tests).
+//! - [`emit()`]: CSE'd `let` statements, `sin_cos` pairs, helper splitting, op counts.
+//! - [`display`](Graph::display): math-notation strings for doc comments.
+//!
+//! Nothing here refers to the rest of the crate, so it is tested on its own.
+
+// The engine's API is wider than what any one caller uses; unused parts are still exercised
+// by the tests.
+#![cfg_attr(not(test), allow(dead_code))]
+
+mod diff;
+mod display;
+mod emit;
+mod eval;
+mod expr;
+#[cfg(test)]
+mod tests;
+
+pub use emit::{EmitOptions, Emitted, OpCount, emit, pretty};
+pub use expr::{Graph, NodeId};

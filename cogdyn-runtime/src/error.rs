@@ -1,0 +1,59 @@
+//! The error type of the dynamics routines and integrators.
+
+use core::fmt;
+
+/// Why a dynamics computation or an integration could not produce a result.
+///
+/// Every fallible routine of the crate returns this type; none of them panics.
+#[non_exhaustive]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DynamicsError {
+    /// The mass matrix is not positive definite (Cholesky failed at this pivot).
+    ///
+    /// `pivot` is the 0-based row `j` at which `H_jj − Σ_{k<j} L_jk²` was `≤ 0` or not finite.
+    NotPositiveDefinite {
+        /// 0-based index of the failing Cholesky pivot.
+        pivot: usize,
+    },
+    /// An input had a NaN or infinite entry.
+    ///
+    /// `argument` is the parameter name (`"q"`, `"qd"`, `"qdd"`, `"tau"`); a non-finite result
+    /// of forward dynamics is reported as `"qdd"`.
+    NonFinite {
+        /// Name of the offending argument.
+        argument: &'static str,
+        /// 0-based index of the first non-finite entry.
+        index: usize,
+    },
+    /// An adaptive integrator could not meet its tolerance above the minimum step.
+    StepSizeUnderflow,
+    /// An adaptive integrator used its step budget (`max_steps`) before reaching the end time.
+    MaxStepsExceeded {
+        /// The step budget that was exhausted (accepted plus rejected steps).
+        steps: usize,
+    },
+}
+
+impl fmt::Display for DynamicsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::NotPositiveDefinite { pivot } => write!(
+                f,
+                "mass matrix is not positive definite (Cholesky failed at pivot {pivot})"
+            ),
+            Self::NonFinite { argument, index } => {
+                write!(f, "`{argument}[{index}]` is NaN or infinite")
+            }
+            Self::StepSizeUnderflow => f.write_str(
+                "adaptive integrator could not meet its tolerance above the minimum step size",
+            ),
+            Self::MaxStepsExceeded { steps } => write!(
+                f,
+                "adaptive integrator used its budget of {steps} steps before the end time"
+            ),
+        }
+    }
+}
+
+/// `core::error::Error` is `std::error::Error`, so this holds with and without `std`.
+impl core::error::Error for DynamicsError {}

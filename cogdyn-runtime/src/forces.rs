@@ -1,0 +1,418 @@
+//! Applied forces: `Jᵀ f` for point forces and wrenches, spring–dampers, joint friction, and
+//! drives (rotor inertia, gear ratio) as a [`Mechanism`] wrapper.
+//!
+//! # Sign conventions
+//!
+//! There are two sides of the equation of motion, and each helper says which one it returns:
+//!
+//! ```text
+//! H θ̈ + B + τ_f = τ + Q
+//! ```
+//!
+//! - **Applied** generalized forces `Q` (the force helpers and [`SpringDamper`]) are the
+//!   virtual-work image of forces acting *on* the mechanism: `Q = Jᵀ f` for a force `f` applied
+//!   at a point whose velocity is `v = J θ̇`. Add them to `τ` (for example in the control
+//!   closure of an integrator). The paper's eq. (19) `τ = H θ̈ + B + Jᵀ f_e` writes the force
+//!   `f_e` that the end effector exerts *on the environment*, i.e. `f = −f_e`.
+//! - **Resistive** torques `τ_f` ([`JointFriction`], and the friction inside [`WithDrives`])
+//!   have the sign of `θ̇` and sit beside `B`: the actuators must supply them, and the power
+//!   they dissipate is `τ_f · θ̇ ≥ 0`.
+
+use nalgebra::{SMatrix, SVector, Vector2, Vector3, Vector6};
+
+use crate::{DynamicsError, Mechanism, Real, solve_spd};
+
+/// Generalized force `Q = Jᵀ f` of a force (or wrench) `f ∈ Rᴿ` acting where the velocity is
+/// `v = J θ̇`, `J ∈ Rᴿˣᴺ`. By virtual work `Q · θ̇ = f · v`.
+///
+/// The named helpers below are this function with the usual row counts.
+#[inline]
+pub fn generalized_force<T: Real, const R: usize, const N: usize>(
+    j: &SMatrix<T, R, N>,
+    f: &SVector<T, R>,
+) -> SVector<T, N> {
+    j.tr_mul(f)
+}
+
+/// Planar point force: `Q = Jᵀ f` with `J = ∂p/∂θ ∈ R²ˣᴺ` the Jacobian of the point's position
+/// `p = (x, y)` and `f = (f_x, f_y)`.
+#[inline]
+pub fn planar_point_force<T: Real, const N: usize>(
+    j: &SMatrix<T, 2, N>,
+    f: &Vector2<T>,
+) -> SVector<T, N> {
+    generalized_force(j, f)
+}
+
+/// Planar wrench `w = (f_x, f_y, m_z)` on a body: `Q = Jᵀ w` with `J ∈ R³ˣᴺ` mapping `θ̇` to
+/// `(ẋ, ẏ, φ̇)` of the point where the force acts (rows as in a planar COG Jacobian `G_i`).
+/// The moment `m_z` is free; the force acts at that point.
+#[inline]
+pub fn planar_wrench<T: Real, const N: usize>(
+    j: &SMatrix<T, 3, N>,
+    w: &Vector3<T>,
+) -> SVector<T, N> {
+    generalized_force(j, w)
+}
+
+/// Spatial point force: `Q = Jᵀ f` with `J = ∂p/∂θ ∈ R³ˣᴺ` and `f ∈ R³`, both in the world frame.
+#[inline]
+pub fn spatial_point_force<T: Real, const N: usize>(
+    j: &SMatrix<T, 3, N>,
+    f: &Vector3<T>,
+) -> SVector<T, N> {
+    generalized_force(j, f)
+}
+
+/// Spatial wrench `w = (f, n)` (force, then moment, world frame): `Q = Jᵀ w` with
+/// `J = [J_v; J_ω] ∈ R⁶ˣᴺ`, linear rows first, where `J_v θ̇` is the velocity of the point at
+/// which `f` acts and `J_ω θ̇` the body's angular velocity (the row order of a spatial COG
+/// Jacobian `G_i`). `n` is the moment about that same point.
+#[inline]
+pub fn spatial_wrench<T: Real, const N: usize>(
+    j: &SMatrix<T, 6, N>,
+    w: &Vector6<T>,
+) -> SVector<T, N> {
+    generalized_force(j, w)
+}
+
+/// Position, velocity and Jacobian of one point of a link, in `D = 2` (planar) or `D = 3`
+/// (spatial) world coordinates: `velocity = J θ̇`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointMotion<T, const D: usize, const N: usize> {
+    /// World position `p`.
+    pub position: SVector<T, D>,
+    /// World velocity `ṗ = J θ̇`.
+    pub velocity: SVector<T, D>,
+    /// `J = ∂p/∂θ ∈ Rᴰˣᴺ`.
+    pub jacobian: SMatrix<T, D, N>,
+}
+
+impl<T: Real, const D: usize, const N: usize> PointMotion<T, D, N> {
+    /// The point at `position` with Jacobian `jacobian`, moving with `θ̇ = qd`
+    /// (`velocity = jacobian · qd`).
+    pub fn new(position: SVector<T, D>, jacobian: SMatrix<T, D, N>, qd: &SVector<T, N>) -> Self {
+        Self {
+            position,
+            velocity: jacobian * qd,
+            jacobian,
+        }
+    }
+}
+
+/// Linear spring–damper along the line between two points.
+///
+/// With `d = p_b − p_a`, length `L = |d|`, unit direction `u = d / L` and rate
+/// `L̇ = u · (ṗ_b − ṗ_a)`, the tension is
+///
+/// ```text
+/// s = k (L − L₀) + c L̇
+/// ```
+///
+/// and the element pulls `a` by `+s u` and `b` by `−s u`. Its applied generalized force is
+/// `Q = s (J_a − J_b)ᵀ u`; its potential energy `½ k (L − L₀)²`; it dissipates `c L̇²`.
+/// When the points coincide (`L = 0`) the direction is undefined and the force is zero
+/// (no NaN); with `L₀ = 0` the elastic part `k d` is continuous there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpringDamper<T> {
+    /// Stiffness `k` (force per length).
+    pub stiffness: T,
+    /// Damping `c` (force per speed).
+    pub damping: T,
+    /// Rest length `L₀`.
+    pub rest_length: T,
+}
+
+impl<T: Real> SpringDamper<T> {
+    /// A spring–damper with stiffness `k`, damping `c` and rest length `L₀`.
+    pub fn new(stiffness: T, damping: T, rest_length: T) -> Self {
+        Self {
+            stiffness,
+            damping,
+            rest_length,
+        }
+    }
+
+    /// Tension `s = k (L − L₀) + c L̇` (positive when it pulls the ends together).
+    #[inline]
+    pub fn tension(&self, length: T, length_rate: T) -> T {
+        self.stiffness * (length - self.rest_length) + self.damping * length_rate
+    }
+
+    /// Force on point `a` for end positions and velocities (`−` of it acts on `b`): `s u`.
+    #[inline]
+    pub fn force_on_a<const D: usize>(
+        &self,
+        pa: &SVector<T, D>,
+        va: &SVector<T, D>,
+        pb: &SVector<T, D>,
+        vb: &SVector<T, D>,
+    ) -> SVector<T, D> {
+        let d = pb - pa;
+        let length = d.norm();
+        if length > T::zero() {
+            let u = d / length;
+            let rate = u.dot(&(vb - va));
+            u * self.tension(length, rate)
+        } else {
+            // Coincident points (or a NaN position): no direction, no force.
+            SVector::zeros()
+        }
+    }
+
+    /// Applied generalized force `Q = (J_a − J_b)ᵀ s u` of the element between two points of
+    /// the mechanism (of two links, or of one link).
+    #[inline]
+    pub fn between<const D: usize, const N: usize>(
+        &self,
+        a: &PointMotion<T, D, N>,
+        b: &PointMotion<T, D, N>,
+    ) -> SVector<T, N> {
+        let f = self.force_on_a(&a.position, &a.velocity, &b.position, &b.velocity);
+        (a.jacobian - b.jacobian).tr_mul(&f)
+    }
+
+    /// Applied generalized force `Q = J_aᵀ s u` of the element between a point of the mechanism
+    /// and a fixed ground anchor.
+    #[inline]
+    pub fn to_ground<const D: usize, const N: usize>(
+        &self,
+        a: &PointMotion<T, D, N>,
+        anchor: &SVector<T, D>,
+    ) -> SVector<T, N> {
+        let f = self.force_on_a(&a.position, &a.velocity, anchor, &SVector::zeros());
+        a.jacobian.tr_mul(&f)
+    }
+
+    /// Elastic energy `½ k (L − L₀)²` stored for ends at `pa` and `pb`.
+    #[inline]
+    pub fn potential_energy<const D: usize>(&self, pa: &SVector<T, D>, pb: &SVector<T, D>) -> T {
+        let stretch = (pb - pa).norm() - self.rest_length;
+        T::lit(0.5) * self.stiffness * stretch * stretch
+    }
+}
+
+/// Viscous plus smoothed Coulomb friction of one joint (resistive side, sign of `θ̇`):
+///
+/// ```text
+/// τ_f(θ̇) = b θ̇ + τ_c tanh(θ̇ / v_s)
+/// ```
+///
+/// `v_s > 0` is the *smoothing velocity*: below it the Coulomb part ramps linearly
+/// (`≈ τ_c θ̇ / v_s`), above about `3 v_s` it is within 0.5% of `±τ_c`. The function is smooth,
+/// so the error control and order of the integrators see a continuous right-hand side; pick
+/// `v_s` well below the speeds of interest (a stiffer ramp forces smaller steps). With
+/// `v_s ≤ 0` the ideal `τ_c sign(θ̇)` (zero at rest) is used. There is no stiction: at rest the
+/// friction torque is zero.
+///
+/// Dissipated power `τ_f θ̇ = b θ̇² + τ_c θ̇ tanh(θ̇/v_s) ≥ 0` for `b, τ_c ≥ 0`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointFriction<T> {
+    /// Viscous coefficient `b` (torque per joint speed).
+    pub viscous: T,
+    /// Coulomb level `τ_c` (torque).
+    pub coulomb: T,
+    /// Smoothing velocity `v_s` of the Coulomb part (joint speed).
+    pub smoothing_velocity: T,
+}
+
+impl<T: Real> JointFriction<T> {
+    /// Friction with viscous coefficient `b`, Coulomb level `τ_c` and smoothing velocity `v_s`.
+    pub fn new(viscous: T, coulomb: T, smoothing_velocity: T) -> Self {
+        Self {
+            viscous,
+            coulomb,
+            smoothing_velocity,
+        }
+    }
+
+    /// No friction.
+    pub fn none() -> Self {
+        Self::new(T::zero(), T::zero(), T::zero())
+    }
+
+    /// Friction torque `τ_f(θ̇)` (same sign as `θ̇`).
+    #[inline]
+    pub fn torque(&self, qd: T) -> T {
+        let coulomb = if self.smoothing_velocity > T::zero() {
+            (qd / self.smoothing_velocity).tanh()
+        } else if qd > T::zero() {
+            T::one()
+        } else if qd < T::zero() {
+            -T::one()
+        } else {
+            T::zero()
+        };
+        self.viscous * qd + self.coulomb * coulomb
+    }
+}
+
+/// Friction torques of all joints, `τ_f,i = friction[i].torque(θ̇_i)`.
+#[inline]
+pub fn joint_friction_torques<T: Real, const N: usize>(
+    friction: &[JointFriction<T>; N],
+    qd: &SVector<T, N>,
+) -> SVector<T, N> {
+    SVector::from_fn(|i, _| friction[i].torque(qd[i]))
+}
+
+/// Drive of one joint: gearbox ratio `r`, rotor inertia `I_r` and friction.
+///
+/// Convention: the motor angle is `r θ` (`r = 0` is not allowed), the gearbox is ideal, and the
+/// joint-side torque is `τ = r τ_motor` (so `τ_motor = τ / r`). The rotor adds its reflected
+/// inertia `r² I_r` to the joint (the rotor's gyroscopic coupling with the carrying link is
+/// neglected, as in the usual simplified drive model). The friction is expressed at the joint
+/// (output) side as a function of `θ̇`; motor-side friction `τ_fm(ω_m)` maps to
+/// `r τ_fm(r θ̇)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointDrive<T> {
+    /// Gear ratio `r = ω_motor / θ̇`.
+    pub gear_ratio: T,
+    /// Rotor inertia `I_r` about the motor axis (motor side).
+    pub rotor_inertia: T,
+    /// Joint-side friction.
+    pub friction: JointFriction<T>,
+}
+
+impl<T: Real> JointDrive<T> {
+    /// A drive with gear ratio `r`, rotor inertia `I_r` and joint-side friction.
+    pub fn new(gear_ratio: T, rotor_inertia: T, friction: JointFriction<T>) -> Self {
+        Self {
+            gear_ratio,
+            rotor_inertia,
+            friction,
+        }
+    }
+
+    /// A direct, massless, frictionless drive (`r = 1`, `I_r = 0`).
+    pub fn ideal() -> Self {
+        Self::new(T::one(), T::zero(), JointFriction::none())
+    }
+
+    /// Reflected inertia `r² I_r` seen at the joint.
+    #[inline]
+    pub fn reflected_inertia(&self) -> T {
+        self.gear_ratio * self.gear_ratio * self.rotor_inertia
+    }
+}
+
+/// A mechanism with a drive (gear ratio, rotor inertia, friction) on every joint; it is itself a
+/// [`Mechanism`], so it plugs into the integrators.
+///
+/// With `D = diag(r_i² I_r,i)` and `τ_f` the joint friction torques:
+///
+/// ```text
+/// H' = H + D,    B' = B + τ_f(θ̇),    T' = T + ½ θ̇ᵀ D θ̇,    V' = V,    g' = g,
+/// τ  = H' θ̈ + B'  (joint-side torque; motor torque τ_motor,i = τ_i / r_i).
+/// ```
+///
+/// Power balance: `τ · θ̇ = dE'/dt + τ_f · θ̇`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WithDrives<M, T, const N: usize> {
+    /// The rigid mechanism.
+    pub mechanism: M,
+    /// One drive per joint, in joint order.
+    pub drives: [JointDrive<T>; N],
+}
+
+impl<M, T: Real, const N: usize> WithDrives<M, T, N> {
+    /// `mechanism` with `drives` on its joints.
+    pub fn new(mechanism: M, drives: [JointDrive<T>; N]) -> Self {
+        Self { mechanism, drives }
+    }
+
+    /// Reflected inertias `r_i² I_r,i`, the diagonal added to `H`.
+    #[inline]
+    pub fn reflected_inertia(&self) -> SVector<T, N> {
+        SVector::from_fn(|i, _| self.drives[i].reflected_inertia())
+    }
+
+    /// Joint friction torques `τ_f(θ̇)` (resistive side).
+    #[inline]
+    pub fn friction_torques(&self, qd: &SVector<T, N>) -> SVector<T, N> {
+        SVector::from_fn(|i, _| self.drives[i].friction.torque(qd[i]))
+    }
+
+    /// Power dissipated by friction, `τ_f(θ̇) · θ̇`.
+    #[inline]
+    pub fn friction_power(&self, qd: &SVector<T, N>) -> T {
+        self.friction_torques(qd).dot(qd)
+    }
+
+    /// Motor torques `τ_motor,i = τ_i / r_i` for joint-side torques `τ`.
+    #[inline]
+    pub fn motor_torques(&self, tau: &SVector<T, N>) -> SVector<T, N> {
+        SVector::from_fn(|i, _| tau[i] / self.drives[i].gear_ratio)
+    }
+
+    /// Joint-side torques `τ_i = r_i τ_motor,i`.
+    #[inline]
+    pub fn joint_torques(&self, motor: &SVector<T, N>) -> SVector<T, N> {
+        SVector::from_fn(|i, _| motor[i] * self.drives[i].gear_ratio)
+    }
+
+    /// Motor speeds `ω_i = r_i θ̇_i`.
+    #[inline]
+    pub fn motor_velocities(&self, qd: &SVector<T, N>) -> SVector<T, N> {
+        SVector::from_fn(|i, _| qd[i] * self.drives[i].gear_ratio)
+    }
+}
+
+impl<M: Mechanism<T, N>, T: Real, const N: usize> Mechanism<T, N> for WithDrives<M, T, N> {
+    const JOINT_NAMES: [&'static str; N] = M::JOINT_NAMES;
+
+    /// `H + diag(r² I_r)`.
+    fn mass_matrix(&self, q: &SVector<T, N>) -> SMatrix<T, N, N> {
+        let mut h = self.mechanism.mass_matrix(q);
+        for i in 0..N {
+            h[(i, i)] += self.drives[i].reflected_inertia();
+        }
+        h
+    }
+
+    /// `B + τ_f(θ̇)`.
+    fn bias(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
+        self.mechanism.bias(q, qd) + self.friction_torques(qd)
+    }
+
+    /// `g(θ)` of the mechanism (friction vanishes at rest).
+    fn gravity_torques(&self, q: &SVector<T, N>) -> SVector<T, N> {
+        self.mechanism.gravity_torques(q)
+    }
+
+    /// `τ_mech(θ, θ̇, θ̈) + diag(r² I_r) θ̈ + τ_f(θ̇)`.
+    fn inverse_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        qdd: &SVector<T, N>,
+    ) -> SVector<T, N> {
+        self.mechanism.inverse_dynamics(q, qd, qdd)
+            + self.reflected_inertia().component_mul(qdd)
+            + self.friction_torques(qd)
+    }
+
+    /// `θ̈ = H'⁻¹ (τ − B')` by [`solve_spd`].
+    fn forward_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        tau: &SVector<T, N>,
+    ) -> Result<SVector<T, N>, DynamicsError> {
+        solve_spd(&self.mass_matrix(q), &(tau - self.bias(q, qd)))
+    }
+
+    /// `T + ½ Σ r_i² I_r,i θ̇_i²` (rigid links plus spinning rotors).
+    fn kinetic_energy(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> T {
+        let rotors = self.reflected_inertia().component_mul(qd).dot(qd);
+        self.mechanism.kinetic_energy(q, qd) + T::lit(0.5) * rotors
+    }
+
+    /// `V` of the mechanism.
+    fn potential_energy(&self, q: &SVector<T, N>) -> T {
+        self.mechanism.potential_energy(q)
+    }
+}
+
+#[cfg(test)]
+mod tests;

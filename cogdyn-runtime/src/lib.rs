@@ -1,0 +1,110 @@
+//! Runtime support of [cogdyn](https://docs.rs/cogdyn): the [`Mechanism`] trait that every
+//! generated mechanism implements, the [`DynamicsError`] type, the stack-only SPD solver
+//! [`solve_spd`], time integrators ([`integrate`]) and applied-force helpers ([`forces`]).
+//!
+//! A mechanism with joint coordinates `θ ∈ Rᴺ` obeys
+//!
+//! ```text
+//! H(θ) θ̈ + B(θ, θ̇) = τ,      H = Gᵀ M G,      B = Gᵀ (M Ġ θ̇ + b)   (gravity included in b)
+//! ```
+//!
+//! where `G` stacks the COG Jacobians of all links. Forward dynamics solves
+//! `θ̈ = H⁻¹ (τ − B)` by Cholesky, never by forming an inverse.
+//!
+//! The crate is `#![no_std]` and allocation-free: every vector and matrix is a fixed-size
+//! nalgebra [`SVector`](nalgebra::SVector)/[`SMatrix`](nalgebra::SMatrix) on the
+//! stack. The `std` feature (on by default) only
+//! forwards `nalgebra/std`; without it nalgebra uses `libm`.
+//!
+//! # Example
+//!
+//! A hand-written point-mass pendulum (angle `θ` from the horizontal `x` axis, gravity along
+//! `−y`), simulated with the adaptive Dormand–Prince integrator:
+//!
+//! ```
+//! use cogdyn_runtime::integrate::{Dopri5Options, State, dopri5};
+//! use cogdyn_runtime::{DynamicsError, Mechanism, solve_spd};
+//! use nalgebra::{Matrix1, SMatrix, SVector, Vector1};
+//!
+//! /// Point mass `m` on a massless rod of length `l`.
+//! struct Pendulum { m: f64, l: f64, g: f64 }
+//!
+//! impl Mechanism<f64, 1> for Pendulum {
+//!     const JOINT_NAMES: [&'static str; 1] = ["theta"];
+//!     fn mass_matrix(&self, _q: &SVector<f64, 1>) -> SMatrix<f64, 1, 1> {
+//!         Matrix1::new(self.m * self.l * self.l)                  // H = m l²
+//!     }
+//!     fn bias(&self, q: &SVector<f64, 1>, _qd: &SVector<f64, 1>) -> SVector<f64, 1> {
+//!         self.gravity_torques(q)                                 // no velocity terms
+//!     }
+//!     fn gravity_torques(&self, q: &SVector<f64, 1>) -> SVector<f64, 1> {
+//!         Vector1::new(self.m * self.g * self.l * q[0].cos())     // ∂V/∂θ
+//!     }
+//!     fn inverse_dynamics(
+//!         &self, q: &SVector<f64, 1>, qd: &SVector<f64, 1>, qdd: &SVector<f64, 1>,
+//!     ) -> SVector<f64, 1> {
+//!         self.mass_matrix(q) * qdd + self.bias(q, qd)
+//!     }
+//!     fn forward_dynamics(
+//!         &self, q: &SVector<f64, 1>, qd: &SVector<f64, 1>, tau: &SVector<f64, 1>,
+//!     ) -> Result<SVector<f64, 1>, DynamicsError> {
+//!         solve_spd(&self.mass_matrix(q), &(tau - self.bias(q, qd)))
+//!     }
+//!     fn kinetic_energy(&self, q: &SVector<f64, 1>, qd: &SVector<f64, 1>) -> f64 {
+//!         0.5 * qd.dot(&(self.mass_matrix(q) * qd))
+//!     }
+//!     fn potential_energy(&self, q: &SVector<f64, 1>) -> f64 {
+//!         self.m * self.g * self.l * q[0].sin()                   // V = m g l sin θ
+//!     }
+//! }
+//!
+//! let pendulum = Pendulum { m: 1.0, l: 0.5, g: 9.81 };
+//! let start = State::new(0.0, Vector1::new(0.0), Vector1::new(0.0));
+//! let free = |_t: f64, _q: &SVector<f64, 1>, _qd: &SVector<f64, 1>| SVector::zeros();
+//! let options = Dopri5Options { rtol: 1e-10, atol: 1e-10, ..Dopri5Options::default() };
+//! let (end, stats) = dopri5(&pendulum, free, start, 2.0, &options)?;
+//! assert_eq!(end.t, 2.0);
+//! // Released from the horizontal, it swings down and back: energy is conserved.
+//! let drift = pendulum.energy(&end.q, &end.qd) - pendulum.energy(&start.q, &start.qd);
+//! assert!(drift.abs() < 1e-8, "drift {drift}");
+//! assert!(stats.accepted > 0);
+//! # Ok::<(), DynamicsError>(())
+//! ```
+#![no_std]
+#![warn(missing_docs)]
+
+#[cfg(any(test, feature = "std"))]
+extern crate std;
+
+mod error;
+pub mod forces;
+pub mod integrate;
+mod mechanism;
+mod solve;
+
+#[cfg(test)]
+mod test_models;
+
+pub use error::DynamicsError;
+pub use mechanism::{Mechanism, check_finite};
+pub use solve::solve_spd;
+
+use nalgebra::RealField;
+
+/// Scalar of the generated code: `f32`, `f64`, and any nalgebra [`RealField`] that is
+/// [`Copy`] (for example forward-mode dual numbers).
+///
+/// Implemented for every `RealField + Copy` type; there is nothing to implement by hand.
+pub trait Real: RealField + Copy {
+    /// The literal `x` in this scalar type (`nalgebra::convert`; rounds for `f32`).
+    ///
+    /// Generated code writes every numeric constant as `T::lit(…)`.
+    fn lit(x: f64) -> Self;
+}
+
+impl<T: RealField + Copy> Real for T {
+    #[inline(always)]
+    fn lit(x: f64) -> Self {
+        nalgebra::convert(x)
+    }
+}

@@ -1,0 +1,148 @@
+//! Stack-only linear algebra for forward dynamics.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::{DynamicsError, Real};
+
+/// Solves `H x = rhs` for symmetric positive definite `H` by an in-place Cholesky (`L Lᵀ`) on
+/// the stack; no allocation, no panic.
+///
+/// Only the lower triangle of `h` is read (`H_ij` for `i ≥ j`); the upper triangle is assumed to
+/// mirror it. The factor is computed column by column,
+///
+/// ```text
+/// L_jj = √(H_jj − Σ_{k<j} L_jk²),      L_ij = (H_ij − Σ_{k<j} L_ik L_jk) / L_jj   (i > j),
+/// ```
+///
+/// then `L y = rhs` is solved forwards and `Lᵀ x = y` backwards. Cost `N³/6 + N²` multiply-adds.
+///
+/// # Errors
+/// [`DynamicsError::NotPositiveDefinite`] with the 0-based pivot `j` when the radicand
+/// `H_jj − Σ L_jk²` is `≤ 0`, NaN or infinite. A non-finite `rhs` is not checked; it yields a
+/// non-finite `x`.
+pub fn solve_spd<T: Real, const N: usize>(
+    h: &SMatrix<T, N, N>,
+    rhs: &SVector<T, N>,
+) -> Result<SVector<T, N>, DynamicsError> {
+    // The factor overwrites the lower triangle of a copy; the upper triangle is never touched.
+    let mut l = *h;
+    for j in 0..N {
+        let mut d = l[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        // `!(d > 0)` also catches NaN; an infinite pivot would make the factor meaningless.
+        if !(d > T::zero() && d.is_finite()) {
+            return Err(DynamicsError::NotPositiveDefinite { pivot: j });
+        }
+        let ljj = d.sqrt();
+        l[(j, j)] = ljj;
+        for i in (j + 1)..N {
+            let mut s = l[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / ljj;
+        }
+    }
+    let mut x = *rhs;
+    // Forward substitution L y = rhs.
+    for i in 0..N {
+        let mut s = x[i];
+        for k in 0..i {
+            s -= l[(i, k)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+    // Back substitution Lᵀ x = y.
+    for i in (0..N).rev() {
+        let mut s = x[i];
+        for k in (i + 1)..N {
+            s -= l[(k, i)] * x[k];
+        }
+        x[i] = s / l[(i, i)];
+    }
+    Ok(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Cholesky, SMatrix, SVector};
+
+    use super::solve_spd;
+    use crate::DynamicsError;
+    use crate::test_models::{Lcg, allocations_in};
+
+    /// Random SPD `A Aᵀ + N·1` against nalgebra's Cholesky.
+    fn against_nalgebra<const N: usize>(rng: &mut Lcg) {
+        for _ in 0..50 {
+            let a = SMatrix::<f64, N, N>::from_fn(|_, _| rng.next());
+            let h = a * a.transpose() + SMatrix::<f64, N, N>::identity() * N as f64;
+            let rhs = rng.vector::<N>(10.0);
+            let x = solve_spd(&h, &rhs).unwrap();
+            let reference = Cholesky::new(h).unwrap().solve(&rhs);
+            let scale = reference.abs().max().max(1.0);
+            assert!((x - reference).abs().max() < 1e-13 * scale, "N = {N}");
+            assert!((h * x - rhs).abs().max() < 1e-12 * rhs.abs().max().max(1.0));
+        }
+    }
+
+    #[test]
+    fn matches_nalgebra_cholesky_on_random_spd_matrices() {
+        let mut rng = Lcg(42);
+        against_nalgebra::<1>(&mut rng);
+        against_nalgebra::<2>(&mut rng);
+        against_nalgebra::<3>(&mut rng);
+        against_nalgebra::<6>(&mut rng);
+        against_nalgebra::<7>(&mut rng);
+        against_nalgebra::<12>(&mut rng);
+    }
+
+    #[test]
+    fn reads_only_the_lower_triangle() {
+        let h = SMatrix::<f64, 2, 2>::new(4.0, 1e9, 2.0, 3.0);
+        let sym = SMatrix::<f64, 2, 2>::new(4.0, 2.0, 2.0, 3.0);
+        let rhs = SVector::<f64, 2>::new(1.0, 2.0);
+        assert_eq!(solve_spd(&h, &rhs), solve_spd(&sym, &rhs));
+    }
+
+    #[test]
+    fn indefinite_and_degenerate_matrices_are_rejected_at_their_pivot() {
+        let rhs = SVector::<f64, 3>::new(1.0, 2.0, 3.0);
+        let cases: [(SMatrix<f64, 3, 3>, usize); 6] = [
+            // Eigenvalues 3, −1, 1: indefinite, fails when 1 − 2² < 0 at pivot 1.
+            (
+                nalgebra::Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0),
+                1,
+            ),
+            (SMatrix::from_diagonal(&SVector::from([1.0, 2.0, -3.0])), 2),
+            (SMatrix::zeros(), 0),
+            // Positive semi-definite (rank 1): exact zero pivot.
+            (SMatrix::from_element(1.0), 1),
+            (
+                SMatrix::from_diagonal(&SVector::from([f64::NAN, 1.0, 1.0])),
+                0,
+            ),
+            (
+                SMatrix::from_diagonal(&SVector::from([1.0, f64::INFINITY, 1.0])),
+                1,
+            ),
+        ];
+        for (h, pivot) in cases {
+            assert_eq!(
+                solve_spd(&h, &rhs),
+                Err(DynamicsError::NotPositiveDefinite { pivot }),
+                "{h}"
+            );
+        }
+    }
+
+    #[test]
+    fn works_in_f32_and_does_not_allocate() {
+        let h = SMatrix::<f32, 3, 3>::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0);
+        let rhs = SVector::<f32, 3>::new(1.0, -1.0, 2.0);
+        let (count, x) = allocations_in(|| solve_spd(&h, &rhs).unwrap());
+        assert_eq!(count, 0);
+        assert!((h * x - rhs).abs().max() < 1e-6);
+    }
+}

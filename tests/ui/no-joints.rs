@@ -1,0 +1,8 @@
+use cogdyn::cog_mechanism;
+
+cog_mechanism! {
+    pub struct Lonely;
+    link upper { mass: 1.0, inertia: 0.1, cog: [0.5, 0.0] }
+}
+
+fn main() {}
