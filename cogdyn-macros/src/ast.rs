@@ -5,11 +5,26 @@
 //! Item       := Attr* ( `param` Ident `=` Value `;`
 //!                     | `gravity` `:` Value `;`
 //!                     | `link` Ident Body
-//!                     | `joint` Ident `:` Ident Body )
+//!                     | `joint` Ident `:` Ident Body          a tree joint: one coordinate
+//!                     | `loop` Ident `:` Ident Body )        a loop-closing joint: constraints
 //! Body       := `{` ( Entry ( `,` Entry )* `,`? )? `}`
 //! Entry      := Ident ( `:` Value | Body | <nothing> )      value, block, or flag
 //! Value      := token trees up to the next top-level `,` (in a body) or `;` (after an item)
 //! ```
+//!
+//! What the values mean is `check`'s business; for reference, the fields are
+//!
+//! ```text
+//! link   { mass: S, inertia: S, cog: V, points { NAME: V, ... }? }
+//! joint  { parent: LINK | ground, child: LINK, at: V?, angle: S?, axis: V?, active?, follows: S? }
+//! loop   { parent: LINK | ground, child: LINK, at: V?, child_at: V?, angle: S?, axis: V? }
+//! S      := number | PARAM | PI | JOINT | S (+ - * /) S | -S | (S) | FUNC(S, ...)
+//! V      := [S, S]
+//! FUNC   := sin | cos | sqrt | atan2                       (atan2(y, x))
+//! ```
+//!
+//! A `JOINT` (the coordinate of a tree joint) is only allowed in `follows`. A joint kind is
+//! `revolute` or `prismatic`; `axis` belongs to `prismatic` only.
 //!
 //! Only the item structure is parsed strictly. Bodies are generic entry lists whose values stay
 //! tokens: `check` gives them meaning, so an unknown field or a bad value becomes one error among
@@ -24,7 +39,8 @@ use syn::buffer::Cursor;
 use syn::parse::{Parse, ParseStream};
 use syn::{Attribute, Ident, Token, Visibility, braced, token};
 
-/// The item keywords. Field names are plain identifiers, interpreted by `check`.
+/// The item keywords (and `loop`, a Rust keyword: `Token![loop]`). Field names are plain
+/// identifiers, interpreted by `check`.
 pub mod kw {
     syn::custom_keyword!(param);
     syn::custom_keyword!(gravity);
@@ -49,6 +65,8 @@ pub enum Item {
     Gravity(Gravity),
     Link(Link),
     Joint(Joint),
+    /// A loop-closing joint: the same syntax as a tree joint after its keyword.
+    Loop(Joint),
     /// A syntax error; the tokens up to the next item were skipped.
     Error(ItemError),
 }
@@ -90,7 +108,7 @@ pub struct Link {
     pub body: Body,
 }
 
-/// `joint NAME: KIND { ... }`
+/// `joint NAME: KIND { ... }`, or `loop NAME: KIND { ... }` ([`Item::Loop`]).
 #[derive(Debug)]
 pub struct Joint {
     pub attrs: Vec<Attribute>,
@@ -218,11 +236,24 @@ impl Parse for Item {
                 kind: input.parse()?,
                 body: input.parse()?,
             }))
+        } else if lookahead.peek(Token![loop]) {
+            input.parse::<Token![loop]>()?;
+            let name = input.parse()?;
+            input.parse::<Token![:]>()?;
+            Ok(Item::Loop(Joint {
+                attrs,
+                name,
+                kind: input.parse()?,
+                body: input.parse()?,
+            }))
         } else if input.peek(Ident) {
             let ident: Ident = input.parse()?;
             Err(syn::Error::new(
                 ident.span(),
-                format!("unknown item `{ident}`; expected one of: param, gravity, link, joint"),
+                format!(
+                    "unknown item `{ident}`; expected one of: {}",
+                    ITEM_KEYWORDS.join(", ")
+                ),
             ))
         } else {
             Err(lookahead.error())
@@ -326,12 +357,13 @@ fn ends_entry_value(cursor: Cursor) -> bool {
     is_punct(cursor, ',') || starts_entry(cursor)
 }
 
+/// The keywords that start an item.
+const ITEM_KEYWORDS: &[&str] = &["param", "gravity", "link", "joint", "loop"];
+
 /// Where a top-level item may start: an item keyword or an attribute (e.g. a doc comment).
 fn starts_item(cursor: Cursor) -> bool {
     if let Some((ident, _)) = cursor.ident() {
-        ["param", "gravity", "link", "joint"]
-            .iter()
-            .any(|kw| ident == kw)
+        ITEM_KEYWORDS.iter().any(|kw| ident == kw)
     } else {
         is_punct(cursor, '#')
     }
@@ -421,7 +453,9 @@ mod tests {
         for item in &def.items {
             match item {
                 Item::Error(err) => out.push(err.error.to_string()),
-                Item::Link(Link { body, .. }) | Item::Joint(Joint { body, .. }) => {
+                Item::Link(Link { body, .. })
+                | Item::Joint(Joint { body, .. })
+                | Item::Loop(Joint { body, .. }) => {
                     out.extend(body.errors.iter().map(ToString::to_string));
                 }
                 _ => {}
@@ -529,7 +563,7 @@ mod tests {
         assert_eq!(
             errors(&def),
             [
-                "unknown item `lnk`; expected one of: param, gravity, link, joint",
+                "unknown item `lnk`; expected one of: param, gravity, link, joint, loop",
                 "expected `;`",
                 "expected `:` after field name `mass`",
                 "expected a field name",
@@ -563,6 +597,39 @@ mod tests {
         let b = link(&def.items[2]);
         let keys: Vec<String> = b.body.entries.iter().map(|e| e.key.to_string()).collect();
         assert_eq!(keys, ["inertia", "cog"]);
+    }
+
+    #[test]
+    fn parses_loop_joints() {
+        let def = parse(quote! {
+            struct FourBar;
+            /// The cut.
+            loop C: revolute { parent: coupler, child: rocker, child_at: [0.2, 0.0] }
+            loop S prismatic { parent: ground }
+            joint B: revolute { parent: crank, child: coupler, follows: -D }
+        });
+        assert_eq!(errors(&def), ["expected `:`"]);
+        match &def.items[..] {
+            [Item::Loop(c), Item::Error(s), Item::Joint(b)] => {
+                assert_eq!(
+                    (c.name.to_string(), c.kind.to_string()),
+                    ("C".into(), "revolute".into())
+                );
+                assert_eq!(c.attrs.len(), 1);
+                let keys: Vec<String> = c.body.entries.iter().map(|e| e.key.to_string()).collect();
+                assert_eq!(keys, ["parent", "child", "child_at"]);
+                let head = (
+                    s.keyword.as_ref().map(Ident::to_string),
+                    s.name.as_ref().map(Ident::to_string),
+                );
+                assert_eq!(head, (Some("loop".into()), Some("S".into())));
+                assert_eq!(
+                    value(&b.body.entries[2]).tokens.to_string(),
+                    quote!(-D).to_string()
+                );
+            }
+            other => panic!("unexpected items: {other:?}"),
+        }
     }
 
     #[test]

@@ -1,15 +1,20 @@
 //! Validation: from the syntax tree to a [`Mechanism`], every problem reported at its token.
 //!
-//! Three passes:
-//! 1. declarations: the tables of parameters, links and joints (the first of a name wins) and
-//!    the parameter defaults, so items may come in any order;
+//! Four passes:
+//! 1. declarations: the tables of parameters, links, joints and loop-closing joints (the first of
+//!    a name wins; joints and loops share one namespace) and the parameter defaults, so items may
+//!    come in any order;
 //! 2. items in source order: fields, values and names, so errors come out roughly in the order
 //!    the user reads them;
-//! 3. the joint tree: one parent joint per link, no cycles, every link hanging from `ground`.
+//! 3. the joint tree: one parent joint per link, no cycles, every link hanging from `ground`;
+//!    then every loop must span at least two tree joints;
+//! 4. mobility: the closure mode, the degrees of freedom and the independent coordinates
+//!    (see [`check_mobility`]).
 //!
 //! Each check is careful not to cascade: a value that already failed is not checked again, a
-//! joint with an unresolved parent ends the walk up the tree silently, and a link whose would-be
-//! parent joint has an error is not also reported as "not connected".
+//! joint with an unresolved parent ends the walk up the tree silently, a link whose would-be
+//! parent joint has an error is not also reported as "not connected", and the mobility count is
+//! skipped when a malformed or duplicate joint makes the counts unreliable.
 
 use std::collections::HashMap;
 
@@ -19,7 +24,7 @@ use syn::{BinOp, Expr, Ident, Lit, UnOp};
 
 use crate::ast::{self, EntryValue, Item};
 use crate::ctxt::Ctxt;
-use crate::model::{self, JointKind, Mechanism, Scalar, Vec2};
+use crate::model::{self, Closure, Func, JointKind, Mechanism, Scalar, Vec2};
 
 /// The fixed base: a valid parent, never a child, never a link name.
 const GROUND: &str = "ground";
@@ -40,6 +45,16 @@ const AT: &str = "at";
 const ANGLE: &str = "angle";
 const AXIS: &str = "axis";
 const ACTIVE: &str = "active";
+const FOLLOWS: &str = "follows";
+const CHILD_AT: &str = "child_at";
+
+/// The functions of values: name, model function, parameter list (for messages).
+const FUNCS: &[(&str, Func, &[&str])] = &[
+    ("sin", Func::Sin, &["x"]),
+    ("cos", Func::Cos, &["x"]),
+    ("sqrt", Func::Sqrt, &["x"]),
+    ("atan2", Func::Atan2, &["y", "x"]),
+];
 
 /// What a field's entry must look like.
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -56,6 +71,9 @@ struct FieldSpec {
     name: &'static str,
     shape: Shape,
     required: bool,
+    /// Listed among the expected fields of an unknown-field error. An unlisted field is
+    /// recognised only to be rejected with a specific message (`active` on a loop).
+    listed: bool,
 }
 
 const fn field(name: &'static str, shape: Shape, required: bool) -> FieldSpec {
@@ -63,6 +81,16 @@ const fn field(name: &'static str, shape: Shape, required: bool) -> FieldSpec {
         name,
         shape,
         required,
+        listed: true,
+    }
+}
+
+const fn unlisted(name: &'static str, shape: Shape) -> FieldSpec {
+    FieldSpec {
+        name,
+        shape,
+        required: false,
+        listed: false,
     }
 }
 
@@ -80,6 +108,20 @@ const JOINT_FIELDS: &[FieldSpec] = &[
     field(ANGLE, Shape::Value, false),
     field(AXIS, Shape::Value, false),
     field(ACTIVE, Shape::Flag, false),
+    field(FOLLOWS, Shape::Value, false),
+];
+
+/// A loop-closing joint: a tree joint's geometry plus the point on the child. It is never a
+/// coordinate, so `active` and `follows` are recognised only to explain why they do not apply.
+const LOOP_FIELDS: &[FieldSpec] = &[
+    field(PARENT, Shape::Value, true),
+    field(CHILD, Shape::Value, true),
+    field(AT, Shape::Value, false),
+    field(CHILD_AT, Shape::Value, false),
+    field(ANGLE, Shape::Value, false),
+    field(AXIS, Shape::Value, false),
+    unlisted(ACTIVE, Shape::Flag),
+    unlisted(FOLLOWS, Shape::Value),
 ];
 
 /// Checks a parsed definition; on failure the error holds every problem found.
@@ -111,6 +153,7 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
     let mut gravity = None;
     let mut links: Vec<Option<model::Link>> = vec![None; decls.links.len()];
     let mut joints: Vec<Option<JointOut>> = (0..decls.joints.len()).map(|_| None).collect();
+    let mut loops: Vec<Option<LoopOut>> = (0..decls.loops.len()).map(|_| None).collect();
     // Links that must not be reported as "not connected": their parent joint has an error.
     let mut excused = vec![false; decls.links.len()];
     let mut any_joint = false;
@@ -178,15 +221,9 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
                 doc_strings(cx, &j.attrs, "a joint");
                 let index = decls.joint(j);
                 if index.is_none() {
-                    cx.error_spanned_by(
-                        &j.name,
-                        format!(
-                            "duplicate joint `{}`: `joint {0}` is already declared above",
-                            j.name
-                        ),
-                    );
+                    decls.report_duplicate(cx, j, "joint");
                 }
-                let checked = check_joint(&values, &decls, j, &mut excused);
+                let checked = check_joint(&values, &decls, j, index, &mut excused);
                 match index {
                     Some(i) => joints[i] = Some(checked),
                     // Its child would otherwise look unconnected.
@@ -195,6 +232,17 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
                             excused[child] = true;
                         }
                     }
+                }
+            }
+            Item::Loop(l) => {
+                doc_strings(cx, &l.attrs, "a loop joint");
+                let index = decls.loop_joint(l);
+                if index.is_none() {
+                    decls.report_duplicate(cx, l, "loop");
+                }
+                let checked = check_loop(&values, &decls, l, &mut excused);
+                if let Some(i) = index {
+                    loops[i] = Some(checked);
                 }
             }
         }
@@ -209,12 +257,18 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
         );
     }
 
-    // Pass 3: the tree.
-    let tree = check_tree(cx, &decls, &joints, &excused, any_joint);
+    // Pass 3: the tree, then the loops across it.
+    let tree = check_tree(cx, &decls, &joints, &loops, &excused, any_joint);
+    if let Some((_, parent_joint)) = &tree {
+        check_loop_spans(cx, &joints, &loops, parent_joint);
+    }
+    // Pass 4: mobility. It needs only the declarations, so it runs even after other errors.
+    let mobility = check_mobility(cx, &decls);
     if cx.error_count() > 0 {
         return None;
     }
     let (topo, parent_joint) = tree?;
+    let (closure, dof, independent) = mobility?;
     let attrs = &def.attrs;
     Some(Mechanism {
         attrs: quote!(#(#attrs)*),
@@ -229,6 +283,13 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
             .collect::<Option<_>>()?,
         topo,
         parent_joint,
+        loops: loops
+            .into_iter()
+            .map(|l| l.and_then(|l| l.model))
+            .collect::<Option<_>>()?,
+        closure,
+        dof,
+        independent,
     })
 }
 
@@ -240,6 +301,15 @@ struct Decls<'a> {
     link_index: HashMap<String, usize>,
     joints: Vec<&'a ast::Joint>,
     joint_index: HashMap<String, usize>,
+    /// For each joint, whether it has a `follows` field (as written; the formula may be broken).
+    /// Decides which coordinates a `follows` formula may use, whatever the order of the joints.
+    follows: Vec<bool>,
+    /// Loop-closing joints. They share the joint namespace: a name is in at most one index.
+    loops: Vec<&'a ast::Joint>,
+    loop_index: HashMap<String, usize>,
+    /// A joint or loop name declared twice (reported in pass 2): the counts of pass 4 would be
+    /// off by the duplicate.
+    duplicate_joint: bool,
     recovered: Recovered,
 }
 
@@ -247,28 +317,41 @@ struct Decls<'a> {
 /// and checks that need every joint are not reported, as they would only repeat the error.
 #[derive(Default)]
 struct Recovered {
-    /// Names of malformed items that may be links or parameters.
+    /// Names of malformed items that may be links, parameters or joints.
     names: Vec<String>,
     /// A malformed item of unknown name: any name may be declared.
     unnamed: bool,
     /// A malformed item may be a joint: any link may have a parent, there may be joints.
     joint: bool,
+    /// A malformed item may be a loop-closing joint: the loops are not all known.
+    loops: bool,
 }
 
 impl Recovered {
     fn note(&mut self, err: &ast::ItemError) {
         let keyword = err.keyword.as_ref().map(Ident::to_string);
-        match (keyword.as_deref(), &err.name) {
+        let name = err.name.as_ref().map(Ident::to_string);
+        match (keyword.as_deref(), name) {
             (Some("gravity"), _) => {}
-            (Some("joint"), _) => self.joint = true,
-            (Some("param" | "link"), Some(name)) => self.names.push(name.to_string()),
-            (Some(_), Some(name)) => {
-                self.names.push(name.to_string());
+            (Some("param" | "link"), Some(name)) => self.names.push(name),
+            // A joint name may be used in a `follows` formula.
+            (Some("joint"), name) => {
+                self.names.extend(name);
                 self.joint = true;
+            }
+            (Some("loop"), name) => {
+                self.names.extend(name);
+                self.loops = true;
+            }
+            (Some(_), Some(name)) => {
+                self.names.push(name);
+                self.joint = true;
+                self.loops = true;
             }
             _ => {
                 self.unnamed = true;
                 self.joint = true;
+                self.loops = true;
             }
         }
     }
@@ -287,6 +370,10 @@ impl<'a> Decls<'a> {
             link_index: HashMap::new(),
             joints: Vec::new(),
             joint_index: HashMap::new(),
+            follows: Vec::new(),
+            loops: Vec::new(),
+            loop_index: HashMap::new(),
+            duplicate_joint: false,
             recovered: Recovered::default(),
         };
         for item in &def.items {
@@ -297,7 +384,16 @@ impl<'a> Decls<'a> {
                 Item::Link(l) if l.name != GROUND => {
                     register(&mut decls.links, &mut decls.link_index, &l.name, l);
                 }
-                Item::Joint(j) => register(&mut decls.joints, &mut decls.joint_index, &j.name, j),
+                Item::Joint(j) | Item::Loop(j) => {
+                    if decls.joint_decl(&j.name).is_some() {
+                        decls.duplicate_joint = true;
+                    } else if matches!(item, Item::Joint(_)) {
+                        register(&mut decls.joints, &mut decls.joint_index, &j.name, j);
+                        decls.follows.push(has_field(&j.body, FOLLOWS));
+                    } else {
+                        register(&mut decls.loops, &mut decls.loop_index, &j.name, j);
+                    }
+                }
                 Item::Error(err) => decls.recovered.note(err),
                 _ => {}
             }
@@ -321,10 +417,49 @@ impl<'a> Decls<'a> {
         std::ptr::eq(self.joints[i], j).then_some(i)
     }
 
+    fn loop_joint(&self, l: &ast::Joint) -> Option<usize> {
+        let i = *self.loop_index.get(&l.name.to_string())?;
+        std::ptr::eq(self.loops[i], l).then_some(i)
+    }
+
+    /// The keyword of the registered joint or loop of this name.
+    fn joint_decl(&self, name: &Ident) -> Option<&'static str> {
+        let name = name.to_string();
+        if self.joint_index.contains_key(&name) {
+            Some("joint")
+        } else if self.loop_index.contains_key(&name) {
+            Some("loop")
+        } else {
+            None
+        }
+    }
+
+    /// Reports a joint or loop (`keyword`) whose name is already taken.
+    fn report_duplicate(&self, cx: &Ctxt, j: &ast::Joint, keyword: &str) {
+        let first = self.joint_decl(&j.name).unwrap_or(keyword);
+        let shared = if first == keyword {
+            ""
+        } else {
+            " (joints and loop joints share one namespace)"
+        };
+        cx.error_spanned_by(
+            &j.name,
+            format!(
+                "duplicate {keyword} `{}`: `{first} {0}` is already declared above{shared}",
+                j.name
+            ),
+        );
+    }
+
     /// Link names in declaration order.
     fn link_names(&self) -> impl Iterator<Item = String> + '_ {
         self.links.iter().map(|l| l.name.to_string())
     }
+}
+
+/// Whether a body has an entry `key`, whatever its shape.
+fn has_field(body: &ast::Body, key: &str) -> bool {
+    body.entries.iter().any(|e| e.key == key)
 }
 
 fn register<'a, T>(
@@ -388,10 +523,13 @@ impl ParamTable {
 
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Scope {
-    /// A parameter default: numbers, `PI` and arithmetic only.
+    /// A parameter default: numbers, `PI`, arithmetic and functions only.
     Const,
     /// Any other value: parameters too.
     Runtime,
+    /// The `follows` formula of a joint (its index; `None` for a duplicate): joint coordinates
+    /// too, of the joints without `follows` other than this one.
+    Follows(Option<usize>),
 }
 
 /// Interprets value tokens as [`Scalar`]s and vectors, against the declared parameters.
@@ -403,8 +541,8 @@ struct Values<'a> {
     table: &'a ParamTable,
 }
 
-const VALUE_HELP: &str =
-    "a value is made of numbers, parameters, `PI`, `+`, `-`, `*`, `/` and parentheses";
+const VALUE_HELP: &str = "a value is made of numbers, parameters, `PI`, `+`, `-`, `*`, `/`, \
+                          parentheses and the functions sin, cos, sqrt, atan2";
 
 impl Values<'_> {
     fn with_scope(self, scope: Scope) -> Self {
@@ -552,11 +690,17 @@ impl Values<'_> {
                 );
                 None
             }
-            Expr::Call(_) | Expr::MethodCall(_) | Expr::Macro(_) => {
+            Expr::Call(call) => self.call(call),
+            Expr::MethodCall(_) => {
                 self.cx.error_spanned_by(
                     expr,
-                    format!("function calls are not supported; {VALUE_HELP}"),
+                    format!("method calls are not supported; {VALUE_HELP}"),
                 );
+                None
+            }
+            Expr::Macro(_) => {
+                self.cx
+                    .error_spanned_by(expr, format!("macros are not supported; {VALUE_HELP}"));
                 None
             }
             _ => {
@@ -610,13 +754,34 @@ impl Values<'_> {
         if ident == PI {
             return Some(Scalar::Lit(std::f64::consts::PI));
         }
-        let index = self.decls.param_index.get(&ident.to_string()).copied();
-        if index.is_none() && self.decls.recovered.may_declare(ident) {
+        let name = ident.to_string();
+        let param = self.decls.param_index.get(&name).copied();
+        let joint = self.decls.joint_index.get(&name).copied();
+        let is_loop = self.decls.loop_index.contains_key(&name);
+        if param.is_none() && joint.is_none() && !is_loop && self.decls.recovered.may_declare(ident)
+        {
             return None;
         }
-        match (self.scope, index) {
-            (Scope::Runtime, Some(i)) => Some(Scalar::Param(i)),
-            (Scope::Runtime, None) => {
+        if let Scope::Follows(owner) = self.scope {
+            return self.follows_name(ident, param, joint, owner);
+        }
+        if param.is_none() && (joint.is_some() || is_loop) {
+            // Why: a coordinate anywhere else (a link's COG, a joint's `at`) would make the
+            // geometry depend on the motion in ways the tree kinematics does not model.
+            let msg = if is_loop {
+                format!("`{ident}` is a loop-closing joint, which has no coordinate")
+            } else {
+                format!(
+                    "joint coordinates are only allowed in `follows`; `{ident}` is a joint, \
+                     not a parameter"
+                )
+            };
+            self.cx.error_spanned_by(ident, msg);
+            return None;
+        }
+        match (self.scope, param) {
+            (Scope::Runtime | Scope::Follows(_), Some(i)) => Some(Scalar::Param(i)),
+            (Scope::Runtime | Scope::Follows(_), None) => {
                 let mut declared: Vec<(&String, &usize)> = self.decls.param_index.iter().collect();
                 declared.sort_by_key(|&(_, i)| *i);
                 let msg = if declared.is_empty() {
@@ -647,7 +812,7 @@ impl Values<'_> {
                     ident,
                     format!(
                         "unknown name `{ident}`; a parameter default is made of numbers, `PI`, \
-                         `+`, `-`, `*`, `/` and parentheses"
+                         `+`, `-`, `*`, `/`, parentheses and the functions sin, cos, sqrt, atan2"
                     ),
                 );
                 None
@@ -655,11 +820,141 @@ impl Values<'_> {
         }
     }
 
+    /// A name in a `follows` formula: a parameter or the coordinate of an independent joint.
+    fn follows_name(
+        &self,
+        ident: &Ident,
+        param: Option<usize>,
+        joint: Option<usize>,
+        owner: Option<usize>,
+    ) -> Option<Scalar> {
+        let cx = self.cx;
+        match (param, joint) {
+            (Some(_), Some(_)) => {
+                cx.error_spanned_by(
+                    ident,
+                    format!(
+                        "`{ident}` is both a parameter and a joint; rename one of them to use it \
+                         in `follows`"
+                    ),
+                );
+                None
+            }
+            (Some(i), None) => Some(Scalar::Param(i)),
+            (None, Some(j)) if Some(j) == owner => {
+                cx.error_spanned_by(
+                    ident,
+                    format!(
+                        "a `follows` formula cannot use its own joint's coordinate `{ident}`; \
+                         write it in terms of independent joints"
+                    ),
+                );
+                None
+            }
+            // Why: one level only, so every dependent coordinate is a closed-form function of
+            // the independent ones and no ordering of the formulas is needed.
+            (None, Some(j)) if self.decls.follows[j] => {
+                cx.error_spanned_by(
+                    ident,
+                    format!(
+                        "joint `{ident}` is itself given by `follows`; a formula may only use \
+                         independent coordinates (joints without `follows`)"
+                    ),
+                );
+                None
+            }
+            (None, Some(j)) => Some(Scalar::Coord(j)),
+            (None, None) => {
+                if self.decls.loop_index.contains_key(&ident.to_string()) {
+                    cx.error_spanned_by(
+                        ident,
+                        format!(
+                            "`{ident}` is a loop-closing joint, which has no coordinate; a \
+                             `follows` formula uses tree joints"
+                        ),
+                    );
+                    return None;
+                }
+                // The names a formula may use: independent joints, then parameters.
+                let mut names: Vec<String> = (self.decls.joints.iter())
+                    .zip(&self.decls.follows)
+                    .filter(|(_, follows)| !**follows)
+                    .map(|(j, _)| j.name.to_string())
+                    .collect();
+                let mut params: Vec<(&String, &usize)> = self.decls.param_index.iter().collect();
+                params.sort_by_key(|&(_, i)| *i);
+                names.extend(params.into_iter().map(|(n, _)| n.clone()));
+                let msg = match closest(&ident.to_string(), names.iter().cloned()) {
+                    Some(guess) => format!("unknown name `{ident}`; did you mean `{guess}`?"),
+                    None if names.is_empty() => format!(
+                        "unknown name `{ident}`; there are no independent joints or parameters"
+                    ),
+                    None => format!(
+                        "unknown name `{ident}`; a `follows` formula may use: {}",
+                        names.join(", ")
+                    ),
+                };
+                cx.error_spanned_by(ident, msg);
+                None
+            }
+        }
+    }
+
+    /// `sin(x)`, `cos(x)`, `sqrt(x)` or `atan2(y, x)`.
+    fn call(&self, call: &syn::ExprCall) -> Option<Scalar> {
+        let cx = self.cx;
+        let known = FUNCS.iter().map(|(name, ..)| (*name).to_owned());
+        let func = match ungroup(&call.func) {
+            Expr::Path(path) if path.qself.is_none() => path,
+            other => {
+                cx.error_spanned_by(other, format!("unsupported function; {VALUE_HELP}"));
+                return None;
+            }
+        };
+        let Some(ident) = func.path.get_ident() else {
+            let last = func.path.segments.last().map(|s| s.ident.to_string());
+            let msg = match last {
+                Some(name) if FUNCS.iter().any(|(f, ..)| *f == name) => {
+                    format!("write `{name}` without a path")
+                }
+                _ => format!("paths are not supported; {VALUE_HELP}"),
+            };
+            cx.error_spanned_by(func, msg);
+            return None;
+        };
+        let name = ident.to_string();
+        let Some(&(_, f, params)) = FUNCS.iter().find(|(n, ..)| *n == name) else {
+            let msg = match closest(&name, known) {
+                Some(guess) => format!("unknown function `{name}`; did you mean `{guess}`?"),
+                None => {
+                    format!("unknown function `{name}`; the functions are sin, cos, sqrt and atan2")
+                }
+            };
+            cx.error_spanned_by(ident, msg);
+            return None;
+        };
+        let (n, arity) = (call.args.len(), params.len());
+        if n != arity {
+            let plural = if arity == 1 { "" } else { "s" };
+            cx.error_spanned_by(
+                call,
+                format!(
+                    "`{name}` takes {arity} argument{plural}, `{name}({})`, found {n}",
+                    params.join(", ")
+                ),
+            );
+            return None;
+        }
+        let args: Vec<Option<Scalar>> = call.args.iter().map(|a| self.scalar_expr(a)).collect();
+        Some(Scalar::Call(f, args.into_iter().collect::<Option<_>>()?))
+    }
+
     /// Evaluates with the parameter defaults; `None` if it uses a parameter whose default is
     /// itself in error (that error is reported already).
+    /// Coordinates have no default value: a formula using them is not evaluated.
     fn eval(&self, scalar: &Scalar) -> Option<f64> {
         let uses_broken = uses_param(scalar, &|i| !self.table.ok[i]);
-        (!uses_broken).then(|| scalar.eval_default(&self.table.params))
+        (!uses_broken && !uses_coord(scalar)).then(|| scalar.eval_default(&self.table.params))
     }
 
     /// " with the parameter defaults" if the value uses a parameter.
@@ -672,15 +967,24 @@ impl Values<'_> {
     }
 }
 
-fn uses_param(scalar: &Scalar, pred: &dyn Fn(usize) -> bool) -> bool {
+/// Whether some leaf (literal, parameter, coordinate) of `scalar` satisfies `pred`.
+fn any_leaf(scalar: &Scalar, pred: &dyn Fn(&Scalar) -> bool) -> bool {
     match scalar {
-        Scalar::Lit(_) => false,
-        Scalar::Param(i) => pred(*i),
-        Scalar::Neg(a) => uses_param(a, pred),
+        Scalar::Lit(_) | Scalar::Param(_) | Scalar::Coord(_) => pred(scalar),
+        Scalar::Neg(a) => any_leaf(a, pred),
         Scalar::Add(a, b) | Scalar::Sub(a, b) | Scalar::Mul(a, b) | Scalar::Div(a, b) => {
-            uses_param(a, pred) || uses_param(b, pred)
+            any_leaf(a, pred) || any_leaf(b, pred)
         }
+        Scalar::Call(_, args) => args.iter().any(|a| any_leaf(a, pred)),
     }
+}
+
+fn uses_param(scalar: &Scalar, pred: &dyn Fn(usize) -> bool) -> bool {
+    any_leaf(scalar, &|leaf| matches!(leaf, Scalar::Param(i) if pred(*i)))
+}
+
+fn uses_coord(scalar: &Scalar) -> bool {
+    any_leaf(scalar, &|leaf| matches!(leaf, Scalar::Coord(_)))
 }
 
 fn ungroup(expr: &Expr) -> &Expr {
@@ -803,7 +1107,7 @@ fn fields<'a>(
     for entry in &body.entries {
         let key = &entry.key;
         let Some(i) = specs.iter().position(|s| key == s.name) else {
-            let expected: Vec<&str> = specs.iter().map(|s| s.name).collect();
+            let expected: Vec<&str> = specs.iter().filter(|s| s.listed).map(|s| s.name).collect();
             cx.error_spanned_by(
                 key,
                 format!(
@@ -942,6 +1246,15 @@ enum End {
     Link(usize),
 }
 
+impl End {
+    fn link(self) -> Option<usize> {
+        match self {
+            End::Ground => None,
+            End::Link(i) => Some(i),
+        }
+    }
+}
+
 /// What the tree check needs from a joint, plus its model if it is complete.
 struct JointOut {
     name: Ident,
@@ -952,26 +1265,50 @@ struct JointOut {
     model: Option<model::Joint>,
 }
 
-fn check_joint(
+/// What the loop checks need from a loop-closing joint, plus its model if it is complete.
+struct LoopOut {
+    name: Ident,
+    parent: Option<End>,
+    child: Option<usize>,
+    model: Option<model::LoopJoint>,
+}
+
+/// The fields that tree and loop joints share, checked.
+struct JointCommon<'a> {
+    fields: Fields<'a>,
+    kind: Option<JointKind>,
+    parent: Option<End>,
+    child: Option<(usize, Ident)>,
+    at: Option<Vec2>,
+    angle: Option<Scalar>,
+}
+
+/// Kind, `parent`, `child`, `at`, `angle` and `axis` of a joint (`keyword` `joint`) or a loop
+/// joint (`loop`).
+fn check_joint_common<'a>(
     values: &Values,
     decls: &Decls,
-    joint: &ast::Joint,
+    joint: &'a ast::Joint,
+    keyword: &str,
     excused: &mut [bool],
-) -> JointOut {
+) -> JointCommon<'a> {
     let cx = values.cx;
+    let is_loop = keyword == "loop";
     let kind_name = joint.kind.to_string();
     let prismatic = match kind_name.as_str() {
         REVOLUTE => Some(false),
         PRISMATIC => Some(true),
         _ => {
+            let what = if is_loop { "loop joint" } else { "joint" };
             cx.error_spanned_by(
                 &joint.kind,
-                format!("unknown joint kind `{kind_name}`; expected `revolute` or `prismatic`"),
+                format!("unknown {what} kind `{kind_name}`; expected `revolute` or `prismatic`"),
             );
             None
         }
     };
-    let f = fields(cx, "joint", &joint.name, &joint.body, JOINT_FIELDS);
+    let specs = if is_loop { LOOP_FIELDS } else { JOINT_FIELDS };
+    let f = fields(cx, keyword, &joint.name, &joint.body, specs);
     if prismatic == Some(false)
         && let Some(entry) = f.entry(AXIS)
     {
@@ -984,17 +1321,19 @@ fn check_joint(
     let parent = f
         .value(PARENT)
         .and_then(|(v, colon)| link_name(cx, v, colon, PARENT))
-        .and_then(|ident| resolve_link(cx, decls, &ident, false, excused));
-    let child_ident = f
+        .and_then(|ident| resolve_link(cx, decls, &ident, Role::Parent, excused));
+    let child_role = if is_loop {
+        Role::LoopChild
+    } else {
+        Role::Child
+    };
+    let child = f
         .value(CHILD)
-        .and_then(|(v, colon)| link_name(cx, v, colon, CHILD));
-    let child = child_ident.and_then(|ident| {
-        let end = resolve_link(cx, decls, &ident, true, excused)?;
-        match end {
-            End::Link(i) => Some((i, ident)),
-            End::Ground => None,
-        }
-    });
+        .and_then(|(v, colon)| link_name(cx, v, colon, CHILD))
+        .and_then(|ident| {
+            let end = resolve_link(cx, decls, &ident, child_role, excused)?;
+            Some((end.link()?, ident))
+        });
     let at = f.value_or(AT, zero2, |v, colon| values.vector(v, colon, "`at`"));
     let angle = f.value_or(
         ANGLE,
@@ -1012,26 +1351,122 @@ fn check_joint(
             .map(|axis| JointKind::Prismatic { axis }),
         None => None,
     };
+    JointCommon {
+        fields: f,
+        kind,
+        parent,
+        child,
+        at,
+        angle,
+    }
+}
 
-    let model = match (kind, parent, &child, at, angle) {
-        (Some(kind), Some(parent), Some((child, _)), Some(at), Some(angle)) => Some(model::Joint {
-            name: joint.name.to_string(),
-            kind,
-            parent: match parent {
-                End::Ground => None,
-                End::Link(i) => Some(i),
-            },
-            child: *child,
-            at,
-            angle,
-            active: f.entry(ACTIVE).is_some(),
-        }),
+/// A tree joint; `index` is its joint index, `None` for a duplicate.
+fn check_joint(
+    values: &Values,
+    decls: &Decls,
+    joint: &ast::Joint,
+    index: Option<usize>,
+    excused: &mut [bool],
+) -> JointOut {
+    let cx = values.cx;
+    let c = check_joint_common(values, decls, joint, "joint", excused);
+    let f = &c.fields;
+    let active = f.entry(ACTIVE);
+    // Why: a joint with `follows` is not a coordinate of the dynamics, so it has no torque of
+    // its own to drive; the actuator belongs on a joint its formula uses.
+    if let (Some(active), Some(_)) = (active, f.entry(FOLLOWS)) {
+        cx.error_spanned_by(
+            &active.key,
+            "a joint with `follows` is passive and cannot be `active`; actuate a joint that \
+             its formula uses instead",
+        );
+    }
+    let formulas = values.with_scope(Scope::Follows(index));
+    let follows = f.value_or(
+        FOLLOWS,
+        || None,
+        |v, colon| formulas.scalar(v, colon, "`follows`").map(Some),
+    );
+
+    let model = match (c.kind, c.parent, &c.child, c.at, c.angle, follows) {
+        (Some(kind), Some(parent), Some((child, _)), Some(at), Some(angle), Some(follows)) => {
+            Some(model::Joint {
+                name: joint.name.to_string(),
+                kind,
+                parent: parent.link(),
+                child: *child,
+                at,
+                angle,
+                active: active.is_some(),
+                follows,
+            })
+        }
         _ => None,
     };
     JointOut {
         name: joint.name.clone(),
-        parent,
-        child,
+        parent: c.parent,
+        child: c.child,
+        model,
+    }
+}
+
+/// A loop-closing joint: the geometry of a tree joint plus `child_at`, and no coordinate.
+fn check_loop(values: &Values, decls: &Decls, joint: &ast::Joint, excused: &mut [bool]) -> LoopOut {
+    let cx = values.cx;
+    let c = check_joint_common(values, decls, joint, "loop", excused);
+    let f = &c.fields;
+    // Why: the loop joint's angle is not a coordinate (it is implied by the tree's), so there
+    // is no generalized force to actuate; a loop can always be cut at another joint.
+    if let Some(active) = f.entry(ACTIVE) {
+        cx.error_spanned_by(
+            &active.key,
+            "a loop-closing joint cannot be actuated; cut the loop at a passive joint instead",
+        );
+    }
+    if let Some(follows) = f.entry(FOLLOWS) {
+        cx.error_spanned_by(
+            &follows.key,
+            "a loop-closing joint has no coordinate to follow; give `follows` to the passive \
+             tree joints of the loop instead",
+        );
+    }
+    let child_at = f.value_or(CHILD_AT, zero2, |v, colon| {
+        values.vector(v, colon, "`child_at`")
+    });
+    if let (Some(End::Link(parent)), Some((child, ident))) = (c.parent, &c.child)
+        && parent == *child
+    {
+        cx.error_spanned_by(
+            ident,
+            format!(
+                "loop `{}` attaches link `{ident}` to itself; a loop-closing joint connects two \
+                 different links, or a link and `ground`",
+                joint.name
+            ),
+        );
+    }
+    let model = match (c.kind, c.parent, &c.child, c.at, child_at, c.angle) {
+        (Some(kind), Some(parent), Some((child, _)), Some(at), Some(child_at), Some(angle))
+            if parent != End::Link(*child) =>
+        {
+            Some(model::LoopJoint {
+                name: joint.name.to_string(),
+                kind,
+                parent: parent.link(),
+                child: *child,
+                at,
+                child_at,
+                angle,
+            })
+        }
+        _ => None,
+    };
+    LoopOut {
+        name: joint.name.clone(),
+        parent: c.parent,
+        child: c.child.map(|(child, _)| child),
         model,
     }
 }
@@ -1073,22 +1508,35 @@ fn link_name(cx: &Ctxt, value: &ast::Value, colon: Span, what: &str) -> Option<I
     }
 }
 
+/// Which end of which joint a link name is for.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Role {
+    Parent,
+    /// The child of a tree joint: this joint connects it.
+    Child,
+    /// The child of a loop-closing joint: it must be a link, but the loop does not connect it.
+    LoopChild,
+}
+
 fn resolve_link(
     cx: &Ctxt,
     decls: &Decls,
     ident: &Ident,
-    as_child: bool,
+    role: Role,
     excused: &mut [bool],
 ) -> Option<End> {
     if ident == GROUND {
-        if as_child {
-            cx.error_spanned_by(
-                ident,
-                "`ground` cannot be a child: it is the fixed base; name a link",
-            );
-            return None;
-        }
-        return Some(End::Ground);
+        let msg = match role {
+            Role::Parent => return Some(End::Ground),
+            Role::Child => "`ground` cannot be a child: it is the fixed base; name a link",
+            // A loop joint's ends are interchangeable (swap `at` and `child_at`).
+            Role::LoopChild => {
+                "`ground` cannot be the child of a loop joint; make it the `parent` (and swap \
+                 `at` and `child_at`)"
+            }
+        };
+        cx.error_spanned_by(ident, msg);
+        return None;
     }
     if let Some(&i) = decls.link_index.get(&ident.to_string()) {
         return Some(End::Link(i));
@@ -1100,14 +1548,14 @@ fn resolve_link(
     let msg = match closest(&name, decls.link_names()) {
         Some(guess) => {
             // That link is most likely the intended child: don't also call it unconnected.
-            if as_child {
+            if role == Role::Child {
                 excused[decls.link_index[&guess]] = true;
             }
             format!("unknown link `{name}`; did you mean `{guess}`?")
         }
         None => {
             let mut names: Vec<String> = decls.link_names().collect();
-            if !as_child {
+            if role == Role::Parent {
                 names.insert(0, GROUND.to_owned());
             }
             if names.is_empty() {
@@ -1158,6 +1606,7 @@ fn check_tree(
     cx: &Ctxt,
     decls: &Decls,
     joints: &[Option<JointOut>],
+    loops: &[Option<LoopOut>],
     excused: &[bool],
     any_joint: bool,
 ) -> Option<(Vec<usize>, Vec<usize>)> {
@@ -1184,8 +1633,8 @@ fn check_tree(
             broken[j] = true;
         }
         match parent_joint[*child] {
-            // Why only one: a second parent closes a kinematic loop, which needs a cut joint
-            // and loop-closure constraints that the model does not carry yet.
+            // Why only one: a second parent closes a kinematic loop, whose joint is not a
+            // coordinate but two constraints: that is what `loop` declares.
             Some(first) => {
                 let first = joints[first]
                     .as_ref()
@@ -1194,8 +1643,9 @@ fn check_tree(
                     child_ident,
                     format!(
                         "link `{child_ident}` already has parent joint `{first}`; a tree joint \
-                         must be the only parent of its child (loop-closing joints are not \
-                         supported yet)"
+                         must be the only parent of its child: to close a loop, declare `loop \
+                         {}` instead, with the point on the child as `child_at`",
+                        joint.name
                     ),
                 );
             }
@@ -1242,12 +1692,26 @@ fn check_tree(
     }
 
     if any_joint && !decls.recovered.joint {
+        // A link held only by loop joints: say why that is not enough.
+        let mut in_loop = vec![false; n];
+        for l in loops.iter().flatten() {
+            let ends = [l.parent.and_then(End::link), l.child];
+            for link in ends.into_iter().flatten() {
+                in_loop[link] = true;
+            }
+        }
         for (l, link) in decls.links.iter().enumerate() {
             if parent_joint[l].is_none() && !excused[l] {
+                let hint = if in_loop[l] {
+                    "; a `loop` constrains links already in the tree, so it also needs a tree \
+                     `joint`"
+                } else {
+                    ""
+                };
                 cx.error_spanned_by(
                     &link.name,
                     format!(
-                        "link `{}` is not connected: no joint has it as child",
+                        "link `{}` is not connected: no joint has it as child{hint}",
                         link.name
                     ),
                 );
@@ -1313,6 +1777,154 @@ fn report_cycle(
             names.join(" → ")
         ),
     );
+}
+
+/// Every loop must close a cycle of at least two tree joints.
+///
+/// Why: with one tree joint between its two links, a loop joint's two constraints either lock
+/// that joint or repeat it (the same pivot twice): either way `Φ_p` is singular, which the
+/// mobility count cannot see.
+fn check_loop_spans(
+    cx: &Ctxt,
+    joints: &[Option<JointOut>],
+    loops: &[Option<LoopOut>],
+    parent_joint: &[usize],
+) {
+    // The tree joints from a link down to the ground.
+    let path = |end: End| {
+        let mut path = Vec::new();
+        let mut link = end.link();
+        while let Some(l) = link {
+            let j = parent_joint[l];
+            path.push(j);
+            link = joints[j].as_ref().and_then(|j| j.parent?.link());
+        }
+        path
+    };
+    for l in loops.iter().flatten() {
+        let (Some(parent), Some(child)) = (l.parent, l.child) else {
+            continue;
+        };
+        let (a, b) = (path(parent), path(End::Link(child)));
+        let mut cycle: Vec<usize> = a.iter().filter(|j| !b.contains(j)).copied().collect();
+        cycle.extend(b.iter().filter(|j| !a.contains(j)));
+        if let [only] = cycle[..]
+            && let Some(joint) = &joints[only]
+        {
+            cx.error_spanned_by(
+                &l.name,
+                format!(
+                    "loop `{}` closes a cycle through the single tree joint `{}`: it would lock \
+                     or duplicate that joint; a loop joint connects links at least two tree \
+                     joints apart",
+                    l.name, joint.name
+                ),
+            );
+        }
+    }
+}
+
+/// Pass 4: closure mode, degrees of freedom and independent coordinates.
+///
+/// - no loops and no `follows`: [`Closure::Tree`], every joint is a coordinate;
+/// - some `follows`: [`Closure::Explicit`]; with loops, one `follows` per constrained direction
+///   (2 per loop joint); dof = joints − `follows`, the joints without `follows` independent;
+/// - loops without `follows`: [`Closure::Implicit`]; dof = joints − 2·loops (Grübler's planar
+///   count, assuming no redundant constraint); the first `dof` active joints are independent,
+///   so there must be at least `dof` of them.
+///
+/// Counts only the declarations, so it runs alongside other errors; `None` (with an error
+/// reported, here or before) when the counts are unreliable or the mechanism cannot move.
+fn check_mobility(cx: &Ctxt, decls: &Decls) -> Option<(Closure, usize, Vec<usize>)> {
+    let bodies = decls.joints.iter().chain(&decls.loops);
+    let unreliable = decls.recovered.joint
+        || decls.recovered.loops
+        || decls.duplicate_joint
+        || bodies.clone().any(|j| !j.body.errors.is_empty());
+    // No joints at all is reported already.
+    if unreliable || decls.joints.is_empty() {
+        return None;
+    }
+    let (n, loops) = (decls.joints.len(), decls.loops.len());
+    let follows = decls.follows.iter().filter(|f| **f).count();
+    let closure = if follows > 0 {
+        Closure::Explicit
+    } else if loops > 0 {
+        Closure::Implicit
+    } else {
+        Closure::Tree
+    };
+    let s = |k: usize| if k == 1 { "" } else { "s" };
+    if closure == Closure::Explicit && loops > 0 && follows != 2 * loops {
+        cx.error_spanned_by(
+            &decls.loops[0].name,
+            format!(
+                "explicit closure needs one `follows` per constrained direction: 2 per loop \
+                 joint, found {follows} for {loops} loop{}",
+                s(loops)
+            ),
+        );
+        return None;
+    }
+    let constraints = if closure == Closure::Implicit {
+        2 * loops
+    } else {
+        follows
+    };
+    let Some(dof) = n.checked_sub(constraints).filter(|&d| d > 0) else {
+        let dof = n as isize - constraints as isize;
+        let dof = if dof < 0 {
+            format!("−{}", -dof)
+        } else {
+            dof.to_string()
+        };
+        if let Some(last) = decls.loops.last() {
+            cx.error_spanned_by(
+                &last.name,
+                format!(
+                    "the loops leave the mechanism immobile: {n} joint coordinate{} − 2 × \
+                     {loops} loop constraints = {dof} degrees of freedom",
+                    s(n)
+                ),
+            );
+        } else if let Some(j) = decls.joints.last() {
+            // Explicit without loops: every joint follows a formula of no coordinate.
+            cx.error_spanned_by(
+                &j.name,
+                "every joint has `follows`, so the mechanism has no independent coordinate; \
+                 remove `follows` from at least one joint",
+            );
+        }
+        return None;
+    };
+    let independent: Vec<usize> = match closure {
+        Closure::Tree => (0..n).collect(),
+        Closure::Explicit => (0..n).filter(|&j| !decls.follows[j]).collect(),
+        Closure::Implicit => {
+            let active: Vec<usize> = (0..n)
+                .filter(|&j| has_field(&decls.joints[j].body, ACTIVE))
+                .collect();
+            if active.len() < dof {
+                let actuated = match active.len() {
+                    0 => "no actuated joint".to_owned(),
+                    k => format!("only {k} actuated joint{}", s(k)),
+                };
+                // At a joint the user may mark `active` (there is one: fewer than n active).
+                let passive = (0..n).find(|j| !active.contains(j)).unwrap_or(0);
+                cx.error_spanned_by(
+                    &decls.joints[passive].name,
+                    format!(
+                        "the mechanism has {dof} degree{} of freedom but {actuated}; mark more \
+                         joints `active`",
+                        s(dof)
+                    ),
+                );
+                return None;
+            }
+            active[..dof].to_vec()
+        }
+    };
+    Some((closure, dof, independent))
 }
 
 #[cfg(test)]
@@ -1402,6 +2014,11 @@ mod tests {
         assert_eq!(th2.at, [Scalar::Lit(0.10), Scalar::Lit(0.0)]);
         assert_eq!(mech.topo, [0, 1]);
         assert_eq!(mech.parent_joint, [0, 1]);
+        assert!(mech.loops.is_empty());
+        assert_eq!(mech.closure, Closure::Tree);
+        assert_eq!(mech.dof, 2);
+        assert_eq!(mech.independent, [0, 1]);
+        assert!(mech.joints.iter().all(|j| j.follows.is_none()));
     }
 
     #[test]
@@ -1527,7 +2144,7 @@ mod tests {
             param p = "one";
             param q = g;
             param g = 1;
-            link l { mass: sin(1.0), inertia: 2 % 3, cog: [std::f64::consts::PI, x.abs()] }
+            link l { mass: exp(1.0), inertia: 2 % 3, cog: [std::f64::consts::PI, x.abs()] }
             joint j: revolute { parent: ground, child: l, angle: 1.0f32 }
         });
         assert_eq!(
@@ -1535,10 +2152,10 @@ mod tests {
             [
                 format!("expected a number, found `\"one\"`; {VALUE_HELP}"),
                 "a parameter default must be a constant; it cannot use parameter `g`".to_owned(),
-                format!("function calls are not supported; {VALUE_HELP}"),
+                "unknown function `exp`; the functions are sin, cos, sqrt and atan2".to_owned(),
                 format!("operator `%` is not supported; {VALUE_HELP}"),
                 "write `PI` without a path".to_owned(),
-                format!("function calls are not supported; {VALUE_HELP}"),
+                format!("method calls are not supported; {VALUE_HELP}"),
                 "remove the type suffix: values are plain numbers".to_owned(),
             ]
         );
@@ -1693,7 +2310,7 @@ mod tests {
                 "link `b` is missing fields `mass`, `cog`",
                 "unknown joint kind `revolve`; expected `revolute` or `prismatic`",
                 "unknown joint field `actve`; expected one of: parent, child, at, angle, axis, \
-                 active",
+                 active, follows",
                 "joint `k` is missing field `parent`",
                 "missing value for `at`",
             ]
@@ -1731,7 +2348,8 @@ mod tests {
             errors(tokens),
             [
                 "link `link2` already has parent joint `th2`; a tree joint must be the only \
-                 parent of its child (loop-closing joints are not supported yet)"
+                 parent of its child: to close a loop, declare `loop th3` instead, with the \
+                 point on the child as `child_at`"
             ]
         );
     }
@@ -1815,7 +2433,7 @@ mod tests {
                 "expected a planar vector [x, y] (2 elements), found 3",
                 "unknown link field `mas`; expected one of: mass, inertia, cog, points",
                 "link `link2` is missing field `mass`",
-                "unknown item `lnk`; expected one of: param, gravity, link, joint",
+                "unknown item `lnk`; expected one of: param, gravity, link, joint, loop",
                 "unknown link `lnk1`; did you mean `link1`?",
                 "unknown parameter `gg`; declared parameters: g",
             ]
@@ -1866,6 +2484,509 @@ mod tests {
             joint j: revolute { parent: ground, child: a }
         });
         assert_eq!(errs, ["expected `,` between fields"]);
+    }
+
+    fn lit2(x: f64, y: f64) -> Vec2 {
+        [Scalar::Lit(x), Scalar::Lit(y)]
+    }
+
+    /// The issue's four-bar (Fig. 4b): pivots A = (0, 0) and D = (0.2, 0), crank AB, coupler
+    /// BC, rocker DC, cut at C. `extra` goes into the body of `A` (e.g. `, active`).
+    fn four_bar(extra: TokenStream) -> TokenStream {
+        quote! {
+            pub struct FourBar;
+            param g = 9.81;
+            gravity: [0.0, -g];
+            link crank { mass: 0.628, inertia: 2.11e-3, cog: [0.1, 0.0] }
+            link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.1, 0.0] }
+            link rocker { mass: 0.628, inertia: 2.11e-3, cog: [0.1, 0.0] }
+            joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] #extra }
+            joint B: revolute { parent: crank, child: coupler, at: [0.2, 0.0] }
+            joint D: revolute { parent: ground, child: rocker, at: [0.2, 0.0], active }
+            /// The cut: coupler end C on rocker end C.
+            loop C: revolute { parent: coupler, child: rocker, at: [0.2, 0.0], child_at: [0.2, 0.0] }
+        }
+    }
+
+    /// The five-bar: two 2-link chains from (0, 0) and (0.1, 0), joined at the end effector.
+    fn five_bar(right: TokenStream) -> TokenStream {
+        quote! {
+            struct FiveBar;
+            link l1 { mass: 0.2, inertia: 3.75e-4, cog: [0.075, 0.0] }
+            link l2 { mass: 0.2, inertia: 6.67e-4, cog: [0.1, 0.0] }
+            link r1 { mass: 0.2, inertia: 3.75e-4, cog: [0.075, 0.0] }
+            link r2 { mass: 0.2, inertia: 6.67e-4, cog: [0.1, 0.0] }
+            joint left: revolute { parent: ground, child: l1, at: [0.0, 0.0], active }
+            joint le: revolute { parent: l1, child: l2, at: [0.15, 0.0] }
+            joint right: revolute { parent: ground, child: r1, at: [0.1, 0.0] #right }
+            joint re: revolute { parent: r1, child: r2, at: [0.15, 0.0] }
+            loop tip: revolute { parent: l2, child: r2, at: [0.2, 0.0], child_at: [0.2, 0.0] }
+        }
+    }
+
+    #[test]
+    fn four_bar_is_implicit_with_one_dof() {
+        let mech = mechanism(four_bar(quote!()));
+        assert_eq!(mech.closure, Closure::Implicit);
+        assert_eq!(mech.dof, 1);
+        assert_eq!(mech.independent, [2]);
+        assert_eq!(mech.joints.len(), 3);
+        assert!(mech.joints.iter().all(|j| j.follows.is_none()));
+        assert_eq!(mech.topo, [0, 1, 2]);
+        assert_eq!(mech.parent_joint, [0, 1, 2]);
+        let [c] = &mech.loops[..] else {
+            panic!("one loop expected: {:?}", mech.loops)
+        };
+        assert_eq!(c.name, "C");
+        assert_eq!(c.kind, JointKind::Revolute);
+        assert_eq!(c.parent, Some(1));
+        assert_eq!(c.child, 2);
+        assert_eq!(c.at, lit2(0.2, 0.0));
+        assert_eq!(c.child_at, lit2(0.2, 0.0));
+        assert_eq!(c.angle, Scalar::Lit(0.0));
+    }
+
+    #[test]
+    fn redundant_four_bar_takes_the_first_active_joint() {
+        let mech = mechanism(four_bar(quote!(, active)));
+        assert_eq!(mech.closure, Closure::Implicit);
+        assert_eq!(mech.dof, 1);
+        assert_eq!(mech.independent, [0]);
+        let active: Vec<bool> = mech.joints.iter().map(|j| j.active).collect();
+        assert_eq!(active, [true, false, true]);
+    }
+
+    #[test]
+    fn slider_crank() {
+        let mech = mechanism(quote! {
+            struct SliderCrank;
+            link crank { mass: 0.5, inertia: 1e-4, cog: [0.025, 0.0] }
+            link rod { mass: 1.0, inertia: 4e-3, cog: [0.1, 0.0] }
+            link slider { mass: 2.0, inertia: 1e-3, cog: [0.0, 0.0] }
+            joint crank: revolute { parent: ground, child: crank, active }
+            joint rod: revolute { parent: crank, child: rod, at: [0.05, 0.0] }
+            joint slide: prismatic { parent: ground, child: slider, axis: [1.0, 0.0] }
+            loop B: revolute { parent: rod, child: slider, at: [0.2, 0.0] }
+        });
+        assert_eq!(mech.closure, Closure::Implicit);
+        assert_eq!(mech.dof, 1);
+        assert_eq!(mech.independent, [0]);
+        assert_eq!(
+            mech.joints[2].kind,
+            JointKind::Prismatic {
+                axis: lit2(1.0, 0.0)
+            }
+        );
+        let b = &mech.loops[0];
+        assert_eq!((b.parent, b.child), (Some(1), 2));
+        assert_eq!(b.child_at, zero2());
+    }
+
+    #[test]
+    fn prismatic_loop_joint() {
+        // The slider-crank cut at the slide instead: the slider hangs from the rod.
+        let mech = mechanism(quote! {
+            struct SliderCrank;
+            link crank { mass: 0.5, inertia: 1e-4, cog: [0.025, 0.0] }
+            link rod { mass: 1.0, inertia: 4e-3, cog: [0.1, 0.0] }
+            link slider { mass: 2.0, inertia: 1e-3, cog: [0.0, 0.0] }
+            joint crank: revolute { parent: ground, child: crank, active }
+            joint rod: revolute { parent: crank, child: rod, at: [0.05, 0.0] }
+            joint pin: revolute { parent: rod, child: slider, at: [0.2, 0.0] }
+            loop S: prismatic { parent: ground, child: slider, axis: [2, 0], angle: 0 }
+        });
+        assert_eq!(mech.dof, 1);
+        assert_eq!(
+            mech.loops[0].kind,
+            JointKind::Prismatic {
+                axis: lit2(1.0, 0.0)
+            }
+        );
+        assert_eq!(mech.loops[0].parent, None);
+    }
+
+    #[test]
+    fn five_bar_has_two_dof() {
+        let mech = mechanism(five_bar(quote!(, active)));
+        assert_eq!(mech.closure, Closure::Implicit);
+        assert_eq!(mech.dof, 2);
+        assert_eq!(mech.independent, [0, 2]);
+        assert_eq!((mech.loops[0].parent, mech.loops[0].child), (Some(1), 3));
+    }
+
+    #[test]
+    fn explicit_parallelogram() {
+        let mech = mechanism(quote! {
+            struct Parallelogram;
+            link crank { mass: 0.628, inertia: 2.11e-3, cog: [0.1, 0.0] }
+            link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.1, 0.0] }
+            link rocker { mass: 0.628, inertia: 2.11e-3, cog: [0.1, 0.0] }
+            // The crank stays parallel to the rocker, the coupler to the ground.
+            joint A: revolute { parent: ground, child: crank, follows: D }
+            joint B: revolute { parent: crank, child: coupler, at: [0.2, 0.0], follows: -D }
+            joint D: revolute { parent: ground, child: rocker, at: [0.2, 0.0], active }
+            loop C: revolute { parent: coupler, child: rocker, at: [0.2, 0.0], child_at: [0.2, 0.0] }
+        });
+        assert_eq!(mech.closure, Closure::Explicit);
+        assert_eq!(mech.dof, 1);
+        assert_eq!(mech.independent, [2]);
+        assert_eq!(mech.joints[0].follows, Some(Scalar::Coord(2)));
+        assert_eq!(
+            mech.joints[1].follows,
+            Some(Scalar::Neg(Box::new(Scalar::Coord(2))))
+        );
+        assert_eq!(mech.joints[2].follows, None);
+        assert_eq!(mech.loops.len(), 1);
+    }
+
+    #[test]
+    fn explicit_coupling_without_loops() {
+        // A joint coupled to another, like gears, with no loop.
+        let mut tokens = two_link();
+        tokens.extend(quote! {
+            link link3 { mass: 1, inertia: 1, cog: [0, 0] }
+            joint th3: revolute { parent: link2, child: link3, follows: 0.5 * th1 }
+        });
+        let mech = mechanism(tokens);
+        assert_eq!(mech.closure, Closure::Explicit);
+        assert_eq!((mech.dof, &mech.independent[..]), (2, &[0, 1][..]));
+    }
+
+    #[test]
+    fn watt_six_bar_has_two_loops() {
+        // Two four-bars in series sharing the ternary rocker; the ground is ternary too.
+        let mech = mechanism(quote! {
+            struct Watt;
+            link crank { mass: 1, inertia: 0.01, cog: [0.05, 0.0] }
+            link coupler { mass: 1, inertia: 0.01, cog: [0.1, 0.0] }
+            link rocker { mass: 1, inertia: 0.01, cog: [0.1, 0.0] }
+            link coupler2 { mass: 1, inertia: 0.01, cog: [0.1, 0.0] }
+            link rocker2 { mass: 1, inertia: 0.01, cog: [0.1, 0.0] }
+            joint A: revolute { parent: ground, child: crank, active }
+            joint B: revolute { parent: crank, child: coupler, at: [0.1, 0.0] }
+            joint D: revolute { parent: ground, child: rocker, at: [0.2, 0.0] }
+            joint E: revolute { parent: rocker, child: coupler2, at: [0.1, 0.1] }
+            joint F: revolute { parent: ground, child: rocker2, at: [0.4, 0.0] }
+            loop C: revolute { parent: coupler, child: rocker, at: [0.2, 0.0], child_at: [0.2, 0.0] }
+            loop G: revolute { parent: coupler2, child: rocker2, at: [0.2, 0.0], child_at: [0.2, 0.0] }
+        });
+        assert_eq!(mech.closure, Closure::Implicit);
+        assert_eq!(mech.dof, 1);
+        assert_eq!(mech.independent, [0]);
+        let names: Vec<&str> = mech.loops.iter().map(|l| l.name.as_str()).collect();
+        assert_eq!(names, ["C", "G"]);
+        assert_eq!((mech.loops[1].parent, mech.loops[1].child), (Some(3), 4));
+    }
+
+    #[test]
+    fn functions_in_values() {
+        let mech = mechanism(quote! {
+            struct S;
+            param l = 0.2;
+            link a { mass: sqrt(4), inertia: 1, cog: [cos(PI), 0] }
+            link b { mass: 1, inertia: 1, cog: [0, 0] }
+            joint ja: revolute { parent: ground, child: a, angle: atan2(1, -l), active }
+            joint jb: revolute { parent: a, child: b, follows: sin(ja) / l }
+        });
+        let call = |f, args| Scalar::Call(f, args);
+        assert_eq!(mech.links[0].mass, call(Func::Sqrt, vec![Scalar::Lit(4.0)]));
+        assert_eq!(
+            mech.joints[0].angle,
+            call(
+                Func::Atan2,
+                vec![Scalar::Lit(1.0), Scalar::Neg(Box::new(Scalar::Param(0)))]
+            )
+        );
+        assert_eq!(
+            mech.joints[1].follows,
+            Some(Scalar::Div(
+                Box::new(call(Func::Sin, vec![Scalar::Coord(0)])),
+                Box::new(Scalar::Param(0))
+            ))
+        );
+        // Functions are evaluated in checks too: `sqrt(-1)` is not finite.
+        let errs = errors(quote! {
+            struct S;
+            link a { mass: 1, inertia: sqrt(-1), cog: [0, 0] }
+            joint ja: revolute { parent: ground, child: a }
+        });
+        assert_eq!(errs, ["value is not finite: it is NaN"]);
+    }
+
+    #[test]
+    fn function_errors() {
+        let errs = errors(quote! {
+            struct S;
+            param p = sin(1, 2);
+            link a { mass: atan2(1), inertia: sine(1), cog: [f64::cos(0), exp(1)] }
+            joint ja: revolute { parent: ground, child: a, angle: (sin)(x) }
+        });
+        assert_eq!(
+            errs,
+            [
+                "`sin` takes 1 argument, `sin(x)`, found 2".to_owned(),
+                "`atan2` takes 2 arguments, `atan2(y, x)`, found 1".to_owned(),
+                "unknown function `sine`; did you mean `sin`?".to_owned(),
+                "write `cos` without a path".to_owned(),
+                "unknown function `exp`; the functions are sin, cos, sqrt and atan2".to_owned(),
+                format!("unsupported function; {VALUE_HELP}"),
+            ]
+        );
+    }
+
+    #[test]
+    fn loop_errors() {
+        let errs = errors(quote! {
+            struct S;
+            link crank { mass: 1, inertia: 1, cog: [0, 0] }
+            link coupler { mass: 1, inertia: 1, cog: [0, 0] }
+            link rocker { mass: 1, inertia: 1, cog: [0, 0] }
+            joint A: revolute { parent: ground, child: crank, active }
+            joint B: revolute { parent: crank, child: coupler, at: [0.2, 0] }
+            joint D: revolute { parent: ground, child: rocker, at: [0.2, 0], active }
+            loop C: revolute { parent: coupler, child: rocker, child_at: [0.2, 0], active }
+            loop E: revolute { parent: cupler, child: rocker, follows: D }
+            loop F: revolute { parent: rocker, child: ground }
+            loop G: revolute { parent: rocker, child: rocker, at: [0.1, 0] }
+            loop H: revolve { parent: ground, child: crank, axis: [1, 0], child_a: [0, 0] }
+        });
+        assert_eq!(
+            errs,
+            [
+                "a loop-closing joint cannot be actuated; cut the loop at a passive joint instead",
+                "unknown link `cupler`; did you mean `coupler`?",
+                "a loop-closing joint has no coordinate to follow; give `follows` to the \
+                 passive tree joints of the loop instead",
+                "`ground` cannot be the child of a loop joint; make it the `parent` (and swap \
+                 `at` and `child_at`)",
+                "loop `G` attaches link `rocker` to itself; a loop-closing joint connects two \
+                 different links, or a link and `ground`",
+                "unknown loop joint kind `revolve`; expected `revolute` or `prismatic`",
+                "unknown loop field `child_a`; expected one of: parent, child, at, child_at, \
+                 angle, axis",
+                "the loops leave the mechanism immobile: 3 joint coordinates − 2 × 5 loop \
+                 constraints = −7 degrees of freedom",
+            ]
+        );
+    }
+
+    #[test]
+    fn loops_share_the_joint_namespace() {
+        let mut tokens = four_bar(quote!());
+        tokens.extend(quote! {
+            loop B: revolute { parent: coupler, child: rocker }
+            joint C: revolute { parent: ground, child: coupler }
+        });
+        assert_eq!(
+            errors(tokens),
+            [
+                "duplicate loop `B`: `joint B` is already declared above (joints and loop \
+                 joints share one namespace)",
+                "duplicate joint `C`: `loop C` is already declared above (joints and loop \
+                 joints share one namespace)",
+                // No mobility error: the counts are off by the duplicates.
+            ]
+        );
+    }
+
+    #[test]
+    fn immobile_loops() {
+        // A second loop on the four-bar: 3 − 2·2 = −1.
+        let mut tokens = four_bar(quote!());
+        tokens.extend(quote! {
+            loop E: revolute { parent: crank, child: rocker, at: [0.1, 0], child_at: [0.1, 0] }
+        });
+        assert_eq!(
+            errors(tokens),
+            [
+                "the loops leave the mechanism immobile: 3 joint coordinates − 2 × 2 loop \
+              constraints = −1 degrees of freedom"
+            ]
+        );
+        // A triangle: 2 − 2·1 = 0.
+        let errs = errors(quote! {
+            struct Triangle;
+            link a { mass: 1, inertia: 1, cog: [0, 0] }
+            link b { mass: 1, inertia: 1, cog: [0, 0] }
+            joint ja: revolute { parent: ground, child: a, active }
+            joint jb: revolute { parent: a, child: b, at: [1, 0] }
+            loop c: revolute { parent: ground, child: b, at: [1, 0], child_at: [1, 0] }
+        });
+        assert_eq!(
+            errs,
+            [
+                "the loops leave the mechanism immobile: 2 joint coordinates − 2 × 1 loop \
+              constraints = 0 degrees of freedom"
+            ]
+        );
+    }
+
+    #[test]
+    fn too_few_actuators() {
+        assert_eq!(
+            errors(five_bar(quote!())),
+            [
+                "the mechanism has 2 degrees of freedom but only 1 actuated joint; mark more \
+              joints `active`"
+            ]
+        );
+        let errs = errors(quote! {
+            struct FourBar;
+            link crank { mass: 1, inertia: 1, cog: [0, 0] }
+            link coupler { mass: 1, inertia: 1, cog: [0, 0] }
+            link rocker { mass: 1, inertia: 1, cog: [0, 0] }
+            joint A: revolute { parent: ground, child: crank }
+            joint B: revolute { parent: crank, child: coupler, at: [0.2, 0] }
+            joint D: revolute { parent: ground, child: rocker, at: [0.2, 0] }
+            loop C: revolute { parent: coupler, child: rocker, at: [0.2, 0], child_at: [0.2, 0] }
+        });
+        assert_eq!(
+            errs,
+            [
+                "the mechanism has 1 degree of freedom but no actuated joint; mark more joints \
+              `active`"
+            ]
+        );
+    }
+
+    #[test]
+    fn loop_across_a_single_tree_joint() {
+        let mut tokens = two_link();
+        tokens.extend(quote! {
+            loop x: revolute { parent: link1, child: link2, at: [0.05, 0.0] }
+            loop y: revolute { parent: ground, child: link2, at: [0.2, 0.0] }
+        });
+        // `y` spans th1 and th2, which is fine (and leaves 2 − 4 dof, reported).
+        assert_eq!(
+            errors(tokens),
+            [
+                "loop `x` closes a cycle through the single tree joint `th2`: it would lock or \
+                 duplicate that joint; a loop joint connects links at least two tree joints \
+                 apart",
+                "the loops leave the mechanism immobile: 2 joint coordinates − 2 × 2 loop \
+                 constraints = −2 degrees of freedom",
+            ]
+        );
+    }
+
+    #[test]
+    fn a_loop_does_not_connect_a_link() {
+        let errs = errors(quote! {
+            struct S;
+            link a { mass: 1, inertia: 1, cog: [0, 0] }
+            link b { mass: 1, inertia: 1, cog: [0, 0] }
+            joint ja: revolute { parent: ground, child: a, active }
+            loop lb: revolute { parent: a, child: b }
+        });
+        assert_eq!(
+            errs,
+            [
+                "link `b` is not connected: no joint has it as child; a `loop` constrains \
+                 links already in the tree, so it also needs a tree `joint`",
+                "the loops leave the mechanism immobile: 1 joint coordinate − 2 × 1 loop \
+                 constraints = −1 degrees of freedom",
+            ]
+        );
+    }
+
+    #[test]
+    fn follows_errors() {
+        let errs = errors(quote! {
+            struct S;
+            param D = 1;
+            param q = 2;
+            link a { mass: 1, inertia: 1, cog: [0, 0] }
+            link b { mass: 1, inertia: 1, cog: [0, 0] }
+            link c { mass: 1, inertia: 1, cog: [0, 0] }
+            link d { mass: 1, inertia: 1, cog: [0, 0] }
+            joint A: revolute { parent: ground, child: a, active }
+            joint B: revolute { parent: a, child: b, follows: 2 * A, active }
+            joint C: revolute { parent: b, child: c, follows: B + C + Q }
+            joint D: revolute { parent: c, child: d, follows: D + L + Aa }
+            loop L: revolute { parent: ground, child: d }
+            loop M: revolute { parent: ground, child: c }
+        });
+        assert_eq!(
+            errs,
+            [
+                "a joint with `follows` is passive and cannot be `active`; actuate a joint that \
+                 its formula uses instead",
+                "joint `B` is itself given by `follows`; a formula may only use independent \
+                 coordinates (joints without `follows`)",
+                "a `follows` formula cannot use its own joint's coordinate `C`; write it in \
+                 terms of independent joints",
+                "unknown name `Q`; a `follows` formula may use: A, D, q",
+                "`D` is both a parameter and a joint; rename one of them to use it in `follows`",
+                "`L` is a loop-closing joint, which has no coordinate; a `follows` formula uses \
+                 tree joints",
+                "unknown name `Aa`; did you mean `A`?",
+                "explicit closure needs one `follows` per constrained direction: 2 per loop \
+                 joint, found 3 for 2 loops",
+            ]
+        );
+    }
+
+    #[test]
+    fn coordinates_only_in_follows() {
+        let errs = errors(quote! {
+            struct S;
+            param p = A;
+            link a { mass: 1, inertia: 1, cog: [A, 0] }
+            link b { mass: 1, inertia: 1, cog: [0, 0] }
+            joint A: revolute { parent: ground, child: a }
+            joint B: revolute { parent: a, child: b, angle: sin(A), at: [L, 0] }
+            loop L: revolute { parent: ground, child: b }
+        });
+        let coord = "joint coordinates are only allowed in `follows`; `A` is a joint, not a \
+                     parameter";
+        assert_eq!(
+            errs,
+            // `at` is checked before `angle`.
+            [
+                coord,
+                coord,
+                "`L` is a loop-closing joint, which has no coordinate",
+                coord,
+                "the loops leave the mechanism immobile: 2 joint coordinates − 2 × 1 loop \
+                 constraints = 0 degrees of freedom",
+            ]
+        );
+    }
+
+    #[test]
+    fn every_joint_following_is_immobile() {
+        let errs = errors(quote! {
+            struct S;
+            link a { mass: 1, inertia: 1, cog: [0, 0] }
+            joint A: revolute { parent: ground, child: a, follows: PI / 2 }
+        });
+        assert_eq!(
+            errs,
+            [
+                "every joint has `follows`, so the mechanism has no independent coordinate; \
+              remove `follows` from at least one joint"
+            ]
+        );
+    }
+
+    #[test]
+    fn malformed_joints_do_not_cascade_into_loops() {
+        // The malformed `D` may be the rocker's parent and the independent joint of `A`'s
+        // formula; the malformed loop leaves the loop count unknown: no mobility errors.
+        let errs = errors(quote! {
+            struct S;
+            link crank { mass: 1, inertia: 1, cog: [0, 0] }
+            link coupler { mass: 1, inertia: 1, cog: [0, 0] }
+            link rocker { mass: 1, inertia: 1, cog: [0, 0] }
+            joint A: revolute { parent: ground, child: crank, follows: D }
+            joint B: revolute { parent: crank, child: coupler, at: [0.2, 0] }
+            joint D revolute { parent: ground, child: rocker, at: [0.2, 0] }
+            loop C revolute { parent: coupler, child: rocker }
+        });
+        assert_eq!(errs, ["expected `:`", "expected `:`"]);
+        // A follows count that a syntax error may have changed is not checked either.
+        let tokens = four_bar(quote!(, follows = D));
+        assert_eq!(errors(tokens), ["expected `:` after field name `follows`"]);
     }
 
     #[test]

@@ -6,11 +6,11 @@
 //! functions by the emitter.
 
 use proc_macro2::{Ident, Span, TokenStream};
-use quote::{format_ident, quote};
+use quote::quote;
 
 use crate::ast::Definition;
 use crate::dynamics::Symbolic;
-use crate::model::{JointKind, Mechanism};
+use crate::model::{Closure, JointKind, Mechanism};
 use crate::sym::{self, EmitOptions, NodeId, OpCount};
 
 /// Statements per generated function before the emitter splits it (the brief's ~1,000 limit,
@@ -97,11 +97,20 @@ struct Gen<'a> {
     helpers: Vec<TokenStream>,
     /// (function name, op count) in emission order, for the cost table.
     costs: Vec<(String, OpCount)>,
+    /// Prefix of every kernel's name: empty, or `tree_` when the kernels are the cut tree's
+    /// and the public API is the closed mechanism's.
+    prefix: &'static str,
 }
 
 impl Gen<'_> {
     /// Emits `outputs` as one straight-line kernel; binds only the inputs it reads.
+    /// The generated name of kernel `name`.
+    fn fident(&self, name: &str) -> Ident {
+        ident(&format!("{}{name}", self.prefix))
+    }
+
     fn kernel(&mut self, fn_name: &str, outputs: &[NodeId]) -> Kernel {
+        let fn_name = &format!("{}{fn_name}", self.prefix);
         let opts = EmitOptions {
             scalar: quote!(T),
             max_stmts: MAX_STMTS,
@@ -120,9 +129,9 @@ impl Gen<'_> {
         let mut prologue = Vec::new();
         for (k, c) in self.sym.coords.iter().enumerate() {
             for (node, arg, name) in [
-                (c.q, "q", &self.names.q[k]),
-                (c.qd, "qd", &self.names.qd[k]),
-                (c.qdd, "qdd", &self.names.qdd[k]),
+                (c.q, "q", &self.names.q[c.joint]),
+                (c.qd, "qd", &self.names.qd[c.joint]),
+                (c.qdd, "qdd", &self.names.qdd[c.joint]),
             ] {
                 if used.contains(&node) {
                     let (local, arg) = (ident(name), ident(arg));
@@ -216,63 +225,105 @@ fn vector(outs: &[TokenStream]) -> TokenStream {
 pub fn generate(m: &Mechanism) -> TokenStream {
     let names = Names::new(m);
     let sym = Symbolic::build(m, &names);
+    let implicit = m.closure == Closure::Implicit;
     let mut gen_ = Gen {
         m,
         sym,
         names,
         helpers: Vec::new(),
         costs: Vec::new(),
+        prefix: if implicit { "tree_" } else { "" },
     };
-    let methods = methods(&mut gen_);
+    let mut methods = methods(&mut gen_);
+    methods.extend(loop_kernels(&mut gen_));
     let name = ident(&m.name);
     let vis = &m.vis;
     let attrs = &m.attrs;
-    let n = m.joints.len();
+    let n_tree = m.joints.len();
+    let dof = m.dof;
     let n_links = m.links.len();
 
     let struct_doc = doc_lines(&struct_docs(&gen_));
-    let fields = m.params.iter().zip(&gen_.names.params).map(|(p, rust)| {
-        let f = ident(rust);
-        let docs = p.docs.iter().map(|d| d.as_str());
-        let default = format!(" Default: `{:?}`.", p.default);
-        quote!(#(#[doc = #docs])* #[doc = ""] #[doc = #default] pub #f: T,)
-    });
-    let field_defaults = m.params.iter().zip(&gen_.names.params).map(|(p, rust)| {
-        let f = ident(rust);
-        let v = p.default;
-        quote!(#f: T::lit(#v),)
-    });
-    let (phantom_field, phantom_default) = if m.params.is_empty() {
+    let mut fields: Vec<TokenStream> = m
+        .params
+        .iter()
+        .zip(&gen_.names.params)
+        .map(|(p, rust)| {
+            let f = ident(rust);
+            let docs = p.docs.iter().map(|d| d.as_str());
+            let default = format!(" Default: `{:?}`.", p.default);
+            quote!(#(#[doc = #docs])* #[doc = ""] #[doc = #default] pub #f: T,)
+        })
+        .collect();
+    let mut field_defaults: Vec<TokenStream> = m
+        .params
+        .iter()
+        .zip(&gen_.names.params)
+        .map(|(p, rust)| {
+            let f = ident(rust);
+            let v = p.default;
+            quote!(#f: T::lit(#v),)
+        })
+        .collect();
+    let n_act = m.joints.iter().filter(|j| j.active).count();
+    if implicit {
+        fields.push(quote! {
+            /// Weights `w` of the minimum-norm actuator torques, `min τᵀ diag(w) τ`, one per
+            /// actuated joint (`ACTUATED` order). Default: all one.
+            pub actuator_weights: ::cogdyn::nalgebra::SVector<T, #n_act>,
+            /// Last closed configuration: the warm start that keeps the assembly mode.
+            configuration: ::core::cell::Cell<::cogdyn::nalgebra::SVector<T, #n_tree>>,
+        });
+        field_defaults.push(quote! {
+            actuator_weights: ::cogdyn::nalgebra::SVector::<T, #n_act>::repeat(T::one()),
+            configuration: ::core::cell::Cell::new(::cogdyn::nalgebra::SVector::<T, #n_tree>::zeros()),
+        });
+    } else if m.params.is_empty() {
+        fields.push(quote!(_scalar: ::core::marker::PhantomData<T>,));
+        field_defaults.push(quote!(_scalar: ::core::marker::PhantomData,));
+    }
+    // A `Cell` is not `Copy`.
+    let (derives, scalar_bound) = if implicit {
         (
-            quote!(_scalar: ::core::marker::PhantomData<T>,),
-            quote!(_scalar: ::core::marker::PhantomData,),
+            quote!(#[derive(Clone, Debug, PartialEq)]),
+            quote!(: ::core::marker::Copy),
         )
     } else {
-        (quote!(), quote!())
+        (quote!(#[derive(Clone, Copy, Debug, PartialEq)]), quote!())
     };
     let joint_names = m.joints.iter().map(|j| j.name.as_str());
     let link_names = m.links.iter().map(|l| l.name.as_str());
     let active = m.joints.iter().map(|j| j.active);
+    let closed = if implicit {
+        closed_api(&gen_)
+    } else {
+        TokenStream::new()
+    };
+    let mechanism_impl = if implicit {
+        closed_mechanism_impl(&gen_)
+    } else {
+        tree_mechanism_impl(&gen_)
+    };
     let helpers = &gen_.helpers;
     let cost_entries = gen_.costs.iter().map(|(f, o)| {
         let (a, mu, d, t, s) = (o.add, o.mul, o.div, o.trig, o.sqrt);
         quote!(::cogdyn::OpCount { function: #f, add: #a, mul: #mu, div: #d, trig: #t, sqrt: #s })
     });
     let n_costs = gen_.costs.len();
+    let independent_names = m.independent.iter().map(|&j| m.joints[j].name.as_str());
 
     quote! {
         #attrs
         #struct_doc
-        #[derive(Clone, Copy, Debug, PartialEq)]
-        #vis struct #name<T = f64> {
+        #derives
+        #vis struct #name<T #scalar_bound = f64> {
             #(#fields)*
-            #phantom_field
         }
 
         impl<T: ::cogdyn::Real> ::core::default::Default for #name<T> {
             /// Every parameter at its declared default.
             fn default() -> Self {
-                Self { #(#field_defaults)* #phantom_default }
+                Self { #(#field_defaults)* }
             }
         }
 
@@ -285,55 +336,479 @@ pub fn generate(m: &Mechanism) -> TokenStream {
 
         #[allow(clippy::too_many_arguments, clippy::neg_multiply, clippy::possible_missing_comma)]
         impl<T: ::cogdyn::Real> #name<T> {
-            /// Number of joint coordinates `θ` (one per joint, declaration order).
-            pub const DOF: usize = #n;
+            /// Degrees of freedom: the number of independent coordinates `θa`.
+            pub const DOF: usize = #dof;
+            /// Names of the independent coordinates, in the order of `θa`.
+            pub const COORDINATE_NAMES: [&'static str; #dof] = [#(#independent_names),*];
+            /// Number of tree joints (coordinates of the cut tree `θ`).
+            pub const NUM_JOINTS: usize = #n_tree;
             /// Number of moving links (rows of `G` are `3 × NUM_LINKS`).
             pub const NUM_LINKS: usize = #n_links;
-            /// Joint (coordinate) names, in the order of `θ`.
-            pub const JOINT_NAMES: [&'static str; #n] = [#(#joint_names),*];
+            /// Tree joint names, declaration order.
+            pub const JOINT_NAMES: [&'static str; #n_tree] = [#(#joint_names),*];
             /// Link names, in the order of the stacked `G`.
             pub const LINK_NAMES: [&'static str; #n_links] = [#(#link_names),*];
-            /// Which joints are actuated.
-            pub const ACTIVE: [bool; #n] = [#(#active),*];
+            /// Which tree joints are actuated.
+            pub const ACTIVE: [bool; #n_tree] = [#(#active),*];
             /// Operation counts of every generated kernel (what the emitted code executes).
             pub const OPERATION_COUNTS: [::cogdyn::OpCount; #n_costs] = [#(#cost_entries),*];
 
             #methods
+            #closed
             #(#helpers)*
         }
 
+        #mechanism_impl
+    }
+}
+
+/// `impl Mechanism` of a tree or explicitly closed mechanism: the kernels themselves.
+fn tree_mechanism_impl(g: &Gen) -> TokenStream {
+    let name = ident(&g.m.name);
+    let n = g.m.dof;
+    let v = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    quote! {
         impl<T: ::cogdyn::Real> ::cogdyn::Mechanism<T, #n> for #name<T> {
-            const JOINT_NAMES: [&'static str; #n] = Self::JOINT_NAMES;
+            const JOINT_NAMES: [&'static str; #n] = Self::COORDINATE_NAMES;
             #[inline]
-            fn mass_matrix(&self, q: &::cogdyn::nalgebra::SVector<T, #n>) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> {
+            fn mass_matrix(&self, q: &#v) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> {
                 #name::mass_matrix(self, q)
             }
             #[inline]
-            fn bias(&self, q: &::cogdyn::nalgebra::SVector<T, #n>, qd: &::cogdyn::nalgebra::SVector<T, #n>) -> ::cogdyn::nalgebra::SVector<T, #n> {
+            fn bias(&self, q: &#v, qd: &#v) -> #v {
                 #name::bias(self, q, qd)
             }
             #[inline]
-            fn gravity_torques(&self, q: &::cogdyn::nalgebra::SVector<T, #n>) -> ::cogdyn::nalgebra::SVector<T, #n> {
+            fn gravity_torques(&self, q: &#v) -> #v {
                 #name::gravity_torques(self, q)
             }
             #[inline]
-            fn inverse_dynamics(&self, q: &::cogdyn::nalgebra::SVector<T, #n>, qd: &::cogdyn::nalgebra::SVector<T, #n>, qdd: &::cogdyn::nalgebra::SVector<T, #n>) -> ::cogdyn::nalgebra::SVector<T, #n> {
+            fn inverse_dynamics(&self, q: &#v, qd: &#v, qdd: &#v) -> #v {
                 #name::inverse_dynamics(self, q, qd, qdd)
             }
             #[inline]
-            fn forward_dynamics(&self, q: &::cogdyn::nalgebra::SVector<T, #n>, qd: &::cogdyn::nalgebra::SVector<T, #n>, tau: &::cogdyn::nalgebra::SVector<T, #n>) -> ::core::result::Result<::cogdyn::nalgebra::SVector<T, #n>, ::cogdyn::DynamicsError> {
+            fn forward_dynamics(&self, q: &#v, qd: &#v, tau: &#v) -> ::core::result::Result<#v, ::cogdyn::DynamicsError> {
                 #name::forward_dynamics(self, q, qd, tau)
             }
             #[inline]
-            fn kinetic_energy(&self, q: &::cogdyn::nalgebra::SVector<T, #n>, qd: &::cogdyn::nalgebra::SVector<T, #n>) -> T {
+            fn kinetic_energy(&self, q: &#v, qd: &#v) -> T {
                 #name::kinetic_energy(self, q, qd)
             }
             #[inline]
-            fn potential_energy(&self, q: &::cogdyn::nalgebra::SVector<T, #n>) -> T {
+            fn potential_energy(&self, q: &#v) -> T {
                 #name::potential_energy(self, q)
             }
         }
     }
+}
+
+/// Dimensions of an implicitly closed mechanism: tree joints, DOF, loop rows, actuators.
+fn closed_dims(g: &Gen) -> (usize, usize, usize, usize) {
+    let m = g.m;
+    let n_act = m.joints.iter().filter(|j| j.active).count();
+    (m.joints.len(), m.dof, 2 * m.loops.len(), n_act)
+}
+
+/// The public API of an implicitly closed mechanism, in terms of the tree kernels, the loop
+/// kernels and `cogdyn::closed`.
+fn closed_api(g: &Gen) -> TokenStream {
+    let m = g.m;
+    let (n, d, l, a) = closed_dims(g);
+    let independent = &m.independent;
+    let dependent: Vec<usize> = (0..n).filter(|j| !independent.contains(j)).collect();
+    let actuated: Vec<usize> = (0..n).filter(|&j| m.joints[j].active).collect();
+    let n_links = m.links.len();
+    let vn = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    let vd = quote!(::cogdyn::nalgebra::SVector<T, #d>);
+    let va = quote!(::cogdyn::nalgebra::SVector<T, #a>);
+    let vl = quote!(::cogdyn::nalgebra::SVector<T, #l>);
+    let res = quote!(::core::result::Result);
+    let err = quote!(::cogdyn::DynamicsError);
+    let closed = quote!(::cogdyn::closed);
+    quote! {
+        /// Indices of the independent coordinates `θa` in the tree coordinates `θ`.
+        pub const INDEPENDENT: [usize; #d] = [#(#independent),*];
+        /// Indices of the dependent coordinates `θp` (solved from the loops) in `θ`.
+        pub const DEPENDENT: [usize; #l] = [#(#dependent),*];
+        /// Indices of the actuated joints in `θ` (the order of actuator torques).
+        pub const ACTUATED: [usize; #a] = [#(#actuated),*];
+        /// The split of `θ` into `θa` and `θp`.
+        pub const PARTITION: #closed::Partition<#d, #l> = #closed::Partition {
+            independent: Self::INDEPENDENT,
+            dependent: Self::DEPENDENT,
+        };
+
+        /// Closes the loops for `qa` starting from `guess` (tree coordinates; its dependent
+        /// entries select the assembly mode), by a bounded Newton solve.
+        ///
+        /// # Errors
+        /// `LoopNotClosed` when `qa` cannot be assembled, `SingularConstraint` at a dead centre,
+        /// `NonFinite` for NaN/∞ inputs.
+        pub fn assemble(&self, qa: &#vd, guess: &#vn) -> #res<#closed::Assembly<T, #n>, #err> {
+            #closed::assemble(self, &Self::PARTITION, qa, guess, &#closed::LoopOptions::default())
+        }
+
+        /// [`Self::assemble`] with explicit tolerance and iteration budget.
+        pub fn assemble_with(&self, qa: &#vd, guess: &#vn, options: &#closed::LoopOptions<T>)
+            -> #res<#closed::Assembly<T, #n>, #err>
+        {
+            #closed::assemble(self, &Self::PARTITION, qa, guess, options)
+        }
+
+        /// Closes the loops warm-started from the last configuration (which keeps the assembly
+        /// mode) and remembers the result.
+        ///
+        /// # Errors
+        /// As [`Self::assemble`]; the remembered configuration is unchanged on error.
+        pub fn solve(&self, qa: &#vd) -> #res<#closed::Assembly<T, #n>, #err> {
+            let asm = self.assemble(qa, &self.configuration.get())?;
+            self.configuration.set(asm.q);
+            Ok(asm)
+        }
+
+        /// The remembered closed configuration (tree coordinates).
+        pub fn configuration(&self) -> #vn {
+            self.configuration.get()
+        }
+
+        /// Sets the warm start, e.g. to choose the assembly mode before a simulation.
+        pub fn set_configuration(&self, q: #vn) {
+            self.configuration.set(q);
+        }
+
+        /// `E` with `θ̇ = E θ̇a` at a closed configuration `q` (`W = −Φp⁻¹ Φa` in the dependent rows).
+        ///
+        /// # Errors
+        /// `SingularConstraint` when `Φp` is singular at `q`.
+        pub fn velocity_map(&self, q: &#vn) -> #res<::cogdyn::nalgebra::SMatrix<T, #n, #d>, #err> {
+            #closed::velocity_map(self, &Self::PARTITION, q)
+        }
+
+        /// Tree velocities `θ̇ = E θ̇a` and accelerations `θ̈ = E θ̈a + γ` at a closed `q`.
+        ///
+        /// # Errors
+        /// `SingularConstraint` when `Φp` is singular at `q`.
+        pub fn joint_motion(&self, q: &#vn, qda: &#vd, qdda: &#vd) -> #res<(#vn, #vn), #err> {
+            let e = self.velocity_map(q)?;
+            let qd = e * qda;
+            let gamma = #closed::acceleration_bias(self, &Self::PARTITION, q, &qd)?;
+            Ok((qd, e * qdda + gamma))
+        }
+
+        /// COG Jacobians of the closed mechanism `G_i = G_i,tree E` (3 × DOF) at a closed `q`.
+        ///
+        /// # Errors
+        /// `SingularConstraint` when `Φp` is singular at `q`.
+        pub fn cog_jacobians_at(&self, q: &#vn) -> #res<[::cogdyn::nalgebra::SMatrix<T, 3, #d>; #n_links], #err> {
+            let e = self.velocity_map(q)?;
+            Ok(self.tree_cog_jacobians(q).map(|g| g * e))
+        }
+
+        /// Mass matrix in the independent coordinates, `H = Eᵀ H_tree E`, at a closed `q`.
+        ///
+        /// # Errors
+        /// `SingularConstraint` when `Φp` is singular at `q`.
+        pub fn mass_matrix_at(&self, q: &#vn) -> #res<::cogdyn::nalgebra::SMatrix<T, #d, #d>, #err> {
+            let e = self.velocity_map(q)?;
+            Ok(e.transpose() * self.tree_mass_matrix(q) * e)
+        }
+
+        /// Bias in the independent coordinates, `B = Eᵀ (H_tree γ + B_tree(θ, E θ̇a))`.
+        ///
+        /// # Errors
+        /// `SingularConstraint` when `Φp` is singular at `q`.
+        pub fn bias_at(&self, q: &#vn, qda: &#vd) -> #res<#vd, #err> {
+            self.generalized_forces_at(q, qda, &::cogdyn::nalgebra::SVector::<T, #d>::zeros())
+        }
+
+        /// Generalized forces on the independent coordinates `τa = Eᵀ τ_tree(θ, θ̇, θ̈)` that
+        /// produce the motion `(θ̇a, θ̈a)` at a closed `q` (virtual work through the cut tree).
+        ///
+        /// # Errors
+        /// `SingularConstraint` when `Φp` is singular at `q`.
+        pub fn generalized_forces_at(&self, q: &#vn, qda: &#vd, qdda: &#vd) -> #res<#vd, #err> {
+            let (qd, qdd) = self.joint_motion(q, qda, qdda)?;
+            let e = self.velocity_map(q)?;
+            Ok(e.transpose() * self.tree_inverse_dynamics(q, &qd, &qdd))
+        }
+
+        /// `S = ∂θ_act/∂θa` (`ACTUATED` rows of `E`): actuator torques `τ` act on the independent
+        /// coordinates as `Sᵀ τ`.
+        ///
+        /// # Errors
+        /// `SingularConstraint` when `Φp` is singular at `q`.
+        pub fn actuator_map(&self, q: &#vn) -> #res<::cogdyn::nalgebra::SMatrix<T, #a, #d>, #err> {
+            let e = self.velocity_map(q)?;
+            Ok(::cogdyn::nalgebra::SMatrix::<T, #a, #d>::from_fn(|r, c| e[(Self::ACTUATED[r], c)]))
+        }
+
+        /// Actuator torques for the motion `(θ̇a, θ̈a)` at a closed `q`: the unique ones when there
+        /// are as many actuators as degrees of freedom, else the weighted minimum-norm ones
+        /// `τ = W⁻¹ S (Sᵀ W⁻¹ S)⁻¹ τa` (`W = diag(actuator_weights)`); add
+        /// [`Self::null_space_at`]` · τ0` for a preload that moves nothing.
+        ///
+        /// # Errors
+        /// `SingularConstraint` at a dead centre, `SingularActuation` when the actuators cannot
+        /// drive the mechanism here.
+        pub fn inverse_dynamics_at(&self, q: &#vn, qda: &#vd, qdda: &#vd) -> #res<#va, #err> {
+            let tau_a = self.generalized_forces_at(q, qda, qdda)?;
+            #closed::distribute(&self.actuator_map(q)?, &self.actuator_weights, &tau_a)
+        }
+
+        /// Projector onto actuator torques that produce no motion (`Sᵀ P = 0`).
+        ///
+        /// # Errors
+        /// As [`Self::inverse_dynamics_at`].
+        pub fn null_space_at(&self, q: &#vn) -> #res<::cogdyn::nalgebra::SMatrix<T, #a, #a>, #err> {
+            #closed::null_space_projector(&self.actuator_map(q)?, &self.actuator_weights)
+        }
+
+        /// Forward dynamics from actuator torques at a closed `q`:
+        /// `θ̈a = H⁻¹ (Sᵀ τ − B)`.
+        ///
+        /// # Errors
+        /// `SingularConstraint`, `NotPositiveDefinite`.
+        pub fn forward_dynamics_at(&self, q: &#vn, qda: &#vd, tau: &#va) -> #res<#vd, #err> {
+            let s = self.actuator_map(q)?;
+            let h = self.mass_matrix_at(q)?;
+            let b = self.bias_at(q, qda)?;
+            ::cogdyn::solve_spd(&h, &(s.transpose() * tau - b))
+        }
+
+        /// Loop-joint reaction forces `λ` at a closed `q` for the motion `(θ̇a, θ̈a)` driven by
+        /// actuator torques `tau`, from the cut tree's equations
+        /// `τ_tree(θ, θ̇, θ̈) = τ_applied + Φ_θᵀ λ` (dependent rows).
+        ///
+        /// Two entries per loop joint, in declaration order. Revolute: the force (ground-frame
+        /// x, y) that the child link exerts on the parent link at the joint (the child feels
+        /// `−λ`). Prismatic: the force perpendicular to the axis on the parent, then the moment
+        /// on the parent.
+        ///
+        /// # Errors
+        /// `SingularConstraint` when `Φp` is singular at `q`.
+        pub fn constraint_forces_at(&self, q: &#vn, qda: &#vd, qdda: &#vd, tau: &#va) -> #res<#vl, #err> {
+            let (qd, qdd) = self.joint_motion(q, qda, qdda)?;
+            let mut rhs = self.tree_inverse_dynamics(q, &qd, &qdd);
+            for (k, &j) in Self::ACTUATED.iter().enumerate() {
+                rhs[j] -= tau[k];
+            }
+            let phi_q = self.loop_jacobian(q);
+            let phi_p_t = ::cogdyn::nalgebra::SMatrix::<T, #l, #l>::from_fn(|r, c| phi_q[(c, Self::DEPENDENT[r])]);
+            let rhs_p = ::cogdyn::nalgebra::SVector::<T, #l>::from_fn(|r, _| rhs[Self::DEPENDENT[r]]);
+            #closed::solve_lu(&phi_p_t, &rhs_p).ok_or(::cogdyn::DynamicsError::SingularConstraint)
+        }
+
+        /// Kinetic energy of the closed mechanism `T = ½ θ̇ᵀ H_tree θ̇`, `θ̇ = E θ̇a`.
+        ///
+        /// # Errors
+        /// `SingularConstraint` when `Φp` is singular at `q`.
+        pub fn kinetic_energy_at(&self, q: &#vn, qda: &#vd) -> #res<T, #err> {
+            let qd = self.velocity_map(q)? * qda;
+            Ok(self.tree_kinetic_energy(q, &qd))
+        }
+
+        /// Solves the loops (warm start) and returns the actuator torques of
+        /// [`Self::inverse_dynamics_at`].
+        ///
+        /// # Errors
+        /// As [`Self::solve`] and [`Self::inverse_dynamics_at`].
+        pub fn inverse_dynamics(&self, qa: &#vd, qda: &#vd, qdda: &#vd) -> #res<#va, #err> {
+            let q = self.solve(qa)?.q;
+            self.inverse_dynamics_at(&q, qda, qdda)
+        }
+
+        /// Solves the loops (warm start) and returns [`Self::forward_dynamics_at`].
+        ///
+        /// # Errors
+        /// As [`Self::solve`] and [`Self::forward_dynamics_at`].
+        pub fn forward_dynamics(&self, qa: &#vd, qda: &#vd, tau: &#va) -> #res<#vd, #err> {
+            let q = self.solve(qa)?.q;
+            self.forward_dynamics_at(&q, qda, tau)
+        }
+    }
+}
+
+/// `impl Mechanism` of an implicitly closed mechanism, in the independent coordinates.
+///
+/// The trait's infallible methods cannot report a failed assembly; they return NaN entries then
+/// (documented on the type), and the fallible ones (`forward_dynamics`, `*_checked`) return the
+/// typed error.
+fn closed_mechanism_impl(g: &Gen) -> TokenStream {
+    let name = ident(&g.m.name);
+    let (n, d, l, _) = closed_dims(g);
+    let vn = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    let vl = quote!(::cogdyn::nalgebra::SVector<T, #l>);
+    let v = quote!(::cogdyn::nalgebra::SVector<T, #d>);
+    let mat = quote!(::cogdyn::nalgebra::SMatrix<T, #d, #d>);
+    let res = quote!(::core::result::Result);
+    let err = quote!(::cogdyn::DynamicsError);
+    quote! {
+        impl<T: ::cogdyn::Real> ::cogdyn::closed::LoopKernels<T, #n, #l> for #name<T> {
+            #[inline]
+            fn loop_residual(&self, q: &#vn) -> #vl {
+                #name::loop_residual(self, q)
+            }
+            #[inline]
+            fn loop_jacobian(&self, q: &#vn) -> ::cogdyn::nalgebra::SMatrix<T, #l, #n> {
+                #name::loop_jacobian(self, q)
+            }
+            #[inline]
+            fn loop_bias(&self, q: &#vn, qd: &#vn) -> #vl {
+                #name::loop_bias(self, q, qd)
+            }
+        }
+
+        /// In the independent coordinates `θa`; `τ` here is the generalized force on `θa`
+        /// (`Sᵀ τ_act`). The loops are closed warm-started from the remembered configuration.
+        /// If they cannot be closed, the infallible methods return NaN entries; use
+        /// `forward_dynamics`, `inverse_dynamics_checked` or `forward_dynamics_checked` for the
+        /// typed error.
+        impl<T: ::cogdyn::Real> ::cogdyn::Mechanism<T, #d> for #name<T> {
+            const JOINT_NAMES: [&'static str; #d] = Self::COORDINATE_NAMES;
+            fn mass_matrix(&self, q: &#v) -> #mat {
+                self.solve(q)
+                    .and_then(|a| self.mass_matrix_at(&a.q))
+                    .unwrap_or_else(|_| ::cogdyn::nalgebra::SMatrix::<T, #d, #d>::repeat(T::lit(f64::NAN)))
+            }
+            fn bias(&self, q: &#v, qd: &#v) -> #v {
+                self.solve(q)
+                    .and_then(|a| self.bias_at(&a.q, qd))
+                    .unwrap_or_else(|_| ::cogdyn::nalgebra::SVector::<T, #d>::repeat(T::lit(f64::NAN)))
+            }
+            fn gravity_torques(&self, q: &#v) -> #v {
+                self.solve(q)
+                    .and_then(|a| self.bias_at(&a.q, &::cogdyn::nalgebra::SVector::<T, #d>::zeros()))
+                    .unwrap_or_else(|_| ::cogdyn::nalgebra::SVector::<T, #d>::repeat(T::lit(f64::NAN)))
+            }
+            fn inverse_dynamics(&self, q: &#v, qd: &#v, qdd: &#v) -> #v {
+                ::cogdyn::Mechanism::inverse_dynamics_checked(self, q, qd, qdd)
+                    .unwrap_or_else(|_| ::cogdyn::nalgebra::SVector::<T, #d>::repeat(T::lit(f64::NAN)))
+            }
+            fn forward_dynamics(&self, q: &#v, qd: &#v, tau: &#v) -> #res<#v, #err> {
+                let a = self.solve(q)?;
+                let h = self.mass_matrix_at(&a.q)?;
+                let b = self.bias_at(&a.q, qd)?;
+                ::cogdyn::solve_spd(&h, &(tau - b))
+            }
+            fn kinetic_energy(&self, q: &#v, qd: &#v) -> T {
+                self.solve(q)
+                    .and_then(|a| self.kinetic_energy_at(&a.q, qd))
+                    .unwrap_or_else(|_| T::lit(f64::NAN))
+            }
+            fn potential_energy(&self, q: &#v) -> T {
+                self.solve(q)
+                    .map(|a| self.tree_potential_energy(&a.q))
+                    .unwrap_or_else(|_| T::lit(f64::NAN))
+            }
+            fn inverse_dynamics_checked(&self, q: &#v, qd: &#v, qdd: &#v) -> #res<#v, #err> {
+                ::cogdyn::check_finite("q", q)?;
+                ::cogdyn::check_finite("qd", qd)?;
+                ::cogdyn::check_finite("qdd", qdd)?;
+                let a = self.solve(q)?;
+                self.generalized_forces_at(&a.q, qd, qdd)
+            }
+            fn forward_dynamics_checked(&self, q: &#v, qd: &#v, tau: &#v) -> #res<#v, #err> {
+                ::cogdyn::check_finite("q", q)?;
+                ::cogdyn::check_finite("qd", qd)?;
+                ::cogdyn::check_finite("tau", tau)?;
+                let qdd = ::cogdyn::Mechanism::forward_dynamics(self, q, qd, tau)?;
+                ::cogdyn::check_finite("qdd", &qdd)?;
+                Ok(qdd)
+            }
+        }
+    }
+}
+
+/// Loop kernels: `Φ`, `Φ_θ`, `(d/dt Φ_θ) θ̇` (implicit closure, with the `LoopKernels` impl),
+/// or the residual and joint positions of an explicit closure (to check the formulas).
+fn loop_kernels(g: &mut Gen) -> TokenStream {
+    let m = g.m;
+    let mut out = TokenStream::new();
+    let n = g.sym.coords.len();
+    let vec_n = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    let l = g.sym.loop_rows.len();
+    if m.closure == Closure::Explicit {
+        let jq = g.sym.joint_q.clone();
+        let n_tree = jq.len();
+        let mut k = g.kernel("joint_positions", &jq);
+        g.take_helpers(&mut k);
+        let mut lines = vec![
+            "Every tree joint's coordinate, the passive ones from their `follows` formulas:"
+                .to_string(),
+            String::new(),
+        ];
+        for (j, &e) in m.joints.iter().zip(&jq) {
+            lines.push(format!("- `{} = {}`", j.name, g.formula(e)));
+        }
+        let doc = doc_lines(&lines);
+        let (body, outs) = (&k.body, vector(&k.outputs));
+        out.extend(quote! {
+            #doc
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn joint_positions(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #n_tree> { #body #outs }
+        });
+    }
+    if l == 0 {
+        return out;
+    }
+    let rows = g.sym.loop_rows.clone();
+    let mut k = g.kernel("loop_residual", &rows);
+    g.take_helpers(&mut k);
+    let mut lines = vec![
+        "Loop-closure residual `Φ(θ)`, two rows per loop joint (zero when the loops are closed):"
+            .to_string(),
+        String::new(),
+    ];
+    for (r, &e) in rows.iter().enumerate() {
+        lines.push(format!("- `Φ{} = {}`", r + 1, g.formula(e)));
+    }
+    let doc = doc_lines(&lines);
+    let (body, outs) = (&k.body, vector(&k.outputs));
+    out.extend(quote! {
+        #doc
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn loop_residual(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #l> { #body #outs }
+    });
+    if m.closure != Closure::Implicit {
+        return out;
+    }
+    let jac = g.sym.loop_jac.clone();
+    let flat: Vec<NodeId> = jac.iter().flatten().copied().collect();
+    let mut k = g.kernel("loop_jacobian", &flat);
+    g.take_helpers(&mut k);
+    let labels: Vec<String> = (1..=l).map(|r| format!("Φ{r}")).collect();
+    let label_refs: Vec<&str> = labels.iter().map(|s| s.as_str()).collect();
+    let mut lines = vec![
+        "Constraint Jacobian `Φ_θ = ∂Φ/∂θ`:".to_string(),
+        String::new(),
+    ];
+    lines.extend(g.table(&label_refs, &jac));
+    let doc = doc_lines(&lines);
+    let (body, outs) = (&k.body, matrix(l, n, &k.outputs));
+    out.extend(quote! {
+        #doc
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn loop_jacobian(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #l, #n> { #body #outs }
+    });
+    let bias = g.sym.loop_bias.clone();
+    let mut k = g.kernel("loop_bias", &bias);
+    g.take_helpers(&mut k);
+    let doc = doc_lines(&[
+        "`(d/dt Φ_θ) θ̇`: with it, `Φ̈ = Φ_θ θ̈ + (d/dt Φ_θ) θ̇ = 0` gives the dependent accelerations.".to_string(),
+        String::new(),
+        cost_line(&k.ops),
+    ]);
+    let (body, outs) = (&k.body, vector(&k.outputs));
+    out.extend(quote! {
+        #doc
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn loop_bias(&self, q: &#vec_n, qd: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #l> { #body #outs }
+    });
+    out
 }
 
 fn struct_docs(g: &Gen) -> Vec<String> {
@@ -397,7 +872,33 @@ fn struct_docs(g: &Gen) -> Vec<String> {
 
 fn methods(g: &mut Gen) -> TokenStream {
     let m = g.m;
-    let n = m.joints.len();
+    let n = g.sym.coords.len();
+    let [
+        f_cog_poses,
+        f_cog_jacobians,
+        f_cog_jacobian_dots,
+        f_cog_jacobian,
+        f_mass_matrix,
+        f_bias,
+        f_gravity_torques,
+        f_inverse_dynamics,
+        f_forward_dynamics,
+        f_kinetic_energy,
+        f_potential_energy,
+    ] = [
+        "cog_poses",
+        "cog_jacobians",
+        "cog_jacobian_dots",
+        "cog_jacobian",
+        "mass_matrix",
+        "bias",
+        "gravity_torques",
+        "inverse_dynamics",
+        "forward_dynamics",
+        "kinetic_energy",
+        "potential_energy",
+    ]
+    .map(|f| g.fident(f));
     let n_links = m.links.len();
     let vec_n = quote!(::cogdyn::nalgebra::SVector<T, #n>);
     let mut out = TokenStream::new();
@@ -422,7 +923,7 @@ fn methods(g: &mut Gen) -> TokenStream {
             String::new(),
             cost_line(&k.ops),
         ]);
-        let f = format_ident!("cog_pose_{}", lname);
+        let f = g.fident(&format!("cog_pose_{lname}"));
         let (body, outs) = (&k.body, vector(&k.outputs));
         out.extend(quote! {
             #doc
@@ -445,7 +946,7 @@ fn methods(g: &mut Gen) -> TokenStream {
         lines.extend(g.table(&["ẋ", "ẏ", "φ̇"], &rows));
         lines.extend([String::new(), cost_line(&k.ops)]);
         let doc = doc_lines(&lines);
-        let f = format_ident!("cog_jacobian_{}", lname);
+        let f = g.fident(&format!("cog_jacobian_{lname}"));
         let (body, outs) = (&k.body, matrix(3, n, &k.outputs));
         out.extend(quote! {
             #doc
@@ -468,7 +969,7 @@ fn methods(g: &mut Gen) -> TokenStream {
         lines.extend(g.table(&["ẍ", "ÿ", "φ̈"], &rows));
         lines.extend([String::new(), cost_line(&k.ops)]);
         let doc = doc_lines(&lines);
-        let f = format_ident!("cog_jacobian_dot_{}", lname);
+        let f = g.fident(&format!("cog_jacobian_dot_{lname}"));
         let (body, outs) = (&k.body, matrix(3, n, &k.outputs));
         out.extend(quote! {
             #doc
@@ -482,17 +983,17 @@ fn methods(g: &mut Gen) -> TokenStream {
     out.extend(quote! {
         /// COG poses `q_i = [x, y, φ]` of every link, in `LINK_NAMES` order.
         #[inline]
-        pub fn cog_poses(&self, q: &#vec_n) -> [::cogdyn::nalgebra::Vector3<T>; #n_links] {
+        pub fn #f_cog_poses(&self, q: &#vec_n) -> [::cogdyn::nalgebra::Vector3<T>; #n_links] {
             [#(#pose_calls),*]
         }
         /// COG Jacobians `G_i` of every link, in `LINK_NAMES` order.
         #[inline]
-        pub fn cog_jacobians(&self, q: &#vec_n) -> [::cogdyn::nalgebra::SMatrix<T, 3, #n>; #n_links] {
+        pub fn #f_cog_jacobians(&self, q: &#vec_n) -> [::cogdyn::nalgebra::SMatrix<T, 3, #n>; #n_links] {
             [#(#jac_calls),*]
         }
         /// Time derivatives `Ġ_i` of every link's COG Jacobian, in `LINK_NAMES` order.
         #[inline]
-        pub fn cog_jacobian_dots(&self, q: &#vec_n, qd: &#vec_n) -> [::cogdyn::nalgebra::SMatrix<T, 3, #n>; #n_links] {
+        pub fn #f_cog_jacobian_dots(&self, q: &#vec_n, qd: &#vec_n) -> [::cogdyn::nalgebra::SMatrix<T, 3, #n>; #n_links] {
             [#(#jac_dot_calls),*]
         }
     });
@@ -518,7 +1019,7 @@ fn methods(g: &mut Gen) -> TokenStream {
         #doc
         #[inline]
         #[allow(unused_variables)]
-        pub fn cog_jacobian(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #rows_total, #n> { #body #outs }
+        pub fn #f_cog_jacobian(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #rows_total, #n> { #body #outs }
     });
 
     // H = GᵀMG (eq. 17), upper triangle mirrored.
@@ -546,7 +1047,7 @@ fn methods(g: &mut Gen) -> TokenStream {
         #doc
         #[inline]
         #[allow(unused_variables)]
-        pub fn mass_matrix(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> { #body #outs }
+        pub fn #f_mass_matrix(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> { #body #outs }
     });
 
     // B = Gᵀ(MĠθ̇ + b) (eq. 18).
@@ -563,7 +1064,7 @@ fn methods(g: &mut Gen) -> TokenStream {
         #doc
         #[inline]
         #[allow(unused_variables)]
-        pub fn bias(&self, q: &#vec_n, qd: &#vec_n) -> #vec_n { #body #outs }
+        pub fn #f_bias(&self, q: &#vec_n, qd: &#vec_n) -> #vec_n { #body #outs }
     });
 
     let grav = g.sym.gravity_torques();
@@ -579,7 +1080,7 @@ fn methods(g: &mut Gen) -> TokenStream {
         #doc
         #[inline]
         #[allow(unused_variables)]
-        pub fn gravity_torques(&self, q: &#vec_n) -> #vec_n { #body #outs }
+        pub fn #f_gravity_torques(&self, q: &#vec_n) -> #vec_n { #body #outs }
     });
 
     // τ = Gᵀ(M(Gθ̈ + Ġθ̇) + b) (eqs. 9, 13, 15), matrix–vector, without forming H.
@@ -602,7 +1103,7 @@ fn methods(g: &mut Gen) -> TokenStream {
         #doc
         #[inline]
         #[allow(unused_variables)]
-        pub fn inverse_dynamics(&self, q: &#vec_n, qd: &#vec_n, qdd: &#vec_n) -> #vec_n { #body #outs }
+        pub fn #f_inverse_dynamics(&self, q: &#vec_n, qd: &#vec_n, qdd: &#vec_n) -> #vec_n { #body #outs }
     });
 
     out.extend(quote! {
@@ -612,11 +1113,11 @@ fn methods(g: &mut Gen) -> TokenStream {
         /// [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) when `H` is not
         /// positive definite (e.g. a non-physical parameter set at run time).
         #[inline]
-        pub fn forward_dynamics(&self, q: &#vec_n, qd: &#vec_n, tau: &#vec_n)
+        pub fn #f_forward_dynamics(&self, q: &#vec_n, qd: &#vec_n, tau: &#vec_n)
             -> ::core::result::Result<#vec_n, ::cogdyn::DynamicsError>
         {
-            let h = self.mass_matrix(q);
-            let rhs = tau - self.bias(q, qd);
+            let h = self.#f_mass_matrix(q);
+            let rhs = tau - self.#f_bias(q, qd);
             ::cogdyn::solve_spd(&h, &rhs)
         }
     });
@@ -634,7 +1135,7 @@ fn methods(g: &mut Gen) -> TokenStream {
         #doc
         #[inline]
         #[allow(unused_variables)]
-        pub fn kinetic_energy(&self, q: &#vec_n, qd: &#vec_n) -> T { #body #o }
+        pub fn #f_kinetic_energy(&self, q: &#vec_n, qd: &#vec_n) -> T { #body #o }
     });
 
     let pe = g.sym.potential_energy();
@@ -650,7 +1151,7 @@ fn methods(g: &mut Gen) -> TokenStream {
         #doc
         #[inline]
         #[allow(unused_variables)]
-        pub fn potential_energy(&self, q: &#vec_n) -> T { #body #o }
+        pub fn #f_potential_energy(&self, q: &#vec_n) -> T { #body #o }
     });
 
     // Named points: position, Jacobian J (for Jᵀf_e, eq. 19) and J̇θ̇.
@@ -665,7 +1166,7 @@ fn methods(g: &mut Gen) -> TokenStream {
             format!("- `x = {}`", g.formula(pos[0])),
             format!("- `y = {}`", g.formula(pos[1])),
         ]);
-        let f = format_ident!("point_{}", pname);
+        let f = g.fident(&format!("point_{pname}"));
         let (body, outs) = (&k.body, vector(&k.outputs));
         out.extend(quote! {
             #doc
@@ -685,7 +1186,7 @@ fn methods(g: &mut Gen) -> TokenStream {
         ];
         lines.extend(g.table(&["ẋ", "ẏ"], &jac));
         let doc = doc_lines(&lines);
-        let f = format_ident!("point_jacobian_{}", pname);
+        let f = g.fident(&format!("point_jacobian_{pname}"));
         let (body, outs) = (&k.body, matrix(2, n, &k.outputs));
         out.extend(quote! {
             #doc
@@ -696,7 +1197,7 @@ fn methods(g: &mut Gen) -> TokenStream {
 
         let mut k = g.kernel(&format!("point_acceleration_bias_{pname}"), &jdq);
         g.take_helpers(&mut k);
-        let f = format_ident!("point_acceleration_bias_{}", pname);
+        let f = g.fident(&format!("point_acceleration_bias_{pname}"));
         let doc = format!(" `J̇ θ̇` of point `{pname}`: its acceleration is `p̈ = J θ̈ + J̇ θ̇`.");
         let (body, outs) = (&k.body, vector(&k.outputs));
         out.extend(quote! {

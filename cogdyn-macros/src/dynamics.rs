@@ -11,7 +11,7 @@
 //! - Inverse dynamics takes the matrix–vector path `τ = Σ_i G_iᵀ (M_i (G_i θ̈ + Ġ_i θ̇) + b_i)`;
 //!   `H` is formed only for the mass-matrix and forward-dynamics functions.
 
-use crate::model::{JointKind, Mechanism, Scalar, Vec2};
+use crate::model::{Closure, Func, JointKind, Mechanism, Scalar, Vec2};
 use crate::sym::{Graph, NodeId};
 
 /// A planar pose: origin and absolute angle of a frame in the ground frame.
@@ -22,9 +22,11 @@ struct Frame {
     phi: NodeId,
 }
 
-/// Symbols of one coordinate.
+/// Symbols of one coordinate the kernels take as input.
 #[derive(Clone, Copy)]
 pub struct Coord {
+    /// The joint it belongs to.
+    pub joint: usize,
     pub q: NodeId,
     pub qd: NodeId,
     pub qdd: NodeId,
@@ -33,8 +35,11 @@ pub struct Coord {
 /// The symbolic model: one graph and the node ids of every generated quantity.
 pub struct Symbolic {
     pub g: Graph,
-    /// Per joint (declaration order).
+    /// The kernels' input coordinates, in argument order: every joint (tree and implicit
+    /// closure), or the independent joints (explicit closure).
     pub coords: Vec<Coord>,
+    /// Per joint (declaration order): its coordinate, a symbol or a `follows` formula.
+    pub joint_q: Vec<NodeId>,
     /// Per parameter (declaration order).
     pub params: Vec<NodeId>,
     /// Per link: COG pose `q_i = [x, y, φ]`.
@@ -51,6 +56,12 @@ pub struct Symbolic {
     pub gravity: [NodeId; 2],
     /// Named points: (link index, name, position [x, y], Jacobian rows, J̇θ̇).
     pub points: Vec<PointSym>,
+    /// Loop-closure residual `Φ`, two rows per loop joint.
+    pub loop_rows: Vec<NodeId>,
+    /// `Φ_θ`, row-major.
+    pub loop_jac: Vec<Vec<NodeId>>,
+    /// `(d/dt Φ_θ) θ̇`.
+    pub loop_bias: Vec<NodeId>,
 }
 
 pub struct PointSym {
@@ -86,14 +97,17 @@ fn with_mark(name: &str, mark: char) -> String {
 impl Symbolic {
     pub fn build(m: &Mechanism, names: &crate::codegen::Names) -> Self {
         let mut g = Graph::new();
+        let explicit = m.closure == Closure::Explicit;
         let coords: Vec<Coord> = m
             .joints
             .iter()
             .enumerate()
+            .filter(|(k, _)| !explicit || m.independent.contains(k))
             .map(|(k, j)| {
                 let label = (k + 1).to_string();
                 let disp = pretty(&j.name);
                 Coord {
+                    joint: k,
                     q: g.var(&names.q[k], &disp, Some(&label)),
                     qd: g.var(&names.qd[k], &with_mark(&disp, '\u{307}'), None),
                     qdd: g.var(&names.qdd[k], &with_mark(&disp, '\u{308}'), None),
@@ -110,6 +124,7 @@ impl Symbolic {
         let mut sym = Symbolic {
             g,
             coords,
+            joint_q: Vec::new(),
             params,
             poses: Vec::new(),
             jac: Vec::new(),
@@ -119,9 +134,24 @@ impl Symbolic {
             inertia: Vec::new(),
             gravity: [zero, zero],
             points: Vec::new(),
+            loop_rows: Vec::new(),
+            loop_jac: Vec::new(),
+            loop_bias: Vec::new(),
         };
         sym.gravity = [sym.scalar(&m.gravity[0]), sym.scalar(&m.gravity[1])];
-        sym.kinematics(m);
+        // Symbols first, then the `follows` formulas, which refer to symbols only.
+        let zero = sym.g.constant(0.0);
+        sym.joint_q = vec![zero; m.joints.len()];
+        for c in sym.coords.clone() {
+            sym.joint_q[c.joint] = c.q;
+        }
+        for (k, j) in m.joints.iter().enumerate() {
+            if let (true, Some(f)) = (explicit, &j.follows) {
+                sym.joint_q[k] = sym.scalar(f);
+            }
+        }
+        let frames = sym.kinematics(m);
+        sym.loops(m, &frames);
         sym
     }
 
@@ -150,6 +180,17 @@ impl Symbolic {
                 let (a, b) = (self.scalar(a), self.scalar(b));
                 self.g.div(a, b)
             }
+            Scalar::Coord(j) => self.joint_q[*j],
+            Scalar::Call(f, args) => {
+                let args: Vec<NodeId> = args.iter().map(|a| self.scalar(a)).collect();
+                match (f, args.as_slice()) {
+                    (Func::Sin, [x]) => self.g.sin(*x),
+                    (Func::Cos, [x]) => self.g.cos(*x),
+                    (Func::Sqrt, [x]) => self.g.sqrt(*x),
+                    (Func::Atan2, [y, x]) => self.g.atan2(*y, *x),
+                    _ => unreachable!("check enforces the arity of {f:?}"),
+                }
+            }
         }
     }
 
@@ -172,7 +213,8 @@ impl Symbolic {
         [g.sub(cx, sy), g.add(sx, cy)]
     }
 
-    fn kinematics(&mut self, m: &Mechanism) {
+    /// Poses parent-first; returns every link's frame.
+    fn kinematics(&mut self, m: &Mechanism) -> Vec<Frame> {
         let zero = self.g.constant(0.0);
         let ground = Frame {
             x: zero,
@@ -190,7 +232,7 @@ impl Symbolic {
             let [ox, oy] = self.transform(parent, at);
             let offset = self.scalar(&joint.angle);
             let phi_j = self.g.add(parent.phi, offset);
-            let q = self.coords[j].q;
+            let q = self.joint_q[j];
             let child = match &joint.kind {
                 JointKind::Revolute => Frame {
                     x: ox,
@@ -214,7 +256,12 @@ impl Symbolic {
             .into_iter()
             .map(|f| f.expect("every link has a parent joint"))
             .collect();
+        self.link_quantities(m, &frames);
+        frames
+    }
 
+    /// COG poses, `G_i`, `Ġ_i`, masses and named points of every link.
+    fn link_quantities(&mut self, m: &Mechanism, frames: &[Frame]) {
         for (i, link) in m.links.iter().enumerate() {
             let cog = self.vec2(&link.cog);
             let [x, y] = self.transform(frames[i], cog);
@@ -246,6 +293,44 @@ impl Symbolic {
                     jac,
                     jac_dot_qd,
                 });
+            }
+        }
+    }
+
+    /// Loop residuals `Φ` (see [`crate::model::LoopJoint`]), `Φ_θ` and `(d/dt Φ_θ) θ̇`.
+    fn loops(&mut self, m: &Mechanism, frames: &[Frame]) {
+        let zero = self.g.constant(0.0);
+        let ground = Frame {
+            x: zero,
+            y: zero,
+            phi: zero,
+        };
+        for lj in &m.loops {
+            let parent = lj.parent.map_or(ground, |p| frames[p]);
+            let child = frames[lj.child];
+            let at = self.vec2(&lj.at);
+            let child_at = self.vec2(&lj.child_at);
+            let pa = self.transform(parent, at);
+            let pb = self.transform(child, child_at);
+            let angle = self.scalar(&lj.angle);
+            let rows = match &lj.kind {
+                JointKind::Revolute => [self.g.sub(pa[0], pb[0]), self.g.sub(pa[1], pb[1])],
+                JointKind::Prismatic { axis } => {
+                    let axis = self.vec2(axis);
+                    let phi_j = self.g.add(parent.phi, angle);
+                    let u = self.rotate(phi_j, axis);
+                    let (dx, dy) = (self.g.sub(pb[0], pa[0]), self.g.sub(pb[1], pa[1]));
+                    // Perpendicular offset n·(p_b − p_a), n = (−u_y, u_x).
+                    let (a, b) = (self.g.mul(u[0], dy), self.g.mul(u[1], dx));
+                    [self.g.sub(a, b), self.g.sub(child.phi, phi_j)]
+                }
+            };
+            for r in rows {
+                let jac = self.jacobian_row(r);
+                let bias = self.jdot_qd(&jac);
+                self.loop_rows.push(r);
+                self.loop_jac.push(jac);
+                self.loop_bias.push(bias);
             }
         }
     }

@@ -20,6 +20,20 @@ pub enum Scalar {
     Sub(Box<Scalar>, Box<Scalar>),
     Mul(Box<Scalar>, Box<Scalar>),
     Div(Box<Scalar>, Box<Scalar>),
+    /// A joint coordinate, by joint index. Only in a joint's `follows` formula, and only of a
+    /// joint that has no `follows` itself.
+    Coord(usize),
+    /// `sin`, `cos`, `sqrt` (one argument) or `atan2(y, x)`.
+    Call(Func, Vec<Scalar>),
+}
+
+/// Functions allowed in scalar expressions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Func {
+    Sin,
+    Cos,
+    Sqrt,
+    Atan2,
 }
 
 impl Scalar {
@@ -33,6 +47,18 @@ impl Scalar {
             Scalar::Sub(a, b) => a.eval_default(params) - b.eval_default(params),
             Scalar::Mul(a, b) => a.eval_default(params) * b.eval_default(params),
             Scalar::Div(a, b) => a.eval_default(params) / b.eval_default(params),
+            // Coordinates have no default; `check` only evaluates coordinate-free scalars.
+            Scalar::Coord(_) => f64::NAN,
+            Scalar::Call(f, args) => {
+                let a: Vec<f64> = args.iter().map(|a| a.eval_default(params)).collect();
+                match (f, a.as_slice()) {
+                    (Func::Sin, [x]) => x.sin(),
+                    (Func::Cos, [x]) => x.cos(),
+                    (Func::Sqrt, [x]) => x.sqrt(),
+                    (Func::Atan2, [y, x]) => y.atan2(*x),
+                    _ => f64::NAN,
+                }
+            }
         }
     }
 }
@@ -92,6 +118,39 @@ pub struct Joint {
     pub angle: Scalar,
     /// Driven by an actuator. Passive joints of a tree are still coordinates (zero torque).
     pub active: bool,
+    /// Explicit passive form `θ = f(θ_independent)` (the paper's `θ1 = θ1(θ3)`), if given.
+    pub follows: Option<Scalar>,
+}
+
+/// A loop-closing joint between two links already in the tree (or a link and the ground).
+///
+/// Revolute: the point `at` of `parent` (parent frame) and the point `child_at` of `child`
+/// (child frame) coincide: 2 constraint rows `Φ = p_parent(at) − p_child(child_at)`.
+/// Prismatic: the point `child_at` of `child` stays on the line through `at` along
+/// `R(angle)·axis` of the parent, and the child's angle stays `φ_parent + angle`:
+/// 2 rows (perpendicular offset, relative angle).
+#[derive(Clone, Debug)]
+pub struct LoopJoint {
+    pub name: String,
+    pub kind: JointKind,
+    /// `None` for the ground.
+    pub parent: Option<usize>,
+    pub child: usize,
+    pub at: Vec2,
+    pub child_at: Vec2,
+    pub angle: Scalar,
+}
+
+/// How the passive coordinates of the loops are found.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Closure {
+    /// No loops and no `follows`: every joint is a coordinate.
+    Tree,
+    /// Every passive joint of the loops has a `follows` formula (or joints are coupled without
+    /// loops): all kinematics is closed form in the independent coordinates.
+    Explicit,
+    /// Loops solved at run time (Newton on `Φ(θ) = 0` for the dependent coordinates).
+    Implicit,
 }
 
 /// A checked planar tree mechanism.
@@ -113,4 +172,13 @@ pub struct Mechanism {
     pub topo: Vec<usize>,
     /// For each link, the index of the joint whose child it is.
     pub parent_joint: Vec<usize>,
+    /// Loop-closing joints, declaration order.
+    pub loops: Vec<LoopJoint>,
+    pub closure: Closure,
+    /// Degrees of freedom: tree joints − `follows` joints (explicit), or tree joints − 2·loops
+    /// (implicit, Grübler's count for planar loops; the macro assumes no redundant constraint).
+    pub dof: usize,
+    /// Independent coordinates (joint indices, ascending), `dof` of them: the joints without
+    /// `follows` (explicit and tree), or the first `dof` active joints (implicit).
+    pub independent: Vec<usize>,
 }

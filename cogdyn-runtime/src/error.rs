@@ -32,6 +32,18 @@ pub enum DynamicsError {
         /// The step budget that was exhausted (accepted plus rejected steps).
         steps: usize,
     },
+    /// The loop-closure equations `Φ(θ) = 0` could not be solved for the dependent joints:
+    /// the configuration cannot be assembled (e.g. a crank angle outside the workspace), or
+    /// Newton's method did not converge within its iteration budget.
+    LoopNotClosed {
+        /// Newton iterations spent.
+        iterations: usize,
+    },
+    /// The constraint Jacobian of the dependent joints `Φ_p` is singular here (a dead-centre or
+    /// change-point configuration): the dependent velocities are not determined.
+    SingularConstraint,
+    /// The actuators cannot drive the mechanism here: `Sᵀ W⁻¹ S` (actuator map `S`) is singular.
+    SingularActuation,
 }
 
 impl fmt::Display for DynamicsError {
@@ -51,6 +63,16 @@ impl fmt::Display for DynamicsError {
                 f,
                 "adaptive integrator used its budget of {steps} steps before the end time"
             ),
+            Self::LoopNotClosed { iterations } => write!(
+                f,
+                "the loops could not be closed (no assembly found in {iterations} Newton iterations)"
+            ),
+            Self::SingularConstraint => f.write_str(
+                "the loop constraints are singular for the dependent joints (dead-centre configuration)",
+            ),
+            Self::SingularActuation => {
+                f.write_str("the actuators cannot drive the mechanism in this configuration")
+            }
         }
     }
 }

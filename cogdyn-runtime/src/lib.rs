@@ -76,6 +76,7 @@
 #[cfg(any(test, feature = "std"))]
 extern crate std;
 
+pub mod closed;
 mod error;
 pub mod forces;
 pub mod integrate;

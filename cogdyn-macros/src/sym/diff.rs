@@ -38,15 +38,28 @@ impl Graph {
 
     /// Total time derivative `Σ_k ∂e/∂x_k · ẋ_k` over the `(x_k, ẋ_k)` pairs of `chain`
     /// (pass `(θ, θ̇)` and, where `e` depends on `θ̇`, also `(θ̇, θ̈)`).
+    ///
+    /// Computed forward-mode, as a derivative with respect to a time symbol whose derivative
+    /// rules are `dx_k/dt = ẋ_k`: the chain rule then goes through each argument once, so
+    /// `d/dt cos(θ1 + θ2)` comes out as `−sin(θ1 + θ2)·(θ̇1 + θ̇2)` (the paper's `K_ij` form, and
+    /// fewer operations) rather than as a sum of one partial per coordinate.
     pub fn time_derivative(&mut self, e: NodeId, chain: &[(NodeId, NodeId)]) -> NodeId {
-        let mut terms = Vec::with_capacity(chain.len());
-        for &(x, xd) in chain {
-            let d = self.diff(e, x);
-            if !self.is_zero(d) {
-                terms.push(self.mul(d, xd));
-            }
+        let t = self.time_symbol(chain);
+        self.diff(e, t)
+    }
+
+    /// The time symbol of one chain, created once with its derivative rules.
+    fn time_symbol(&mut self, chain: &[(NodeId, NodeId)]) -> NodeId {
+        if let Some(&t) = self.time_vars.get(chain) {
+            return t;
         }
-        self.add_n(&terms)
+        let name = format!("__time{}", self.time_vars.len());
+        let t = self.var(&name, "t", None);
+        for &(x, xd) in chain {
+            self.define_derivative(x, t, xd);
+        }
+        self.time_vars.insert(chain.to_vec(), t);
+        t
     }
 
     /// One differentiation step; the derivatives of the children are already memoised.

@@ -238,10 +238,8 @@ mod tests {
         let x = g.mul(lg2, s12);
         let x = g.neg(x);
         let k12 = g.time_derivative(x, &[(th1, dth1), (th2, dth2)]);
-        assert_eq!(
-            g.display(k12),
-            "−θ̇1·l_G2·cos(θ1 + θ2) − θ̇2·l_G2·cos(θ1 + θ2)"
-        );
+        // Forward-mode time derivative: the paper's eq. (33) form, with its dot restored.
+        assert_eq!(g.display(k12), "−l_G2·(θ̇1 + θ̇2)·cos(θ1 + θ2)");
     }
 
     #[test]

@@ -6,14 +6,18 @@
 //!   argument come from one `sin_cos()` call.
 //! - Subtraction and division are recovered from the `−1` coefficients and negative powers of
 //!   the canonical form: `a − 2b`, `a·b / (c·c)`.
+//! - Signed variants share work: `k·a·b` is computed from a bound `a·b` (`-t3`, `2 * t3`), and a
+//!   sum whose negation is also live is emitted as `-t4`.
 //! - Above `max_stmts` statements the body is cut into `#[inline(never)]` helper functions that
-//!   take and return their live values as arrays.
+//!   take and return their live values as arrays: `fn {prefix}_part1<__S: ::cogdyn::Real>(inputs:
+//!   [__S; n]) -> [__S; m]` for a generic scalar (its own parameter, so it fits inside an
+//!   `impl<T: Real> X<T>` as well as beside generic methods), `[f64; n]` for a concrete one.
 //!
 //! [`OpCount`] counts what the emitted code executes.
 
 use std::collections::{HashMap, HashSet};
 
-use proc_macro2::{Delimiter, Ident, Literal, Spacing, Span, TokenStream, TokenTree};
+use proc_macro2::{Delimiter, Group, Ident, Literal, Spacing, Span, TokenStream, TokenTree};
 use quote::{format_ident, quote};
 
 use super::expr::{Graph, Node, NodeId, bits, val};
@@ -541,7 +545,11 @@ impl<'a> Emitter<'a> {
     /// `k · Π fs`, or `|k| · Π fs` when `!signed` (for a subtraction).
     fn render_mul(&mut self, k: f64, fs: &[NodeId], signed: bool) -> Expr {
         let negate = signed && k < 0.0;
-        if let Some(m) = self.monomial(k, fs) {
+        // A monomial mentioned only here is not bound: then writing the factors out directly
+        // mentions the same names and saves `T::lit(1.0) *` in `2 / (x * y)`.
+        if let Some(m) = self.monomial(k, fs)
+            && self.names.contains_key(&m)
+        {
             let e = self.render(m);
             let (mut out, mut prec) = if k.abs() == 1.0 {
                 (e.ts, e.prec)
@@ -669,11 +677,16 @@ fn split(
     for u in out_uses {
         last_use.insert(u.to_string(), usize::MAX);
     }
-    let scalar = &opts.scalar;
-    let mut tts = scalar.clone().into_iter();
-    let generics = match (tts.next(), tts.next()) {
-        (Some(TokenTree::Ident(_)), None) => quote!(<#scalar: ::cogdyn::Real>),
-        _ => TokenStream::new(),
+    // A generic scalar (`T`) becomes the helper's own parameter `__S`, so that the helpers fit
+    // both an `impl<T: Real> X<T>` (where redeclaring `T` is an error) and an impl whose methods
+    // are generic; a concrete scalar (`f64`) is used as is.
+    let mut tts = opts.scalar.clone().into_iter();
+    let (generics, scalar, generic) = match (tts.next(), tts.next()) {
+        (Some(TokenTree::Ident(i)), None) if i != "f32" && i != "f64" => {
+            let s = Ident::new("__S", Span::call_site());
+            (quote!(<#s: ::cogdyn::Real>), quote!(#s), Some((i, s)))
+        }
+        _ => (TokenStream::new(), opts.scalar.clone(), None),
     };
     let call = &opts.call_prefix;
     let mut body = Vec::with_capacity(chunks.len());
@@ -701,7 +714,10 @@ fn split(
             Literal::usize_unsuffixed(inputs.len()),
             Literal::usize_unsuffixed(outputs.len()),
         );
-        let lets = chunk.iter().map(|s| &s.ts);
+        let lets = chunk.iter().map(|s| match &generic {
+            Some((from, to)) => rename(s.ts.clone(), from, to),
+            None => s.ts.clone(),
+        });
         helpers.push(quote! {
             #[doc(hidden)]
             #[inline(never)]
@@ -714,6 +730,21 @@ fn split(
         body.push(quote!(let [#(#outputs),*] = #call #name([#(#inputs),*]);));
     }
     (body, helpers)
+}
+
+/// `ts` with every identifier `from` replaced by `to`.
+fn rename(ts: TokenStream, from: &Ident, to: &Ident) -> TokenStream {
+    ts.into_iter()
+        .map(|tt| match tt {
+            TokenTree::Ident(i) if i == *from => TokenTree::Ident(to.clone()),
+            TokenTree::Group(g) => {
+                let mut n = Group::new(g.delimiter(), rename(g.stream(), from, to));
+                n.set_span(g.span());
+                TokenTree::Group(n)
+            }
+            other => other,
+        })
+        .collect()
 }
 
 /// Formats tokens roughly as rustfmt would (for golden files and debugging): one statement a
@@ -798,8 +829,11 @@ pub fn pretty(ts: &TokenStream) -> String {
             (_, Tok::Open('{')) => true,
             (_, Tok::Op(o)) if matches!(o.as_str(), "," | ";" | "." | ":") => false,
             (Some(Tok::Op(o)), _) if matches!(o.as_str(), "." | "::" | "#" | "<") => false,
-            (Some(Tok::Op(o)), _) if o == "-" && prev_unary => false,
+            (Some(Tok::Op(_)), _) if prev_unary => false,
+            (Some(Tok::Op(p)), Tok::Op(o)) if o == "::" => p != ">",
             (Some(p), Tok::Op(o)) if o == "::" => !matches!(p, Tok::Word(_)),
+            (Some(Tok::Word(_)), Tok::Op(o)) if o == "!" => false,
+            (Some(Tok::Op(o)), Tok::Open(_)) if o == "!" => false,
             (_, Tok::Op(o)) if o == ">" => false,
             (Some(Tok::Word(_)), Tok::Op(o)) if o == "<" => false,
             (Some(Tok::Word(w)), Tok::Open(_)) => keyword(w),
@@ -807,7 +841,7 @@ pub fn pretty(ts: &TokenStream) -> String {
             (Some(Tok::Close(_)), Tok::Open('(')) => false,
             _ => true,
         };
-        prev_unary = tok == Tok::Op("-".into())
+        prev_unary = matches!(&tok, Tok::Op(o) if matches!(o.as_str(), "-" | "*" | "&"))
             && matches!(prev, None | Some(Tok::Open(_)) | Some(Tok::Op(_)));
         if line_start {
             out.push_str(&"    ".repeat(indent));
@@ -983,6 +1017,24 @@ mod tests {
         );
     }
 
+    #[test]
+    fn scaled_quotients_and_shared_monomials() {
+        let mut g = Graph::new();
+        let x = g.var("x", "x", None);
+        let y = g.var("y", "y", None);
+        let xy = g.mul(x, y);
+        let two = g.constant(2.0);
+        let q = g.div(two, xy);
+        let em = emit(&g, &[q], &EmitOptions::default());
+        assert_eq!(body(&em), "[T::lit(2.0) / (x * y)]\n");
+        let m = g.scale(-3.0, xy);
+        let em = emit(&g, &[q, m, xy], &EmitOptions::default());
+        assert_eq!(
+            body(&em),
+            "let t1 = x * y;\n[T::lit(2.0) / (x * y), -T::lit(3.0) * t1, t1]\n"
+        );
+    }
+
     /// `∂x/∂θ1 = −y` for the planar arm tip: the products and the sum are computed once.
     #[test]
     fn signed_variants_share_work() {
@@ -1058,7 +1110,7 @@ mod tests {
             pretty(&em.helpers[0]),
             "#[doc(hidden)]\n\
              #[inline(never)]\n\
-             fn __h_part1<T: ::cogdyn::Real>(inputs: [T; 1]) -> [T; 3] {\n\
+             fn __h_part1<__S: ::cogdyn::Real>(inputs: [__S; 1]) -> [__S; 3] {\n\
             \x20   let [x] = inputs;\n\
             \x20   let sx = x.sin();\n\
             \x20   let t1 = x + sx;\n\

@@ -66,6 +66,8 @@ pub struct Graph {
     var_by_name: HashMap<String, NodeId>,
     /// `d node / d var`, filled by `diff` and `define_derivative`.
     pub(super) diff_memo: HashMap<(NodeId, NodeId), NodeId>,
+    /// Time symbols of `time_derivative`, one per chain.
+    pub(super) time_vars: HashMap<Vec<(NodeId, NodeId)>, NodeId>,
     pub(super) zero: NodeId,
     pub(super) one: NodeId,
 }
@@ -113,6 +115,7 @@ impl Graph {
             interned: HashMap::new(),
             var_by_name: HashMap::new(),
             diff_memo: HashMap::new(),
+            time_vars: HashMap::new(),
             zero: NodeId(0),
             one: NodeId(0),
         };
@@ -340,6 +343,16 @@ impl Graph {
             Node::Const(c) => Some(val(*c)),
             _ => None,
         }
+    }
+
+    /// The constant 0 (always present).
+    pub fn zero(&self) -> NodeId {
+        self.zero
+    }
+
+    /// The constant 1 (always present).
+    pub fn one(&self) -> NodeId {
+        self.one
     }
 
     pub fn is_zero(&self, a: NodeId) -> bool {
@@ -625,6 +638,7 @@ mod tests {
         };
         let a = build(&mut g);
         let n = g.len();
+        assert!(!g.is_empty());
         let b = build(&mut g);
         assert_eq!(a, b);
         assert_eq!(g.len(), n, "second build created nodes");
@@ -640,6 +654,10 @@ mod tests {
         let xy = g.add(x, y);
         let yz = g.add(y, z);
         assert_eq!(g.add(xy, z), g.add(x, yz), "sums are flattened");
+        assert_eq!(g.sum(&[z, y, x]), g.add(x, yz));
+        assert_eq!(g.sum(&[]), g.zero());
+        let p = g.product(&[]);
+        assert!(g.is_one(p) && p == g.one());
         let xy = g.mul(x, y);
         let yz = g.mul(y, z);
         assert_eq!(g.mul(xy, z), g.mul(x, yz), "products are flattened");

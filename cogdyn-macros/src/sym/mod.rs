@@ -1,7 +1,7 @@
 //! The symbolic expression engine: a hash-consed DAG of scalar expressions with simplification
 //! at construction, memoised derivatives, numeric evaluation, and emission as straight-line Rust.
 //!
-//! - [`expr`]: the arena ([`Graph`], [`NodeId`]), constructors and canonical forms.
+//! - `expr`: the arena ([`Graph`], [`NodeId`]), constructors and canonical forms.
 //! - [`diff`](Graph::diff): partial and total time derivatives.
 //! - [`eval`](Graph::eval): numeric values (tests).
 //! - [`emit()`]: CSE'd `let` statements, `sin_cos` pairs, helper splitting, op counts.
@@ -21,5 +21,8 @@ mod expr;
 #[cfg(test)]
 mod tests;
 
+// A caller may leave some of these unused.
+#[allow(unused_imports)]
 pub use emit::{EmitOptions, Emitted, OpCount, emit, pretty};
+#[allow(unused_imports)]
 pub use expr::{Graph, NodeId};

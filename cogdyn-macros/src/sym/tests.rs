@@ -610,6 +610,7 @@ fn f64_tokens(x: f64) -> TokenStream {
 
 fn fixture() -> String {
     let mut items = Vec::new();
+    let mut generic_items = Vec::new();
     let mut checks = Vec::new();
     for case in cases() {
         let opts = EmitOptions {
@@ -636,6 +637,17 @@ fn fixture() -> String {
                 [#(#outs),*]
             }
         });
+        // Split code also inside an impl that is itself generic over `T`, as the macro uses it.
+        if !helpers.is_empty() {
+            generic_items.push(quote! {
+                #(#helpers)*
+                #[allow(unused_variables)]
+                pub fn #name(#(#args: T),*) -> [T; #m] {
+                    #(#stmts)*
+                    [#(#outs),*]
+                }
+            });
+        }
         let values: Vec<(NodeId, f64)> = case
             .args
             .iter()
@@ -643,7 +655,7 @@ fn fixture() -> String {
             .zip(case.at.iter().copied())
             .collect();
         let want = case.g.eval_many(&case.outputs, &values);
-        let at = case.at.iter().map(|&x| f64_tokens(x));
+        let at: Vec<TokenStream> = case.at.iter().map(|&x| f64_tokens(x)).collect();
         let at32 = case.at.iter().map(|&x| {
             let l: Literal = format!("{:?}f64", x.abs()).parse().expect("a literal");
             if x < 0.0 {
@@ -652,7 +664,7 @@ fn fixture() -> String {
                 quote!(#l as f32)
             }
         });
-        let want = want.iter().map(|&x| f64_tokens(x));
+        let want: Vec<TokenStream> = want.iter().map(|&x| f64_tokens(x)).collect();
         let label = case.name;
         checks.push(quote! {
             let _ = Fixtures::#name::<f32>(#(#at32),*);
@@ -661,11 +673,24 @@ fn fixture() -> String {
                 out.push((format!("{}[{}]", #label, i), *g, w));
             }
         });
+        if !helpers.is_empty() {
+            let label = format!("{}(generic impl)", case.name);
+            checks.push(quote! {
+                let got = GenericFixtures::<f64>::#name(#(#at),*);
+                for (i, (g, w)) in got.iter().zip([#(#want),*]).enumerate() {
+                    out.push((format!("{}[{}]", #label, i), *g, w));
+                }
+            });
+        }
     }
     let file = quote! {
         pub struct Fixtures;
         impl Fixtures {
             #(#items)*
+        }
+        pub struct GenericFixtures<T>(::core::marker::PhantomData<T>);
+        impl<T: ::cogdyn::Real> GenericFixtures<T> {
+            #(#generic_items)*
         }
         /// `(output, emitted code's value, Graph::eval's value)` for every case.
         pub fn check_all() -> Vec<(String, f64, f64)> {

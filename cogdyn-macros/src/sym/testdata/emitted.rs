@@ -4,14 +4,13 @@
 
 pub struct Fixtures;
 impl Fixtures {
-    #[doc = " ops: OpCount { add: 4, mul: 7, div: 0, trig: 2, sqrt: 0 }"]
+    #[doc = " ops: OpCount { add: 5, mul: 8, div: 0, trig: 2, sqrt: 0 }"]
     #[allow(unused_variables)]
     pub fn two_link<T: ::cogdyn::Real>(th1: T, th2: T, dth1: T, dth2: T) -> [T; 4] {
         let (s12, c12) = (th1 + th2).sin_cos();
         let (s1, c1) = th1.sin_cos();
-        let t1 = -T::lit(0.05) * s12 - T::lit(0.1) * s1;
-        let t2 = -T::lit(0.05) * c12;
-        [t1, t2 - T::lit(0.1) * c1, t2, dth1 * -t1 + T::lit(0.05) * dth2 * s12]
+        let t1 = -T::lit(0.05) * c12;
+        [-T::lit(0.05) * s12 - T::lit(0.1) * s1, t1 - T::lit(0.1) * c1, t1, T::lit(0.05) * s12 * (dth1 + dth2) + T::lit(0.1) * dth1 * s1]
     }
     #[doc = " ops: OpCount { add: 4, mul: 10, div: 6, trig: 4, sqrt: 2 }"]
     #[allow(unused_variables)]
@@ -57,65 +56,65 @@ impl Fixtures {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part1<T: ::cogdyn::Real>(inputs: [T; 2]) -> [T; 5] {
+    fn __random_split_part1<__S: ::cogdyn::Real>(inputs: [__S; 2]) -> [__S; 5] {
         let [x3, x0] = inputs;
-        let t1 = x3.atan2(x3 * x3 + T::lit(1.0));
+        let t1 = x3.atan2(x3 * x3 + __S::lit(1.0));
         let t2 = x0 * x0;
-        let t3 = T::lit(0.19753086419753085) * t2;
-        let t4 = (t3 + T::lit(1.0)).sqrt();
+        let t3 = __S::lit(0.19753086419753085) * t2;
+        let t4 = (t3 + __S::lit(1.0)).sqrt();
         let t5 = t1 * t1;
         [t1, t2, t3, t4, t5]
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part2<T: ::cogdyn::Real>(inputs: [T; 2]) -> [T; 5] {
+    fn __random_split_part2<__S: ::cogdyn::Real>(inputs: [__S; 2]) -> [__S; 5] {
         let [t5, x2] = inputs;
-        let t6 = t5 + T::lit(1.0);
+        let t6 = t5 + __S::lit(1.0);
         let t7 = x2 * x2;
-        let t8 = t7 + T::lit(1.0);
-        let t9 = t8 * t8 + T::lit(1.0);
-        let t10 = t7 + t8.sqrt().atan2(t9) + T::lit(1.0);
+        let t8 = t7 + __S::lit(1.0);
+        let t9 = t8 * t8 + __S::lit(1.0);
+        let t10 = t7 + t8.sqrt().atan2(t9) + __S::lit(1.0);
         [t6, t7, t8, t9, t10]
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part3<T: ::cogdyn::Real>(inputs: [T; 7]) -> [T; 5] {
+    fn __random_split_part3<__S: ::cogdyn::Real>(inputs: [__S; 7]) -> [__S; 5] {
         let [t6, x0, t10, t7, t4, t9, t3] = inputs;
         let t11 = t6.sqrt() - x0;
-        let t12 = (t10 * t10 + T::lit(1.0)).sqrt();
-        let t13 = (t7 + t4.atan2(t9) + T::lit(1.0) - x0) * t12;
-        let t14 = t3 + T::lit(2.0);
-        let t15 = (-T::lit(0.1) * x0).atan2(t14);
+        let t12 = (t10 * t10 + __S::lit(1.0)).sqrt();
+        let t13 = (t7 + t4.atan2(t9) + __S::lit(1.0) - x0) * t12;
+        let t14 = t3 + __S::lit(2.0);
+        let t15 = (-__S::lit(0.1) * x0).atan2(t14);
         [t11, t12, t13, t14, t15]
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part4<T: ::cogdyn::Real>(inputs: [T; 3]) -> [T; 5] {
+    fn __random_split_part4<__S: ::cogdyn::Real>(inputs: [__S; 3]) -> [__S; 5] {
         let [t11, x2, t15] = inputs;
-        let t16 = t11 * t11 + T::lit(1.0);
+        let t16 = t11 * t11 + __S::lit(1.0);
         let t17 = t16.atan2(x2);
-        let t18 = t17 * t17 + T::lit(1.5);
-        let t19 = T::lit(1.0) / (t18 * t18);
+        let t18 = t17 * t17 + __S::lit(1.5);
+        let t19 = __S::lit(1.0) / (t18 * t18);
         let t20 = t15 + t19;
         [t16, t17, t18, t19, t20]
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part5<T: ::cogdyn::Real>(inputs: [T; 6]) -> [T; 5] {
+    fn __random_split_part5<__S: ::cogdyn::Real>(inputs: [__S; 6]) -> [__S; 5] {
         let [t13, t15, t19, t4, t6, t20] = inputs;
         let t21 = t15 + t19 - t13;
-        let c_1 = t13.atan2(T::lit(1.25)).cos();
-        let t22 = t21 * t21 + T::lit(1.0);
+        let c_1 = t13.atan2(__S::lit(1.25)).cos();
+        let t22 = t21 * t21 + __S::lit(1.0);
         let c_2 = t4.atan2(t6).cos();
-        let t23 = t20 * t20 + T::lit(1.5);
+        let t23 = t20 * t20 + __S::lit(1.5);
         [t21, c_1, t22, c_2, t23]
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part6<T: ::cogdyn::Real>(inputs: [T; 8]) -> [T; 2] {
+    fn __random_split_part6<__S: ::cogdyn::Real>(inputs: [__S; 8]) -> [__S; 2] {
         let [t14, t2, x2, t11, t17, t7, t16, t18] = inputs;
-        let t24 = (T::lit(0.03950617283950617) * t2 - T::lit(0.1) * t14) / (t14 * t14 + T::lit(0.010000000000000002) * t2);
-        let t25 = T::lit(8.0) * x2 * t11 * t17 / ((t7 + t16 * t16) * t18.powi(3));
+        let t24 = (__S::lit(0.03950617283950617) * t2 - __S::lit(0.1) * t14) / (t14 * t14 + __S::lit(0.010000000000000002) * t2);
+        let t25 = __S::lit(8.0) * x2 * t11 * t17 / ((t7 + t16 * t16) * t18.powi(3));
         [t24, t25]
     }
     #[doc = " ops: OpCount { add: 35, mul: 46, div: 9, trig: 11, sqrt: 4 }"]
@@ -130,28 +129,108 @@ impl Fixtures {
         [t22.atan2(t1) - T::lit(1.0) / t23.powi(3), t4 * t8.atan2(c_1 * c_1 + T::lit(1.0)) + c_2, T::lit(1.0) / (t7 + T::lit(1.5)).powi(3), T::lit(1.0) / t23.powi(3), T::lit(2.0) * t1 * t21 * (t24 + t25 - t12 * (T::lit(0.19753086419753085) * x0 * t9 / (t4 * (t3 + t9 * t9 + T::lit(1.0))) - T::lit(1.0))) / (t5 + t22 * t22) + T::lit(6.0) * t20 * (t24 + t25) / t23.powi(4), T::lit(0.0)]
     }
 }
+pub struct GenericFixtures<T>(::core::marker::PhantomData<T>);
+impl<T: ::cogdyn::Real> GenericFixtures<T> {
+    #[doc(hidden)]
+    #[inline(never)]
+    fn __random_split_part1<__S: ::cogdyn::Real>(inputs: [__S; 2]) -> [__S; 5] {
+        let [x3, x0] = inputs;
+        let t1 = x3.atan2(x3 * x3 + __S::lit(1.0));
+        let t2 = x0 * x0;
+        let t3 = __S::lit(0.19753086419753085) * t2;
+        let t4 = (t3 + __S::lit(1.0)).sqrt();
+        let t5 = t1 * t1;
+        [t1, t2, t3, t4, t5]
+    }
+    #[doc(hidden)]
+    #[inline(never)]
+    fn __random_split_part2<__S: ::cogdyn::Real>(inputs: [__S; 2]) -> [__S; 5] {
+        let [t5, x2] = inputs;
+        let t6 = t5 + __S::lit(1.0);
+        let t7 = x2 * x2;
+        let t8 = t7 + __S::lit(1.0);
+        let t9 = t8 * t8 + __S::lit(1.0);
+        let t10 = t7 + t8.sqrt().atan2(t9) + __S::lit(1.0);
+        [t6, t7, t8, t9, t10]
+    }
+    #[doc(hidden)]
+    #[inline(never)]
+    fn __random_split_part3<__S: ::cogdyn::Real>(inputs: [__S; 7]) -> [__S; 5] {
+        let [t6, x0, t10, t7, t4, t9, t3] = inputs;
+        let t11 = t6.sqrt() - x0;
+        let t12 = (t10 * t10 + __S::lit(1.0)).sqrt();
+        let t13 = (t7 + t4.atan2(t9) + __S::lit(1.0) - x0) * t12;
+        let t14 = t3 + __S::lit(2.0);
+        let t15 = (-__S::lit(0.1) * x0).atan2(t14);
+        [t11, t12, t13, t14, t15]
+    }
+    #[doc(hidden)]
+    #[inline(never)]
+    fn __random_split_part4<__S: ::cogdyn::Real>(inputs: [__S; 3]) -> [__S; 5] {
+        let [t11, x2, t15] = inputs;
+        let t16 = t11 * t11 + __S::lit(1.0);
+        let t17 = t16.atan2(x2);
+        let t18 = t17 * t17 + __S::lit(1.5);
+        let t19 = __S::lit(1.0) / (t18 * t18);
+        let t20 = t15 + t19;
+        [t16, t17, t18, t19, t20]
+    }
+    #[doc(hidden)]
+    #[inline(never)]
+    fn __random_split_part5<__S: ::cogdyn::Real>(inputs: [__S; 6]) -> [__S; 5] {
+        let [t13, t15, t19, t4, t6, t20] = inputs;
+        let t21 = t15 + t19 - t13;
+        let c_1 = t13.atan2(__S::lit(1.25)).cos();
+        let t22 = t21 * t21 + __S::lit(1.0);
+        let c_2 = t4.atan2(t6).cos();
+        let t23 = t20 * t20 + __S::lit(1.5);
+        [t21, c_1, t22, c_2, t23]
+    }
+    #[doc(hidden)]
+    #[inline(never)]
+    fn __random_split_part6<__S: ::cogdyn::Real>(inputs: [__S; 8]) -> [__S; 2] {
+        let [t14, t2, x2, t11, t17, t7, t16, t18] = inputs;
+        let t24 = (__S::lit(0.03950617283950617) * t2 - __S::lit(0.1) * t14) / (t14 * t14 + __S::lit(0.010000000000000002) * t2);
+        let t25 = __S::lit(8.0) * x2 * t11 * t17 / ((t7 + t16 * t16) * t18.powi(3));
+        [t24, t25]
+    }
+    #[allow(unused_variables)]
+    pub fn random_split(x0: T, x1: T, x2: T, x3: T) -> [T; 6] {
+        let [t1, t2, t3, t4, t5] = Self::__random_split_part1([x3, x0]);
+        let [t6, t7, t8, t9, t10] = Self::__random_split_part2([t5, x2]);
+        let [t11, t12, t13, t14, t15] = Self::__random_split_part3([t6, x0, t10, t7, t4, t9, t3]);
+        let [t16, t17, t18, t19, t20] = Self::__random_split_part4([t11, x2, t15]);
+        let [t21, c_1, t22, c_2, t23] = Self::__random_split_part5([t13, t15, t19, t4, t6, t20]);
+        let [t24, t25] = Self::__random_split_part6([t14, t2, x2, t11, t17, t7, t16, t18]);
+        [t22.atan2(t1) - T::lit(1.0) / t23.powi(3), t4 * t8.atan2(c_1 * c_1 + T::lit(1.0)) + c_2, T::lit(1.0) / (t7 + T::lit(1.5)).powi(3), T::lit(1.0) / t23.powi(3), T::lit(2.0) * t1 * t21 * (t24 + t25 - t12 * (T::lit(0.19753086419753085) * x0 * t9 / (t4 * (t3 + t9 * t9 + T::lit(1.0))) - T::lit(1.0))) / (t5 + t22 * t22) + T::lit(6.0) * t20 * (t24 + t25) / t23.powi(4), T::lit(0.0)]
+    }
+}
 #[doc = r" `(output, emitted code's value, Graph::eval's value)` for every case."]
 pub fn check_all() -> Vec<(String, f64, f64)> {
     let mut out = Vec::new();
     let _ = Fixtures::two_link::<f32>(0.3f64 as f32, -0.7f64 as f32, 1.1f64 as f32, -0.4f64 as f32);
     let got = Fixtures::two_link::<f64>(0.3, -0.7, 1.1, -0.4);
-    for (i, (g, w)) in got.iter().zip([-0.01008110355070143, -0.14158669861270487, -0.04605304970014426, 0.018877580751944584]).enumerate() {
-        out.push((format ! ("{}[{}]", "two_link", i), * g, w));
+    for (i, (g, w)) in got.iter().zip([-0.01008110355070143, -0.14158669861270487, -0.04605304970014426, 0.01887758075194458]).enumerate() {
+        out.push((format!("{}[{}]", "two_link", i), *g, w));
     }
     let _ = Fixtures::operators::<f32>(0.7f64 as f32, -1.3f64 as f32, -0.9f64 as f32);
     let got = Fixtures::operators::<f64>(0.7, -1.3, -0.9);
     for (i, (g, w)) in got.iter().zip([-0.5384615384615383, -2.4999999999999996, 0.3429999999999999, -4.629629629629628, 1.2206555615733703, -1.0768549578753155, 0.6000000000000001, -2.5, 0.0, -1.2863693807208072, 5.6000000000000005, -0.644217687237691, -0.47688145350399685, 0.7745966692414834, -0.8333333333333333, 0.6136010473465435]).enumerate() {
-        out.push((format ! ("{}[{}]", "operators", i), * g, w));
+        out.push((format!("{}[{}]", "operators", i), *g, w));
     }
     let _ = Fixtures::random_dag::<f32>(-0.8084351953751109f64 as f32, 0.07301406487991602f64 as f32, 0.5798905893289636f64 as f32, -0.1616234513265129f64 as f32);
     let got = Fixtures::random_dag::<f64>(-0.8084351953751109, 0.07301406487991602, 0.5798905893289636, -0.1616234513265129);
     for (i, (g, w)) in got.iter().zip([1.2886698230183882, 1.6512951147477792, 0.16150582351735238, 0.288381842604985, 0.001454387427469405, 0.0]).enumerate() {
-        out.push((format ! ("{}[{}]", "random_dag", i), * g, w));
+        out.push((format!("{}[{}]", "random_dag", i), *g, w));
     }
     let _ = Fixtures::random_split::<f32>(-0.8084351953751109f64 as f32, 0.07301406487991602f64 as f32, 0.5798905893289636f64 as f32, -0.1616234513265129f64 as f32);
     let got = Fixtures::random_split::<f64>(-0.8084351953751109, 0.07301406487991602, 0.5798905893289636, -0.1616234513265129);
     for (i, (g, w)) in got.iter().zip([1.2886698230183882, 1.6512951147477792, 0.16150582351735238, 0.288381842604985, 0.001454387427469405, 0.0]).enumerate() {
-        out.push((format ! ("{}[{}]", "random_split", i), * g, w));
+        out.push((format!("{}[{}]", "random_split", i), *g, w));
+    }
+    let got = GenericFixtures::<f64>::random_split(-0.8084351953751109, 0.07301406487991602, 0.5798905893289636, -0.1616234513265129);
+    for (i, (g, w)) in got.iter().zip([1.2886698230183882, 1.6512951147477792, 0.16150582351735238, 0.288381842604985, 0.001454387427469405, 0.0]).enumerate() {
+        out.push((format!("{}[{}]", "random_split(generic impl)", i), *g, w));
     }
     out
 }
