@@ -62,6 +62,10 @@ pub struct Symbolic {
     pub loop_jac: Vec<Vec<NodeId>>,
     /// `(d/dt Φ_θ) θ̇`.
     pub loop_bias: Vec<NodeId>,
+    /// Coordinates `H` does not depend on: those of joints on the ground. Moving such a
+    /// joint moves its whole subtree rigidly, which leaves the kinetic energy unchanged, so `H`
+    /// may be evaluated with them at zero (one `sin_cos` fewer per ground joint).
+    pub base_coords: Vec<NodeId>,
 }
 
 pub struct PointSym {
@@ -137,6 +141,7 @@ impl Symbolic {
             loop_rows: Vec::new(),
             loop_jac: Vec::new(),
             loop_bias: Vec::new(),
+            base_coords: Vec::new(),
         };
         sym.gravity = [sym.scalar(&m.gravity[0]), sym.scalar(&m.gravity[1])];
         // Symbols first, then the `follows` formulas, which refer to symbols only.
@@ -149,6 +154,16 @@ impl Symbolic {
             if let (true, Some(f)) = (explicit, &j.follows) {
                 sym.joint_q[k] = sym.scalar(f);
             }
+        }
+        if !explicit {
+            // With `follows`, a ground joint's coordinate also drives other joints, so the
+            // motion it causes is not a rigid motion of its subtree: only trees and cut trees.
+            sym.base_coords = sym
+                .coords
+                .iter()
+                .filter(|c| m.joints[c.joint].parent.is_none())
+                .map(|c| c.q)
+                .collect();
         }
         let frames = sym.kinematics(m);
         sym.loops(m, &frames);
@@ -444,7 +459,8 @@ impl Symbolic {
         self.project(&forces)
     }
 
-    /// Upper triangle of `H = Gᵀ M G`, row-major `(k, l)` with `l ≥ k`.
+    /// Upper triangle of `H = Gᵀ M G`, row-major `(k, l)` with `l ≥ k`, with the ground
+    /// joints' coordinates at zero (see [`Symbolic::base_coords`]).
     pub fn mass_matrix_upper(&mut self) -> Vec<((usize, usize), NodeId)> {
         let n = self.coords.len();
         let mut out = Vec::new();
@@ -464,7 +480,14 @@ impl Symbolic {
                 out.push(((k, l), self.g.sum(&terms)));
             }
         }
-        out
+        let zero = self.g.zero();
+        let at_zero: Vec<(NodeId, NodeId)> = self.base_coords.iter().map(|&q| (q, zero)).collect();
+        let entries: Vec<NodeId> = out.iter().map(|&(_, e)| e).collect();
+        let entries = self.g.substitute(&entries, &at_zero);
+        out.iter()
+            .zip(entries)
+            .map(|(&(kl, _), e)| (kl, e))
+            .collect()
     }
 
     /// `T = ½ Σ_i (m_i |ṗ_i|² + I_i φ̇_i²)` with `q̇_i = G_i θ̇`.

@@ -399,6 +399,37 @@ impl Graph {
             .collect()
     }
 
+    /// `roots` with every variable of `map` replaced by its value node, rebuilt through the
+    /// simplifying constructors (so, e.g., `sin(θ1 + θ2)` at `θ1 = 0` becomes `sin(θ2)`).
+    pub fn substitute(&mut self, roots: &[NodeId], map: &[(NodeId, NodeId)]) -> Vec<NodeId> {
+        let mut new: HashMap<NodeId, NodeId> = map.iter().copied().collect();
+        for id in self.collect(roots, |_| false) {
+            if new.contains_key(&id) {
+                continue;
+            }
+            let get = |c: &NodeId| new[c];
+            let rebuilt = match self.node(id).clone() {
+                Node::Const(_) | Node::Var(_) => id,
+                Node::Add(c, ts) => {
+                    let mut items: Vec<NodeId> = ts.iter().map(get).collect();
+                    items.push(self.constant(val(c)));
+                    self.add_n(&items)
+                }
+                Node::Mul(k, fs) => {
+                    let items: Vec<NodeId> = fs.iter().map(get).collect();
+                    self.mul_n(val(k), &items)
+                }
+                Node::Powi(b, n) => self.powi(get(&b), n),
+                Node::Sin(a) => self.sin(get(&a)),
+                Node::Cos(a) => self.cos(get(&a)),
+                Node::Sqrt(a) => self.sqrt(get(&a)),
+                Node::Atan2([y, x]) => self.atan2(get(&y), get(&x)),
+            };
+            new.insert(id, rebuilt);
+        }
+        roots.iter().map(|r| new[r]).collect()
+    }
+
     /// Whether `a` reads as a negation: a negative constant or coefficient, or a sum whose
     /// terms and constant are all negative. `sin` and `cos` pull such signs out of their
     /// argument so that `sin(−θ1 − θ2)` and `−sin(θ1 + θ2)` are one node.
@@ -449,11 +480,18 @@ impl Graph {
         }
         let constant = sum_sorted(consts);
         bits(constant, "a sum of constants");
-        let mut terms: Vec<NodeId> = Vec::with_capacity(keys.len());
-        let mut renest = false;
-        for key in keys {
-            let k = sum_sorted(coefs.remove(&key).unwrap_or_default());
-            bits(k, "a sum of coefficients");
+        let mut summed: Vec<(Box<[NodeId]>, f64)> = keys
+            .into_iter()
+            .map(|key| {
+                let k = sum_sorted(coefs.remove(&key).unwrap_or_default());
+                bits(k, "a sum of coefficients");
+                (key, k)
+            })
+            .collect();
+        let mut extra = self.pythagoras(&mut summed);
+        let mut terms: Vec<NodeId> = Vec::with_capacity(summed.len());
+        let mut renest = !extra.is_empty();
+        for (key, k) in summed {
             if k == 0.0 {
                 continue;
             }
@@ -469,6 +507,7 @@ impl Graph {
         if renest {
             let c = self.constant(constant);
             terms.push(c);
+            terms.append(&mut extra);
             return self.add_n(&terms);
         }
         terms.sort_unstable();
@@ -477,6 +516,52 @@ impl Graph {
             1 if constant == 0.0 => terms[0],
             _ => self.intern(Node::Add(bits(constant, ""), terms.into_boxed_slice())),
         }
+    }
+
+    /// `k·r·sin²a + k·r·cos²a → k·r`: finds such pairs among summed terms, zeroes their
+    /// coefficients and returns the replacement terms. Mass matrices are full of them (the
+    /// squared speed of a point on a rotating link).
+    fn pythagoras(&mut self, summed: &mut [(Box<[NodeId]>, f64)]) -> Vec<NodeId> {
+        let mut out = Vec::new();
+        for i in 0..summed.len() {
+            let (key, k) = (summed[i].0.clone(), summed[i].1);
+            if k == 0.0 {
+                continue;
+            }
+            for (pos, &f) in key.iter().enumerate() {
+                let Node::Powi(b, 2) = *self.node(f) else {
+                    continue;
+                };
+                let Node::Sin(a) = *self.node(b) else {
+                    continue;
+                };
+                let Some(cos_a) = self.lookup(&Node::Cos(a)) else {
+                    continue;
+                };
+                let Some(cos2) = self.lookup(&Node::Powi(cos_a, 2)) else {
+                    continue;
+                };
+                let mut partner: Vec<NodeId> = key.to_vec();
+                partner[pos] = cos2;
+                partner.sort_unstable();
+                let found = summed
+                    .iter()
+                    .position(|(kk, kc)| **kk == *partner && *kc == k);
+                if let Some(j) = found {
+                    let rest: Vec<NodeId> = key
+                        .iter()
+                        .enumerate()
+                        .filter(|&(p, _)| p != pos)
+                        .map(|(_, &x)| x)
+                        .collect();
+                    summed[i].1 = 0.0;
+                    summed[j].1 = 0.0;
+                    out.push(self.mul_n(k, &rest));
+                    break;
+                }
+            }
+        }
+        out
     }
 
     /// `k · Π items`, flattened, with equal bases merged into powers.
@@ -722,6 +807,47 @@ mod tests {
         let mut g = Graph::new();
         let z = g.zero;
         g.div(z, z);
+    }
+
+    #[test]
+    fn sin_squared_plus_cos_squared() {
+        let (mut g, x, y) = xy();
+        let (s, c) = (g.sin(x), g.cos(x));
+        let (s2, c2) = (g.powi(s, 2), g.powi(c, 2));
+        let a = g.mul(y, s2);
+        let b = g.mul(y, c2);
+        let a = g.scale(3.0, a);
+        let b = g.scale(3.0, b);
+        let e = g.add(a, b);
+        let want = g.scale(3.0, y);
+        assert_eq!(e, want);
+        // Unequal coefficients are left alone.
+        let b2 = g.scale(2.0, c2);
+        let e2 = g.add(s2, b2);
+        for xv in [0.3, -2.0] {
+            let v = g.eval(e2, &[(x, xv)]);
+            assert!((v - (xv.sin().powi(2) + 2.0 * xv.cos().powi(2))).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn substitution_evaluates_like_the_original() {
+        let (mut g, x, y) = xy();
+        let s = g.add(x, y);
+        let e1 = g.sin(s);
+        let c = g.cos(x);
+        let e2 = g.mul(c, y);
+        let e = g.add(e1, e2);
+        let zero = g.zero();
+        let sub = g.substitute(&[e], &[(x, zero)])[0];
+        // sin(0 + y) + cos(0)·y = sin y + y, built canonically.
+        let sy = g.sin(y);
+        let want = g.add(sy, y);
+        assert_eq!(sub, want);
+        for yv in [-1.3, 0.2, 2.9] {
+            let a = g.eval(e, &[(x, 0.0), (y, yv)]);
+            assert!((g.eval(sub, &[(y, yv)]) - a).abs() < 1e-15);
+        }
     }
 
     #[test]
