@@ -903,7 +903,6 @@ impl Values<'_> {
     /// `sin(x)`, `cos(x)`, `sqrt(x)` or `atan2(y, x)`.
     fn call(&self, call: &syn::ExprCall) -> Option<Scalar> {
         let cx = self.cx;
-        let known = FUNCS.iter().map(|(name, ..)| (*name).to_owned());
         let func = match ungroup(&call.func) {
             Expr::Path(path) if path.qself.is_none() => path,
             other => {
@@ -924,7 +923,13 @@ impl Values<'_> {
         };
         let name = ident.to_string();
         let Some(&(_, f, params)) = FUNCS.iter().find(|(n, ..)| *n == name) else {
-            let msg = match closest(&name, known) {
+            // Only a near miss (`sine`, `atan`): `tan` or `exp` are real functions, and
+            // "did you mean `sin`?" would mislead.
+            let guess = FUNCS
+                .iter()
+                .map(|(f, ..)| *f)
+                .find(|f| edit_distance(&name, f) == 1);
+            let msg = match guess {
                 Some(guess) => format!("unknown function `{name}`; did you mean `{guess}`?"),
                 None => {
                     format!("unknown function `{name}`; the functions are sin, cos, sqrt and atan2")
