@@ -1051,7 +1051,8 @@ fn methods(g: &mut Gen) -> TokenStream {
     });
 
     // B = Gᵀ(MĠθ̇ + b) (eq. 18).
-    let bias = g.sym.bias();
+    let tau = g.sym.inverse_dynamics();
+    let bias = g.sym.bias(&tau);
     let mut k = g.kernel("bias", &bias);
     g.take_helpers(&mut k);
     let doc = doc_lines(&[
@@ -1067,7 +1068,7 @@ fn methods(g: &mut Gen) -> TokenStream {
         pub fn #f_bias(&self, q: &#vec_n, qd: &#vec_n) -> #vec_n { #body #outs }
     });
 
-    let grav = g.sym.gravity_torques();
+    let grav = g.sym.gravity_torques(&tau);
     let mut k = g.kernel("gravity_torques", &grav);
     g.take_helpers(&mut k);
     let doc = doc_lines(&[
@@ -1084,7 +1085,6 @@ fn methods(g: &mut Gen) -> TokenStream {
     });
 
     // τ = Gᵀ(M(Gθ̈ + Ġθ̇) + b) (eqs. 9, 13, 15), matrix–vector, without forming H.
-    let tau = g.sym.inverse_dynamics();
     let mut k = g.kernel("inverse_dynamics", &tau);
     g.take_helpers(&mut k);
     let doc = doc_lines(&[
@@ -1241,6 +1241,46 @@ mod tests {
         let out = crate::expand(two_link());
         if let Ok(path) = std::env::var("COGDYN_DUMP") {
             std::fs::write(path, out.to_string()).unwrap();
+        }
+    }
+}
+
+#[cfg(test)]
+mod chain_ops {
+    /// Inverse-dynamics cost of n-link planar chains stays linear-ish in n: parent-first kept
+    /// sums, second time derivatives for `q̈_i` and the backward accumulation of `Σ G_iᵀ F_i`.
+    /// Measured when this was written (total arithmetic): 82, 205, 424 for n = 2, 4, 7; the
+    /// flattened `G θ̈ + Ġ θ̇` with `Σ G_iᵀ F_i` cost 82, 280, 857.
+    #[test]
+    fn chain_inverse_dynamics_cost() {
+        for (n, budget) in [(2usize, 90), (4, 230), (7, 470)] {
+            let mut body = String::from("pub struct Chain; gravity: [0.0, -9.81];");
+            for i in 1..=n {
+                body += &format!("link l{i} {{ mass: 1.0, inertia: 0.01, cog: [0.1, 0.01] }}");
+                let parent = if i == 1 {
+                    "ground".to_string()
+                } else {
+                    format!("l{}", i - 1)
+                };
+                body += &format!(
+                    "joint th{i}: revolute {{ parent: {parent}, child: l{i}, at: [0.2, 0.0], active }}"
+                );
+            }
+            let def: crate::ast::Definition = syn::parse_str(&body).unwrap();
+            let m = crate::check::check(&def).unwrap();
+            let names = super::Names::new(&m);
+            let mut sym = crate::dynamics::Symbolic::build(&m, &names);
+            let tau = sym.inverse_dynamics();
+            let opts = crate::sym::EmitOptions {
+                scalar: quote::quote!(T),
+                max_stmts: 800,
+                helper_prefix: "__x".into(),
+                call_prefix: quote::quote!(Self::),
+            };
+            let ops = crate::sym::emit(&sym.g, &tau, &opts).ops;
+            eprintln!("chain {n}: inverse_dynamics {ops:?}");
+            assert_eq!(ops.trig, n, "one sin_cos per absolute angle");
+            assert!(ops.add + ops.mul + ops.div <= budget, "chain {n}: {ops:?}");
         }
     }
 }

@@ -66,6 +66,17 @@ pub struct Symbolic {
     /// joint moves its whole subtree rigidly, which leaves the kinetic energy unchanged, so `H`
     /// may be evaluated with them at zero (one `sin_cos` fewer per ground joint).
     pub base_coords: Vec<NodeId>,
+    /// Per link: its frame (origin, absolute angle) in the ground frame.
+    link_frames: Vec<Frame>,
+    /// Per joint: world vector from the parent frame's origin to the child frame's origin.
+    joint_rel: Vec<[NodeId; 2]>,
+    /// Per link: world vector from its frame's origin to its COG, `R(φ_i) c_i`.
+    cog_rel: Vec<[NodeId; 2]>,
+    /// Per joint: the world direction `∂o_child/∂q` of a prismatic joint.
+    prismatic_dir: Vec<Option<[NodeId; 2]>>,
+    /// Joint tree: parent link of each joint (`None` = ground), child link, topological order.
+    tree: Vec<(Option<usize>, usize)>,
+    topo: Vec<usize>,
 }
 
 pub struct PointSym {
@@ -142,6 +153,12 @@ impl Symbolic {
             loop_jac: Vec::new(),
             loop_bias: Vec::new(),
             base_coords: Vec::new(),
+            link_frames: Vec::new(),
+            prismatic_dir: vec![None; m.joints.len()],
+            joint_rel: vec![[zero, zero]; m.joints.len()],
+            cog_rel: Vec::new(),
+            tree: m.joints.iter().map(|j| (j.parent, j.child)).collect(),
+            topo: m.topo.clone(),
         };
         sym.gravity = [sym.scalar(&m.gravity[0]), sym.scalar(&m.gravity[1])];
         // Symbols first, then the `follows` formulas, which refer to symbols only.
@@ -213,10 +230,12 @@ impl Symbolic {
         [self.scalar(&v[0]), self.scalar(&v[1])]
     }
 
-    /// `origin + R(φ)·v`.
+    /// `origin + R(φ)·v`, kept whole ([`Graph::hold`]) so that positions built from it share
+    /// it (parent-first) instead of repeating the parent's terms.
     fn transform(&mut self, f: Frame, v: [NodeId; 2]) -> [NodeId; 2] {
         let r = self.rotate(f.phi, v);
-        [self.g.add(f.x, r[0]), self.g.add(f.y, r[1])]
+        let (x, y) = (self.g.add(f.x, r[0]), self.g.add(f.y, r[1]));
+        [self.g.hold(x), self.g.hold(y)]
     }
 
     /// `R(φ)·v`.
@@ -244,27 +263,27 @@ impl Symbolic {
                 Some(p) => frames[p].expect("topological order puts parents first"),
             };
             let at = self.vec2(&joint.at);
-            let [ox, oy] = self.transform(parent, at);
+            let r_at = self.rotate(parent.phi, at);
             let offset = self.scalar(&joint.angle);
             let phi_j = self.g.add(parent.phi, offset);
             let q = self.joint_q[j];
-            let child = match &joint.kind {
-                JointKind::Revolute => Frame {
-                    x: ox,
-                    y: oy,
-                    phi: self.g.add(phi_j, q),
-                },
+            let (rel, phi) = match &joint.kind {
+                JointKind::Revolute => (r_at, self.g.add(phi_j, q)),
                 JointKind::Prismatic { axis } => {
                     let axis = self.vec2(axis);
                     let d = self.rotate(phi_j, axis);
+                    self.prismatic_dir[j] = Some(d);
                     let (dx, dy) = (self.g.mul(q, d[0]), self.g.mul(q, d[1]));
-                    Frame {
-                        x: self.g.add(ox, dx),
-                        y: self.g.add(oy, dy),
-                        phi: phi_j,
-                    }
+                    ([self.g.add(r_at[0], dx), self.g.add(r_at[1], dy)], phi_j)
                 }
             };
+            let (x, y) = (self.g.add(parent.x, rel[0]), self.g.add(parent.y, rel[1]));
+            let child = Frame {
+                x: self.g.hold(x),
+                y: self.g.hold(y),
+                phi,
+            };
+            self.joint_rel[j] = rel;
             frames[joint.child] = Some(child);
         }
         let frames: Vec<Frame> = frames
@@ -272,6 +291,7 @@ impl Symbolic {
             .map(|f| f.expect("every link has a parent joint"))
             .collect();
         self.link_quantities(m, &frames);
+        self.link_frames = frames.clone();
         frames
     }
 
@@ -279,8 +299,13 @@ impl Symbolic {
     fn link_quantities(&mut self, m: &Mechanism, frames: &[Frame]) {
         for (i, link) in m.links.iter().enumerate() {
             let cog = self.vec2(&link.cog);
-            let [x, y] = self.transform(frames[i], cog);
-            let pose = [x, y, frames[i].phi];
+            let rel = self.rotate(frames[i].phi, cog);
+            let (x, y) = (
+                self.g.add(frames[i].x, rel[0]),
+                self.g.add(frames[i].y, rel[1]),
+            );
+            let pose = [self.g.hold(x), self.g.hold(y), frames[i].phi];
+            self.cog_rel.push(rel);
             let jac = pose.map(|e| self.jacobian_row(e));
             let jac_dot = jac.clone().map(|row| {
                 row.iter()
@@ -402,61 +427,105 @@ impl Symbolic {
         [self.g.neg(fx), self.g.neg(fy), self.g.constant(0.0)]
     }
 
-    /// `Σ_i G_iᵀ F_i` for per-link forces `F_i`.
-    fn project(&mut self, forces: &[[NodeId; 3]]) -> Vec<NodeId> {
-        (0..self.coords.len())
-            .map(|k| {
-                let mut terms = Vec::new();
-                for (i, f) in forces.iter().enumerate() {
-                    for (r, &fr) in f.iter().enumerate() {
-                        let gik = self.jac[i][r][k];
-                        if !self.g.is_zero(gik) {
-                            terms.push(self.g.mul(gik, fr));
-                        }
-                    }
-                }
-                self.g.sum(&terms)
-            })
-            .collect()
-    }
-
-    /// `τ = Σ_i G_iᵀ (M_i (G_i θ̈ + Ġ_i θ̇) + b_i)`, the paper's eq. (15) by matrix–vector products.
+    /// `τ = Σ_i G_iᵀ F_i`, `F_i = M_i (G_i θ̈ + Ġ_i θ̇) + b_i` (eqs. 9, 13, 15), with the sum
+    /// re-associated as a backward accumulation over distal links (the structure of eq. 21):
+    /// for joint `k` with child frame origin `o_k`,
+    /// `f_k = f_child + Σ_j f_j` and `n_k = n_child + (p_child − o_k) × f_child + Σ_j (n_j + (o_j − o_k) × f_j)`
+    /// over the joints `j` on its child link; then `τ_k = n_k` (revolute) or `d_k · f_k`
+    /// (prismatic, `d_k = ∂o_k/∂q_k`). This is `Σ_i G_iᵀ F_i` exactly, since the columns of `G_i`
+    /// are `[−(p_i − o_k)_y, (p_i − o_k)_x, 1]` and `[d_k; 0]`, but each link's force is used
+    /// once per joint instead of once per (link, joint) entry. With `follows`, the tree torques
+    /// are then projected on the independent coordinates, `τa = (∂θ/∂θa)ᵀ τ_tree`.
     pub fn inverse_dynamics(&mut self) -> Vec<NodeId> {
-        let forces: Vec<[NodeId; 3]> = (0..self.mass.len())
+        let n_links = self.mass.len();
+        let first: Vec<(NodeId, NodeId)> = self.coords.iter().map(|c| (c.q, c.qd)).collect();
+        let second: Vec<(NodeId, NodeId)> = first
+            .iter()
+            .copied()
+            .chain(self.coords.iter().map(|c| (c.qd, c.qdd)))
+            .collect();
+        let forces: Vec<[NodeId; 3]> = (0..n_links)
             .map(|i| {
                 let mass = self.link_mass(i);
                 let bias = self.link_bias(i);
                 [0, 1, 2].map(|r| {
-                    let row = self.jac[i][r].clone();
-                    let acc = self.dot_qdd(&row);
-                    let acc = self.g.add(acc, self.jac_dot_qd[i][r]);
+                    // q̈_i = d²q_i/dt² (= G_i θ̈ + Ġ_i θ̇): forward-mode through the kept
+                    // parent-first sums, so each link's acceleration reuses its parent's.
+                    let v = self.g.time_derivative(self.poses[i][r], &first);
+                    let acc = self.g.time_derivative(v, &second);
                     let inertial = self.g.mul(mass[r], acc);
                     self.g.add(inertial, bias[r])
                 })
             })
             .collect();
-        self.project(&forces)
-    }
-
-    /// `B = Gᵀ (M Ġ θ̇ + b)` (eq. 18 with its missing dot restored).
-    pub fn bias(&mut self) -> Vec<NodeId> {
-        let forces: Vec<[NodeId; 3]> = (0..self.mass.len())
-            .map(|i| {
-                let mass = self.link_mass(i);
-                let bias = self.link_bias(i);
-                [0, 1, 2].map(|r| {
-                    let inertial = self.g.mul(mass[r], self.jac_dot_qd[i][r]);
-                    self.g.add(inertial, bias[r])
-                })
+        let n_joints = self.tree.len();
+        // (f_x, f_y, n about the joint's child-frame origin) of each joint's subtree.
+        let mut sub: Vec<Option<[NodeId; 3]>> = vec![None; n_joints];
+        let mut tau_tree = vec![self.g.zero(); n_joints];
+        for &k in self.topo.clone().iter().rev() {
+            let c = self.tree[k].1;
+            let f = forces[c];
+            let mut fx = vec![f[0]];
+            let mut fy = vec![f[1]];
+            let mut n = vec![f[2], self.cross(self.cog_rel[c], [f[0], f[1]])];
+            for j in 0..n_joints {
+                if self.tree[j].0 != Some(c) {
+                    continue;
+                }
+                let [sx, sy, sn] = sub[j].expect("children are accumulated first");
+                fx.push(sx);
+                fy.push(sy);
+                n.push(sn);
+                n.push(self.cross(self.joint_rel[j], [sx, sy]));
+            }
+            let total = [self.g.sum(&fx), self.g.sum(&fy), self.g.sum(&n)];
+            tau_tree[k] = match self.prismatic_dir[k] {
+                None => total[2],
+                Some(d) => {
+                    let (a, b) = (self.g.mul(d[0], total[0]), self.g.mul(d[1], total[1]));
+                    self.g.add(a, b)
+                }
+            };
+            sub[k] = Some([total[0], total[1], self.g.hold(total[2])]);
+        }
+        // Independent coordinates: identity for trees, ∂θ/∂θa for `follows`.
+        (0..self.coords.len())
+            .map(|a| {
+                let qa = self.coords[a].q;
+                let terms: Vec<NodeId> = (0..n_joints)
+                    .filter_map(|j| {
+                        let d = self.g.diff(self.joint_q[j], qa);
+                        (!self.g.is_zero(d)).then(|| self.g.mul(d, tau_tree[j]))
+                    })
+                    .collect();
+                self.g.sum(&terms)
             })
-            .collect();
-        self.project(&forces)
+            .collect()
     }
 
-    /// `Gᵀ b`: the generalized gravity forces.
-    pub fn gravity_torques(&mut self) -> Vec<NodeId> {
-        let forces: Vec<[NodeId; 3]> = (0..self.mass.len()).map(|i| self.link_bias(i)).collect();
-        self.project(&forces)
+    /// The planar cross product `a × b = a_x b_y − a_y b_x`.
+    fn cross(&mut self, a: [NodeId; 2], b: [NodeId; 2]) -> NodeId {
+        let (p, q) = (self.g.mul(a[0], b[1]), self.g.mul(a[1], b[0]));
+        self.g.sub(p, q)
+    }
+
+    /// `B = Gᵀ (M Ġ θ̇ + b)` (eq. 18 with its missing dot restored): the inverse dynamics at
+    /// `θ̈ = 0`, by substitution into the same expressions.
+    pub fn bias(&mut self, tau: &[NodeId]) -> Vec<NodeId> {
+        let zero = self.g.zero();
+        let at: Vec<(NodeId, NodeId)> = self.coords.iter().map(|c| (c.qdd, zero)).collect();
+        self.g.substitute(tau, &at)
+    }
+
+    /// `Gᵀ b`: the generalized gravity forces, the inverse dynamics at `θ̇ = θ̈ = 0`.
+    pub fn gravity_torques(&mut self, tau: &[NodeId]) -> Vec<NodeId> {
+        let zero = self.g.zero();
+        let at: Vec<(NodeId, NodeId)> = self
+            .coords
+            .iter()
+            .flat_map(|c| [(c.qd, zero), (c.qdd, zero)])
+            .collect();
+        self.g.substitute(tau, &at)
     }
 
     /// Upper triangle of `H = Gᵀ M G`, row-major `(k, l)` with `l ≥ k`, with the ground

@@ -11,11 +11,14 @@ mod codegen;
 mod ctxt;
 mod dynamics;
 mod model;
+mod spatial;
 mod sym;
 
-/// Generates closed-form COG-Jacobian dynamics for a planar link mechanism.
+/// Generates closed-form COG-Jacobian dynamics for a planar or spatial link mechanism.
 ///
-/// See the `cogdyn` crate documentation for the language and the generated API.
+/// The input is spatial (3D, or a URDF import) when its first item after the header is
+/// `spatial;` or `urdf: "…";`; otherwise it is the planar language. See the `cogdyn` crate
+/// documentation for both languages and the generated API.
 #[proc_macro]
 pub fn cog_mechanism(input: proc_macro::TokenStream) -> proc_macro::TokenStream {
     expand(input.into()).into()
@@ -23,6 +26,9 @@ pub fn cog_mechanism(input: proc_macro::TokenStream) -> proc_macro::TokenStream 
 
 /// The whole macro on `proc_macro2` tokens: parse, check, generate.
 fn expand(input: proc_macro2::TokenStream) -> proc_macro2::TokenStream {
+    if spatial::is_spatial(&input) {
+        return spatial::expand(input);
+    }
     let def = match syn::parse2::<ast::Definition>(input) {
         Ok(def) => def,
         Err(err) => return err.into_compile_error(),

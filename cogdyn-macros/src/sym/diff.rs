@@ -131,6 +131,12 @@ impl Graph {
                 let inv = self.powi(id, -1);
                 self.mul_n(0.5, &[da, inv])
             }
+            // The derivative of a kept sum is kept too, so a child's Jacobian column shares
+            // its parent's.
+            Node::Hold(a) => {
+                let da = d(self, a);
+                self.hold(da)
+            }
             Node::Atan2([y, x]) => {
                 // atan2(y, x)' = (x y' − y x') / (x² + y²)
                 let (dy, dx) = (d(self, y), d(self, x));

@@ -62,6 +62,7 @@ impl Graph {
 
     fn text(&self, id: NodeId, max: usize) -> Option<Text> {
         let t = match self.node(id) {
+            Node::Hold(a) => return self.text(*a, max),
             Node::Const(c) => {
                 let c = val(*c);
                 Text {

@@ -309,7 +309,7 @@ impl<'a> Emitter<'a> {
                 })
                 .collect(),
             Node::Powi(b, n) => vec![(*b, if n.abs() == 2 { 2 } else { 1 })],
-            Node::Sqrt(a) => vec![(*a, 1)],
+            Node::Sqrt(a) | Node::Hold(a) => vec![(*a, 1)],
             Node::Atan2([y, x]) => vec![(*y, 1), (*x, 1)],
         }
     }
@@ -501,6 +501,7 @@ impl<'a> Emitter<'a> {
                 self.ops.trig += 1;
                 Expr::new(quote!(#y.atan2(#x)), Prec::Atom)
             }
+            Node::Hold(a) => self.render(a),
             Node::Const(_) | Node::Var(_) => self.render(id),
             Node::Sin(_) | Node::Cos(_) => unreachable!("trig nodes are always bound"),
         }

@@ -32,6 +32,7 @@ impl Graph {
                 Node::Cos(a) => x(a).cos(),
                 Node::Sqrt(a) => x(a).sqrt(),
                 Node::Atan2([y, xx]) => x(y).atan2(x(xx)),
+                Node::Hold(a) => x(a),
             };
             v.insert(id, value);
         }

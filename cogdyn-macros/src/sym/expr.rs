@@ -47,6 +47,10 @@ pub(super) enum Node {
     Sqrt(NodeId),
     /// `atan2(y, x)` as `[y, x]`.
     Atan2([NodeId; 2]),
+    /// A sum kept whole: it is not flattened into the sums and products that use it, so an
+    /// expression built from it (a child's position from its parent's) shares it instead of
+    /// repeating its terms. Value, derivative and emission are those of the sum.
+    Hold(NodeId),
 }
 
 /// What the caller told us about a variable.
@@ -152,7 +156,7 @@ impl Graph {
             Node::Const(_) | Node::Var(_) => &[],
             Node::Add(_, ts) | Node::Mul(_, ts) => ts,
             Node::Powi(b, _) => std::slice::from_ref(b),
-            Node::Sin(a) | Node::Cos(a) | Node::Sqrt(a) => std::slice::from_ref(a),
+            Node::Sin(a) | Node::Cos(a) | Node::Sqrt(a) | Node::Hold(a) => std::slice::from_ref(a),
             Node::Atan2(yx) => yx,
         }
     }
@@ -337,6 +341,15 @@ impl Graph {
         self.intern(Node::Atan2([y, x]))
     }
 
+    /// `a` kept whole (see [`Node::Hold`]) if it is a sum; anything else is returned as is,
+    /// since only sums lose sharing by flattening.
+    pub fn hold(&mut self, a: NodeId) -> NodeId {
+        match self.node(a) {
+            Node::Add(..) => self.intern(Node::Hold(a)),
+            _ => a,
+        }
+    }
+
     /// `Some(value)` if the node is a constant.
     pub fn as_const(&self, a: NodeId) -> Option<f64> {
         match self.node(a) {
@@ -424,6 +437,7 @@ impl Graph {
                 Node::Cos(a) => self.cos(get(&a)),
                 Node::Sqrt(a) => self.sqrt(get(&a)),
                 Node::Atan2([y, x]) => self.atan2(get(&y), get(&x)),
+                Node::Hold(a) => self.hold(get(&a)),
             };
             new.insert(id, rebuilt);
         }
@@ -695,6 +709,7 @@ impl Graph {
                 Node::Sqrt(a) => assert!(self.as_const(*a).is_none()),
                 Node::Const(c) => assert!(val(*c).is_finite() && *c != (-0.0f64).to_bits()),
                 Node::Var(_) | Node::Atan2(_) => {}
+                Node::Hold(a) => assert!(matches!(self.node(*a), Node::Add(..))),
             }
         }
     }

@@ -1,0 +1,929 @@
+//! From the parsed input to a resolved [`Mechanism`]: names, values, the URDF file, locking,
+//! merging. Every mistake is a `syn::Error` on the offending token (URDF problems point at the
+//! path literal and name the file's line); all are reported together where possible.
+
+use std::collections::HashMap;
+
+use proc_macro2::Span;
+use quote::ToTokens;
+use syn::spanned::Spanned;
+use syn::{Expr, Lit, UnOp};
+
+use super::model::{
+    self, Inertial, JointKind, Mechanism, Origin, Param, Placement, RawFrame, RawJoint, RawKind,
+    RawLink, Tree, Use, Value,
+};
+use super::parse::{Entry, Input, Item, Name};
+use super::urdf;
+
+struct Cx {
+    errors: Vec<syn::Error>,
+    params: Vec<Param>,
+}
+
+impl Cx {
+    fn error(&mut self, span: Span, msg: impl std::fmt::Display) {
+        self.errors.push(syn::Error::new(span, msg));
+    }
+
+    fn error_on(&mut self, tokens: &impl ToTokens, msg: impl std::fmt::Display) {
+        self.errors.push(syn::Error::new_spanned(tokens, msg));
+    }
+
+    /// A scalar: numbers, `PI`, parameters, `+ − * /`, parentheses.
+    fn value(&mut self, e: &Expr) -> Option<Value> {
+        match e {
+            Expr::Lit(l) => match &l.lit {
+                Lit::Float(f) => f.base10_parse::<f64>().ok().map(Value::Lit),
+                Lit::Int(i) => i.base10_parse::<f64>().ok().map(Value::Lit),
+                _ => {
+                    self.error_on(e, "expected a number");
+                    None
+                }
+            },
+            Expr::Path(p) if p.path.get_ident().is_some() => {
+                let name = p.path.get_ident().expect("checked").to_string();
+                if name == "PI" {
+                    return Some(Value::Lit(std::f64::consts::PI));
+                }
+                match self.params.iter().position(|q| q.name == name) {
+                    Some(i) => Some(Value::Param(i)),
+                    None => {
+                        self.error_on(e, format!("unknown parameter `{name}`"));
+                        None
+                    }
+                }
+            }
+            Expr::Unary(u) if matches!(u.op, UnOp::Neg(_)) => {
+                Some(Value::Neg(Box::new(self.value(&u.expr)?)))
+            }
+            Expr::Paren(p) => self.value(&p.expr),
+            Expr::Group(g) => self.value(&g.expr),
+            Expr::Binary(b) => {
+                let (l, r) = (self.value(&b.left), self.value(&b.right));
+                let (l, r) = (Box::new(l?), Box::new(r?));
+                match b.op {
+                    syn::BinOp::Add(_) => Some(Value::Add(l, r)),
+                    syn::BinOp::Sub(_) => Some(Value::Sub(l, r)),
+                    syn::BinOp::Mul(_) => Some(Value::Mul(l, r)),
+                    syn::BinOp::Div(_) => Some(Value::Div(l, r)),
+                    _ => {
+                        self.error_on(e, "only `+ - * /` are allowed in values");
+                        None
+                    }
+                }
+            }
+            _ => {
+                self.error_on(
+                    e,
+                    "expected a number, `PI`, a parameter or arithmetic of them",
+                );
+                None
+            }
+        }
+    }
+
+    /// A finite number (no parameters): placements and axes are fixed at compile time.
+    fn number(&mut self, e: &Expr) -> Option<f64> {
+        let v = self.value(e)?;
+        match v.number() {
+            Some(x) if x.is_finite() => Some(x),
+            Some(_) => {
+                self.error_on(e, "this value is not finite");
+                None
+            }
+            None => {
+                self.error_on(
+                    e,
+                    "placements and axes must be numbers (parameters are allowed in masses, inertias, COGs and gravity)",
+                );
+                None
+            }
+        }
+    }
+
+    fn values(&mut self, e: &Expr, lens: &[usize]) -> Option<Vec<Value>> {
+        let Expr::Array(a) = e else {
+            self.error_on(e, format!("expected `[…]` with {} values", show_lens(lens)));
+            return None;
+        };
+        if !lens.contains(&a.elems.len()) {
+            self.error_on(
+                e,
+                format!(
+                    "expected {} values, found {}",
+                    show_lens(lens),
+                    a.elems.len()
+                ),
+            );
+            return None;
+        }
+        let vals: Vec<Option<Value>> = a.elems.iter().map(|x| self.value(x)).collect();
+        vals.into_iter().collect()
+    }
+
+    fn vec3(&mut self, e: &Expr) -> Option<[f64; 3]> {
+        let Expr::Array(a) = e else {
+            self.error_on(e, "expected `[x, y, z]`");
+            return None;
+        };
+        if a.elems.len() != 3 {
+            self.error_on(e, format!("expected 3 values, found {}", a.elems.len()));
+            return None;
+        }
+        let v: Vec<Option<f64>> = a.elems.iter().map(|x| self.number(x)).collect();
+        let v: Vec<f64> = v.into_iter().collect::<Option<_>>()?;
+        Some([v[0], v[1], v[2]])
+    }
+
+    fn names(&mut self, e: &Expr) -> Option<Vec<Name>> {
+        let Expr::Array(a) = e else {
+            self.error_on(e, "expected a list `[name, …]`");
+            return None;
+        };
+        let mut out = Vec::new();
+        for x in &a.elems {
+            match x {
+                Expr::Lit(l) if matches!(l.lit, Lit::Str(_)) => {
+                    let Lit::Str(s) = &l.lit else { unreachable!() };
+                    out.push(Name {
+                        text: s.value(),
+                        span: s.span(),
+                    });
+                }
+                Expr::Path(p) if p.path.get_ident().is_some() => out.push(Name {
+                    text: p.path.get_ident().expect("checked").to_string(),
+                    span: p.span(),
+                }),
+                _ => self.error_on(x, "expected a name (an identifier or a string)"),
+            }
+        }
+        Some(out)
+    }
+
+    fn string(&mut self, e: &Expr) -> Option<Name> {
+        match e {
+            Expr::Lit(l) => match &l.lit {
+                Lit::Str(s) => Some(Name {
+                    text: s.value(),
+                    span: s.span(),
+                }),
+                _ => {
+                    self.error_on(e, "expected a string");
+                    None
+                }
+            },
+            Expr::Path(p) if p.path.get_ident().is_some() => Some(Name {
+                text: p.path.get_ident().expect("checked").to_string(),
+                span: p.span(),
+            }),
+            _ => {
+                self.error_on(e, "expected a string");
+                None
+            }
+        }
+    }
+}
+
+fn show_lens(lens: &[usize]) -> String {
+    lens.iter()
+        .map(|l| l.to_string())
+        .collect::<Vec<_>>()
+        .join(" or ")
+}
+
+fn combine(errors: Vec<syn::Error>) -> syn::Error {
+    let mut it = errors.into_iter();
+    let mut first = it.next().expect("at least one error");
+    for e in it {
+        first.combine(e);
+    }
+    first
+}
+
+/// Settings that only a URDF import takes.
+struct UrdfSettings<'a> {
+    path: Option<(Name, &'a Expr)>,
+    root: Option<Name>,
+    tips: Vec<Name>,
+    actuated: Option<Vec<Name>>,
+    lock: Vec<(Name, f64)>,
+    frames: Option<Vec<Name>>,
+}
+
+pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
+    let mut cx = Cx {
+        errors: Vec::new(),
+        params: Vec::new(),
+    };
+    let mut gravity: Option<[Value; 3]> = None;
+    let mut us = UrdfSettings {
+        path: None,
+        root: None,
+        tips: Vec::new(),
+        actuated: None,
+        lock: Vec::new(),
+        frames: None,
+    };
+    let mut dsl_items = 0usize;
+    let mut seen: HashMap<String, Span> = HashMap::new();
+    for item in &input.items {
+        match item {
+            Item::Spatial(_) => {}
+            Item::Param { attrs, name, value } => {
+                let n = name.to_string();
+                if cx.params.iter().any(|p| p.name == n) {
+                    cx.error(name.span(), format!("parameter `{n}` is declared twice"));
+                    continue;
+                }
+                let default = cx.value(value).and_then(|v| v.number());
+                let Some(default) = default else {
+                    cx.error_on(value, "a parameter's default must be a number");
+                    continue;
+                };
+                let docs = attrs
+                    .iter()
+                    .filter_map(|a| match &a.meta {
+                        syn::Meta::NameValue(nv) if nv.path.is_ident("doc") => match &nv.value {
+                            Expr::Lit(l) => match &l.lit {
+                                Lit::Str(s) => Some(s.value()),
+                                _ => None,
+                            },
+                            _ => None,
+                        },
+                        _ => None,
+                    })
+                    .collect();
+                cx.params.push(Param {
+                    name: n,
+                    default,
+                    docs,
+                });
+            }
+            Item::Setting { key, value } => {
+                let k = key.to_string();
+                if let Some(_prev) = seen.insert(k.clone(), key.span()) {
+                    cx.error(key.span(), format!("`{k}` is given twice"));
+                    continue;
+                }
+                match k.as_str() {
+                    "gravity" => {
+                        gravity = cx
+                            .values(value, &[3])
+                            .map(|v| [v[0].clone(), v[1].clone(), v[2].clone()])
+                    }
+                    "urdf" => us.path = cx.string(value).map(|n| (n, value)),
+                    "root" => us.root = cx.string(value),
+                    "tip" => us.tips = cx.string(value).into_iter().collect(),
+                    "tips" => us.tips = cx.names(value).unwrap_or_default(),
+                    "actuated" => us.actuated = cx.names(value),
+                    "frames" => us.frames = cx.names(value),
+                    _ => unreachable!("the parser accepts only these"),
+                }
+            }
+            Item::Lock { key, entries } => {
+                if seen.insert("lock".into(), key.span()).is_some() {
+                    cx.error(key.span(), "`lock` is given twice");
+                }
+                for (n, v) in entries {
+                    if let Some(x) = cx.number(v) {
+                        us.lock.push((
+                            Name {
+                                text: n.text.clone(),
+                                span: n.span,
+                            },
+                            x,
+                        ));
+                    }
+                }
+            }
+            Item::Link { .. } | Item::Joint { .. } | Item::Frame { .. } => dsl_items += 1,
+        }
+    }
+    // Params are collected first so that values may refer to them wherever they are declared;
+    // the DSL items are converted after this loop.
+    let (tree, uses, provenance, source_file) = if let Some((path, path_expr)) = us.path.take() {
+        for item in &input.items {
+            match item {
+                Item::Link { name, .. } | Item::Joint { name, .. } | Item::Frame { name, .. } => {
+                    cx.error(
+                        name.span(),
+                        "`link`, `joint` and `frame` items cannot be mixed with `urdf:` (use `frames:` to name URDF links)",
+                    );
+                }
+                _ => {}
+            }
+        }
+        match from_urdf(&mut cx, &path, path_expr, &us) {
+            Some(x) => x,
+            None => return Err(combine(cx.errors)),
+        }
+    } else {
+        for (key, what) in [
+            ("root", "root"),
+            ("tip", "tip"),
+            ("tips", "tips"),
+            ("actuated", "actuated"),
+            ("frames", "frames"),
+            ("lock", "lock"),
+        ] {
+            if let Some(&span) = seen.get(key) {
+                cx.error(
+                    span,
+                    format!("`{what}` belongs to a URDF import (`urdf: \"…\";`)"),
+                );
+            }
+        }
+        if dsl_items == 0 {
+            cx.error(
+                input.name.span(),
+                "a spatial mechanism needs `link` and `joint` items, or `urdf: \"path\";`",
+            );
+            return Err(combine(cx.errors));
+        }
+        let tree = from_dsl(&mut cx, input);
+        let uses = vec![Use::Coordinate; tree.joints.len()];
+        (tree, uses, Vec::new(), None)
+    };
+    if !cx.errors.is_empty() {
+        return Err(combine(cx.errors));
+    }
+    let (bodies, joints, frames) = match model::resolve(&tree, &uses) {
+        Ok(x) => x,
+        Err(e) => {
+            let msg = match (&source_file, e.origin.line) {
+                (Some(_), Some(line)) => format!("{}:{line}: {}", display_path(input), e.message),
+                _ => e.message,
+            };
+            return Err(syn::Error::new(e.origin.span, msg));
+        }
+    };
+    if joints.is_empty() {
+        return Err(syn::Error::new(
+            input.name.span(),
+            "the mechanism has no moving joint (every joint is fixed or locked)",
+        ));
+    }
+    let default_gravity = if source_file.is_some() {
+        [Value::Lit(0.0), Value::Lit(0.0), Value::Lit(-9.81)]
+    } else {
+        [Value::Lit(0.0), Value::Lit(0.0), Value::Lit(0.0)]
+    };
+    Ok(Mechanism {
+        attrs: input.attrs.iter().map(ToTokens::to_token_stream).collect(),
+        vis: input.vis.to_token_stream(),
+        name: input.name.to_string(),
+        params: cx.params,
+        gravity: gravity.unwrap_or(default_gravity),
+        bodies,
+        joints,
+        frames,
+        source_file,
+        provenance,
+    })
+}
+
+/// The path as the user wrote it (for messages).
+fn display_path(input: &Input) -> String {
+    for item in &input.items {
+        if let Item::Setting { key, value } = item
+            && key == "urdf"
+            && let Expr::Lit(l) = value
+            && let Lit::Str(s) = &l.lit
+        {
+            return s.value();
+        }
+    }
+    String::new()
+}
+
+type Built = (Tree, Vec<Use>, Vec<String>, Option<String>);
+
+fn from_urdf(cx: &mut Cx, path: &Name, path_expr: &Expr, us: &UrdfSettings) -> Option<Built> {
+    let span = path_expr.span();
+    let dir = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".to_string());
+    let full = std::path::Path::new(&dir).join(&path.text);
+    let text = match std::fs::read_to_string(&full) {
+        Ok(t) => t,
+        Err(e) => {
+            cx.error(
+                span,
+                format!(
+                    "cannot read URDF `{}` (relative to the crate's manifest directory): {e}",
+                    path.text
+                ),
+            );
+            return None;
+        }
+    };
+    let file_err = |cx: &mut Cx, line: usize, msg: &str| {
+        cx.error(span, format!("{}:{line}: {msg}", path.text));
+    };
+    let u = match urdf::read(&text, span) {
+        Ok(u) => u,
+        Err(e) => {
+            file_err(cx, e.line, &e.message);
+            return None;
+        }
+    };
+    let mut tree = u.tree;
+    let find_link = |tree: &Tree, n: &str| tree.links.iter().position(|l| l.name == n);
+    // The root: given, or the one link that is nobody's child.
+    let is_child: Vec<bool> = (0..tree.links.len())
+        .map(|l| tree.joints.iter().any(|j| j.child == l))
+        .collect();
+    let root = match &us.root {
+        Some(r) => match find_link(&tree, &r.text) {
+            Some(i) => i,
+            None => {
+                cx.error(r.span, format!("`{}` has no link `{}`", path.text, r.text));
+                return None;
+            }
+        },
+        None => {
+            let roots: Vec<usize> = (0..tree.links.len()).filter(|&l| !is_child[l]).collect();
+            match roots.as_slice() {
+                [r] => *r,
+                [] => {
+                    cx.error(span, format!("`{}` has no root link", path.text));
+                    return None;
+                }
+                many => {
+                    let names: Vec<&str> =
+                        many.iter().map(|&l| tree.links[l].name.as_str()).collect();
+                    cx.error(
+                        span,
+                        format!(
+                            "`{}` has several root links ({}): choose one with `root: \"…\";`",
+                            path.text,
+                            names.join(", ")
+                        ),
+                    );
+                    return None;
+                }
+            }
+        }
+    };
+    let parent_joint = |tree: &Tree, l: usize| tree.joints.iter().position(|j| j.child == l);
+    // Links kept: the root's subtree, or only the paths root → tips.
+    let n_links = tree.links.len();
+    let descends = |tree: &Tree, mut l: usize| -> bool {
+        loop {
+            if l == root {
+                return true;
+            }
+            match parent_joint(tree, l) {
+                Some(j) => l = tree.joints[j].parent.expect("file joints have parents"),
+                None => return false,
+            }
+        }
+    };
+    let mut keep: Vec<bool> = (0..n_links).map(|l| descends(&tree, l)).collect();
+    if !us.tips.is_empty() {
+        let mut on_path = vec![false; n_links];
+        for t in &us.tips {
+            let Some(mut l) = find_link(&tree, &t.text) else {
+                cx.error(t.span, format!("`{}` has no link `{}`", path.text, t.text));
+                continue;
+            };
+            if !keep[l] {
+                cx.error(
+                    t.span,
+                    format!("link `{}` is not below the root link", t.text),
+                );
+                continue;
+            }
+            loop {
+                on_path[l] = true;
+                if l == root {
+                    break;
+                }
+                let j = parent_joint(&tree, l).expect("below the root");
+                l = tree.joints[j].parent.expect("file joints have parents");
+            }
+        }
+        keep = on_path;
+    }
+    // Joints of the kept tree, with the root attached to the ground.
+    let file_joints = std::mem::take(&mut tree.joints);
+    let mut kept_file_index = Vec::new();
+    for (k, j) in file_joints.into_iter().enumerate() {
+        if keep[j.child] && j.parent.is_some_and(|p| keep[p]) {
+            tree.joints.push(j);
+            kept_file_index.push(k);
+        }
+    }
+    tree.joints.insert(
+        0,
+        RawJoint {
+            name: "<ground>".to_string(),
+            kind: RawKind::Fixed,
+            parent: None,
+            child: root,
+            placement: Placement::IDENTITY,
+            axis: [1.0, 0.0, 0.0],
+            origin: Origin { span, line: None },
+        },
+    );
+    kept_file_index.insert(0, usize::MAX);
+    // Which joints are coordinates.
+    let find_joint = |tree: &Tree, n: &str| tree.joints.iter().position(|j| j.name == n);
+    let mut uses = vec![Use::Coordinate; tree.joints.len()];
+    let mut lock_value: HashMap<usize, f64> = HashMap::new();
+    for (n, v) in &us.lock {
+        match find_joint(&tree, &n.text) {
+            Some(j) if matches!(tree.joints[j].kind, RawKind::Moving(_)) => {
+                lock_value.insert(j, *v);
+            }
+            Some(_) => cx.error(
+                n.span,
+                format!("joint `{}` is fixed: nothing to lock", n.text),
+            ),
+            None => cx.error(
+                n.span,
+                format!("the kept tree of `{}` has no joint `{}`", path.text, n.text),
+            ),
+        }
+    }
+    if let Some(act) = &us.actuated {
+        let mut chosen = vec![false; tree.joints.len()];
+        for n in act {
+            match find_joint(&tree, &n.text) {
+                Some(j) if matches!(tree.joints[j].kind, RawKind::Moving(_)) => {
+                    if lock_value.contains_key(&j) {
+                        cx.error(
+                            n.span,
+                            format!("joint `{}` is both actuated and locked", n.text),
+                        );
+                    }
+                    chosen[j] = true;
+                }
+                Some(_) => cx.error(n.span, format!("joint `{}` is fixed", n.text)),
+                None => cx.error(
+                    n.span,
+                    format!("the kept tree of `{}` has no joint `{}`", path.text, n.text),
+                ),
+            }
+        }
+        for (j, u) in uses.iter_mut().enumerate() {
+            if !chosen[j] {
+                *u = Use::Locked(lock_value.get(&j).copied().unwrap_or(0.0));
+            }
+        }
+    } else {
+        for (&j, &v) in &lock_value {
+            uses[j] = Use::Locked(v);
+        }
+    }
+    // Mimic joints are honoured only by locking them.
+    for (j, joint) in tree.joints.iter().enumerate() {
+        let fi = kept_file_index[j];
+        if fi == usize::MAX || uses[j] != Use::Coordinate {
+            continue;
+        }
+        if let Some((line, of)) = &u.mimic[fi] {
+            file_err(
+                cx,
+                *line,
+                &format!(
+                    "joint `{}` mimics `{of}`: mimic joints are not supported; lock it (`lock: {{ {}: 0.0 }};`) or leave it out of `actuated`",
+                    joint.name, joint.name
+                ),
+            );
+        }
+    }
+    // Named frames: the given links, or the tips, or the leaves.
+    let frame_links: Vec<(String, Option<Span>)> = match &us.frames {
+        Some(names) => names
+            .iter()
+            .map(|n| (n.text.clone(), Some(n.span)))
+            .collect(),
+        None if !us.tips.is_empty() => us
+            .tips
+            .iter()
+            .map(|n| (n.text.clone(), Some(n.span)))
+            .collect(),
+        None => (0..n_links)
+            .filter(|&l| keep[l] && !tree.joints.iter().any(|j| j.parent == Some(l)))
+            .map(|l| (tree.links[l].name.clone(), None))
+            .collect(),
+    };
+    for (name, s) in frame_links {
+        match find_link(&tree, &name) {
+            Some(l) if keep[l] => tree.frames.push(RawFrame {
+                name,
+                link: l,
+                placement: Placement::IDENTITY,
+            }),
+            _ => cx.error(
+                s.unwrap_or(span),
+                format!("the kept tree of `{}` has no link `{name}`", path.text),
+            ),
+        }
+    }
+    let provenance = vec![
+        String::new(),
+        format!(
+            "Read at compile time from `{}` (robot `{}`), root link `{}`.",
+            path.text, u.robot, tree.links[root].name
+        ),
+    ];
+    let abs = std::fs::canonicalize(&full)
+        .unwrap_or(full)
+        .to_string_lossy()
+        .into_owned();
+    Some((tree, uses, provenance, Some(abs)))
+}
+
+fn entry_map<'a>(
+    cx: &mut Cx,
+    body: &'a [Entry],
+    allowed: &[&str],
+    what: &str,
+) -> HashMap<String, &'a Entry> {
+    let mut out = HashMap::new();
+    for e in body {
+        let k = e.key.to_string();
+        if !allowed.contains(&k.as_str()) {
+            cx.error(
+                e.key.span(),
+                format!(
+                    "unknown field `{k}` of {what} (expected one of: {})",
+                    allowed.join(", ")
+                ),
+            );
+        } else if out.insert(k.clone(), e).is_some() {
+            cx.error(e.key.span(), format!("field `{k}` is given twice"));
+        }
+    }
+    out
+}
+
+fn from_dsl(cx: &mut Cx, input: &Input) -> Tree {
+    let mut tree = Tree {
+        links: Vec::new(),
+        joints: Vec::new(),
+        frames: Vec::new(),
+    };
+    // Links.
+    for item in &input.items {
+        let Item::Link { name, body } = item else {
+            continue;
+        };
+        let n = name.to_string();
+        if n == "ground" {
+            cx.error(
+                name.span(),
+                "`ground` is the fixed world; a link cannot be called so",
+            );
+            continue;
+        }
+        if tree.links.iter().any(|l| l.name == n) {
+            cx.error(name.span(), format!("link `{n}` is declared twice"));
+            continue;
+        }
+        let f = entry_map(cx, body, &["mass", "inertia", "cog"], "a link");
+        let mass = match f.get("mass") {
+            Some(e) => cx.value(&e.value),
+            None => {
+                cx.error(name.span(), format!("link `{n}` needs `mass`"));
+                None
+            }
+        };
+        if let (Some(m), Some(e)) = (&mass, f.get("mass"))
+            && m.number().is_some_and(|x| !(x > 0.0))
+        {
+            cx.error_on(&e.value, "the mass must be positive");
+        }
+        let inertia = match f.get("inertia") {
+            Some(e) => cx.values(&e.value, &[3, 6]).map(|v| {
+                let z = || Value::Lit(0.0);
+                let [ixx, ixy, ixz, iyy, iyz, izz] = if v.len() == 3 {
+                    [v[0].clone(), z(), z(), v[1].clone(), z(), v[2].clone()]
+                } else {
+                    [
+                        v[0].clone(),
+                        v[1].clone(),
+                        v[2].clone(),
+                        v[3].clone(),
+                        v[4].clone(),
+                        v[5].clone(),
+                    ]
+                };
+                [
+                    [ixx, ixy.clone(), ixz.clone()],
+                    [ixy, iyy, iyz.clone()],
+                    [ixz, iyz, izz],
+                ]
+            }),
+            None => {
+                cx.error(name.span(), format!("link `{n}` needs `inertia` ([ixx, iyy, izz] or [ixx, ixy, ixz, iyy, iyz, izz], about the COG)"));
+                None
+            }
+        };
+        if let (Some(i), Some(e)) = (&inertia, f.get("inertia"))
+            && [0, 1, 2]
+                .iter()
+                .any(|&k| i[k][k].number().is_some_and(|x| !(x > 0.0)))
+        {
+            cx.error_on(
+                &e.value,
+                "the principal moments ixx, iyy, izz must be positive",
+            );
+        }
+        let com = match f.get("cog") {
+            Some(e) => cx
+                .values(&e.value, &[3])
+                .map(|v| [v[0].clone(), v[1].clone(), v[2].clone()]),
+            None => Some([Value::Lit(0.0), Value::Lit(0.0), Value::Lit(0.0)]),
+        };
+        tree.links.push(RawLink {
+            name: n,
+            inertial: match (mass, inertia, com) {
+                (Some(mass), Some(inertia), Some(com)) => Some(Inertial { mass, com, inertia }),
+                _ => None,
+            },
+            origin: Origin {
+                span: name.span(),
+                line: None,
+            },
+        });
+    }
+    let find = |tree: &Tree, n: &str| tree.links.iter().position(|l| l.name == n);
+    // Joints.
+    let mut child_of: Vec<Option<String>> = vec![None; tree.links.len()];
+    for item in &input.items {
+        let Item::Joint { name, kind, body } = item else {
+            continue;
+        };
+        let n = name.to_string();
+        if tree.joints.iter().any(|j| j.name == n) {
+            cx.error(name.span(), format!("joint `{n}` is declared twice"));
+            continue;
+        }
+        let k = match kind.to_string().as_str() {
+            "revolute" => RawKind::Moving(JointKind::Revolute),
+            "prismatic" => RawKind::Moving(JointKind::Prismatic),
+            "fixed" => RawKind::Fixed,
+            other => {
+                cx.error(
+                    kind.span(),
+                    format!("unknown joint kind `{other}` (expected revolute, prismatic or fixed)"),
+                );
+                continue;
+            }
+        };
+        let f = entry_map(
+            cx,
+            body,
+            &["parent", "child", "xyz", "rpy", "axis"],
+            "a joint",
+        );
+        let link_field = |cx: &mut Cx, key: &str, ground_ok: bool| -> Option<Option<usize>> {
+            let Some(e) = f.get(key) else {
+                cx.error(name.span(), format!("joint `{n}` needs `{key}`"));
+                return None;
+            };
+            let nm = cx.string(&e.value)?;
+            if nm.text == "ground" && ground_ok {
+                return Some(None);
+            }
+            match find(&tree, &nm.text) {
+                Some(l) => Some(Some(l)),
+                None => {
+                    cx.error(nm.span, format!("unknown link `{}`", nm.text));
+                    None
+                }
+            }
+        };
+        let parent = link_field(cx, "parent", true);
+        let child = link_field(cx, "child", false).flatten();
+        let xyz = f.get("xyz").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
+        let rpy = f.get("rpy").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
+        let axis = match (k, f.get("axis")) {
+            (RawKind::Fixed, Some(e)) => {
+                cx.error(e.key.span(), "a fixed joint has no axis");
+                None
+            }
+            (RawKind::Fixed, None) => Some([1.0, 0.0, 0.0]),
+            (_, None) => {
+                cx.error(
+                    name.span(),
+                    format!("joint `{n}` needs `axis: [x, y, z]` (in the joint frame)"),
+                );
+                None
+            }
+            (_, Some(e)) => cx.vec3(&e.value).and_then(|v| {
+                let norm = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                if norm < 1e-12 {
+                    cx.error_on(&e.value, "the axis must not be zero");
+                    None
+                } else {
+                    Some(v.map(|x| x / norm))
+                }
+            }),
+        };
+        let (Some(parent), Some(child), Some(xyz), Some(rpy), Some(axis)) =
+            (parent, child, xyz, rpy, axis)
+        else {
+            continue;
+        };
+        if parent == Some(child) {
+            cx.error(
+                name.span(),
+                format!(
+                    "joint `{n}` connects link `{}` to itself",
+                    tree.links[child].name
+                ),
+            );
+            continue;
+        }
+        if let Some(other) = &child_of[child] {
+            cx.error(
+                name.span(),
+                format!(
+                    "link `{}` already has the parent joint `{other}` (a tree gives every link one parent)",
+                    tree.links[child].name
+                ),
+            );
+            continue;
+        }
+        child_of[child] = Some(n.clone());
+        tree.joints.push(RawJoint {
+            name: n,
+            kind: k,
+            parent,
+            child,
+            placement: Placement::from_xyz_rpy(xyz, rpy),
+            axis,
+            origin: Origin {
+                span: name.span(),
+                line: None,
+            },
+        });
+    }
+    // Every link must hang from the ground through parents.
+    for (l, link) in tree.links.iter().enumerate() {
+        let mut at = l;
+        let mut steps = 0;
+        loop {
+            let Some(j) = tree.joints.iter().find(|j| j.child == at) else {
+                if at == l {
+                    cx.error(
+                        link.origin.span,
+                        format!(
+                            "link `{}` is not connected to the ground (no joint has it as child)",
+                            tree.links[at].name
+                        ),
+                    );
+                }
+                break;
+            };
+            match j.parent {
+                None => break,
+                Some(p) => at = p,
+            }
+            steps += 1;
+            if steps > tree.links.len() {
+                cx.error(
+                    link.origin.span,
+                    format!("the joints above link `{}` form a cycle", link.name),
+                );
+                break;
+            }
+        }
+    }
+    // Frames.
+    for item in &input.items {
+        let Item::Frame { name, body } = item else {
+            continue;
+        };
+        let n = name.to_string();
+        if tree.frames.iter().any(|f| f.name == n) {
+            cx.error(name.span(), format!("frame `{n}` is declared twice"));
+            continue;
+        }
+        let f = entry_map(cx, body, &["link", "xyz", "rpy"], "a frame");
+        let Some(e) = f.get("link") else {
+            cx.error(name.span(), format!("frame `{n}` needs `link`"));
+            continue;
+        };
+        let Some(ln) = cx.string(&e.value) else {
+            continue;
+        };
+        let Some(link) = find(&tree, &ln.text) else {
+            cx.error(ln.span, format!("unknown link `{}`", ln.text));
+            continue;
+        };
+        let xyz = f.get("xyz").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
+        let rpy = f.get("rpy").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
+        if let (Some(xyz), Some(rpy)) = (xyz, rpy) {
+            tree.frames.push(RawFrame {
+                name: n,
+                link,
+                placement: Placement::from_xyz_rpy(xyz, rpy),
+            });
+        }
+    }
+    tree
+}

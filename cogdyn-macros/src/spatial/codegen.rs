@@ -1,0 +1,643 @@
+//! Emission of a spatial mechanism: the struct, its kernels and its `Mechanism` impl.
+//!
+//! Every kernel is straight-line code from [`crate::sym::emit`]: inputs bound to locals
+//! (`q1`, `qd1`, `qdd1`, `p_<param>`, `w<frame>_<row>`), CSE'd temporaries, helper functions
+//! above [`MAX_STMTS`] statements. No loops over links, no heap, generic over `T: Real`.
+
+use proc_macro2::{Ident, Span, TokenStream};
+use quote::quote;
+
+use super::kin::{self, Symbolic, V3};
+use super::model::{JointKind, Mechanism};
+use crate::sym::{self, EmitOptions, NodeId, OpCount};
+
+/// Statements per generated function before the emitter splits it into helpers.
+const MAX_STMTS: usize = 800;
+
+/// Longest formula shown in a doc comment.
+const MAX_DOC_FORMULA: usize = 160;
+
+fn ident(name: &str) -> Ident {
+    Ident::new(name, Span::call_site())
+}
+
+/// A Rust identifier from a URDF or DSL name: other characters become `_`.
+pub fn sanitize(name: &str) -> String {
+    let mut s: String = name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
+        s.insert(0, '_');
+    }
+    s
+}
+
+struct Kernel {
+    body: TokenStream,
+    outputs: Vec<TokenStream>,
+    ops: OpCount,
+}
+
+struct Gen<'a> {
+    m: &'a Mechanism,
+    s: Symbolic,
+    helpers: Vec<TokenStream>,
+    costs: Vec<(String, OpCount)>,
+    /// Wrench symbols per frame (6 each), created on demand.
+    wrench_vars: Vec<[NodeId; 6]>,
+}
+
+impl Gen<'_> {
+    fn kernel(&mut self, fn_name: &str, outputs: &[NodeId]) -> Kernel {
+        let opts = EmitOptions {
+            scalar: quote!(T),
+            max_stmts: MAX_STMTS,
+            helper_prefix: format!("__{fn_name}"),
+            call_prefix: quote!(Self::),
+        };
+        let emitted = sym::emit(&self.s.g, outputs, &opts);
+        let mut used = std::collections::HashSet::new();
+        for &o in outputs {
+            used.extend(self.s.g.free_vars(o));
+        }
+        let mut prologue = Vec::new();
+        for (k, c) in self.s.coords.iter().enumerate() {
+            let names = kin::coord_names(k);
+            for ((node, arg), name) in [(c.q, "q"), (c.qd, "qd"), (c.qdd, "qdd")]
+                .into_iter()
+                .zip(&names)
+            {
+                if used.contains(&node) {
+                    let (local, arg) = (ident(name), ident(arg));
+                    prologue.push(quote!(let #local = #arg[#k];));
+                }
+            }
+        }
+        for (p, param) in self.s.params.iter().zip(&self.m.params) {
+            if used.contains(p) {
+                let local = ident(&kin::param_local(&param.name));
+                let field = ident(&param.name);
+                prologue.push(quote!(let #local = self.#field;));
+            }
+        }
+        for (f, vars) in self.wrench_vars.iter().enumerate() {
+            for (r, v) in vars.iter().enumerate() {
+                if used.contains(v) {
+                    let local = ident(&format!("w{}_{r}", f + 1));
+                    prologue.push(quote!(let #local = wrenches[#f][#r];));
+                }
+            }
+        }
+        let stmts = emitted.stmts;
+        self.helpers.extend(emitted.helpers);
+        self.costs.push((fn_name.to_string(), emitted.ops));
+        Kernel {
+            body: quote!(#(#prologue)* #(#stmts)*),
+            outputs: emitted.outputs,
+            ops: emitted.ops,
+        }
+    }
+
+    fn formula(&self, e: NodeId) -> String {
+        self.s
+            .g
+            .display_bounded(e, MAX_DOC_FORMULA)
+            .unwrap_or_else(|| "(long expression)".to_string())
+    }
+}
+
+fn doc_lines(lines: &[String]) -> TokenStream {
+    let lines = lines.iter().map(|l| format!(" {l}"));
+    quote!(#(#[doc = #lines])*)
+}
+
+fn cost_line(ops: &OpCount) -> String {
+    format!(
+        "Cost: {} additions, {} multiplications, {} divisions, {} trigonometric and {} square-root calls.",
+        ops.add, ops.mul, ops.div, ops.trig, ops.sqrt
+    )
+}
+
+/// `SMatrix<T, R, C>` from row-major outputs.
+fn matrix(rows: usize, cols: usize, outs: &[TokenStream]) -> TokenStream {
+    let columns = (0..cols).map(|c| {
+        let col = (0..rows).map(|r| &outs[r * cols + c]);
+        quote!([#(#col),*])
+    });
+    quote!(::cogdyn::nalgebra::SMatrix::<T, #rows, #cols>::from_array_storage(
+        ::cogdyn::nalgebra::ArrayStorage([#(#columns),*])
+    ))
+}
+
+fn vector(outs: &[TokenStream]) -> TokenStream {
+    matrix(outs.len(), 1, outs)
+}
+
+/// Row-major 6 × N outputs of a Jacobian given as columns.
+fn jac_rows(cols: &[[NodeId; 6]]) -> Vec<NodeId> {
+    (0..6)
+        .flat_map(|r| cols.iter().map(move |c| c[r]))
+        .collect()
+}
+
+fn v6(a: &V3, b: &V3) -> [NodeId; 6] {
+    [a[0], a[1], a[2], b[0], b[1], b[2]]
+}
+
+/// Generates the struct, its methods and `impl Mechanism`.
+pub fn generate(m: &Mechanism) -> TokenStream {
+    let s = Symbolic::build(m);
+    let mut g = Gen {
+        m,
+        s,
+        helpers: Vec::new(),
+        costs: Vec::new(),
+        wrench_vars: Vec::new(),
+    };
+    let n = m.joints.len();
+    let nb = m.bodies.len();
+    let nf = m.frames.len();
+    let vec_n = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    let mat_6n = quote!(::cogdyn::nalgebra::SMatrix<T, 6, #n>);
+    let v3 = quote!(::cogdyn::nalgebra::Vector3<T>);
+    let m3 = quote!(::cogdyn::nalgebra::Matrix3<T>);
+    let v6t = quote!(::cogdyn::nalgebra::Vector6<T>);
+    let mut methods = TokenStream::new();
+
+    // Poses.
+    let cogs: Vec<NodeId> = g.s.bodies.iter().flat_map(|b| b.cog).collect();
+    let k = g.kernel("cog_positions", &cogs);
+    let items = k.outputs.chunks(3).map(vector);
+    let (body, doc) = (&k.body, cost_line(&k.ops));
+    methods.extend(quote! {
+        /// World COG positions `c_i = p_i + R_i·com_i` of every body, `LINK_NAMES` order.
+        ///
+        #[doc = #doc]
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn cog_positions(&self, q: &#vec_n) -> [#v3; #nb] { #body [#(#items),*] }
+    });
+    let rots: Vec<NodeId> =
+        g.s.bodies
+            .iter()
+            .flat_map(|b| b.rot.iter().flatten().copied().collect::<Vec<_>>())
+            .collect();
+    let k = g.kernel("link_rotations", &rots);
+    let items = k.outputs.chunks(9).map(|c| matrix(3, 3, c));
+    let body = &k.body;
+    methods.extend(quote! {
+        /// World rotations `R_i` of every body frame (`x_world = R_i x_body + p_i`).
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn link_rotations(&self, q: &#vec_n) -> [#m3; #nb] { #body [#(#items),*] }
+    });
+    let origins: Vec<NodeId> = g.s.bodies.iter().flat_map(|b| b.pos).collect();
+    let k = g.kernel("link_origins", &origins);
+    let items = k.outputs.chunks(3).map(vector);
+    let body = &k.body;
+    methods.extend(quote! {
+        /// World origins `p_i` of every body frame (the joint frames of revolute joints).
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn link_origins(&self, q: &#vec_n) -> [#v3; #nb] { #body [#(#items),*] }
+    });
+
+    // COG Jacobians and Ġθ̇.
+    let mut jac_all = Vec::new();
+    for i in 0..nb {
+        let cols = g.s.cog_jacobian(i);
+        jac_all.extend(jac_rows(&cols));
+    }
+    let k = g.kernel("cog_jacobians", &jac_all);
+    let items = k.outputs.chunks(6 * n).map(|c| matrix(6, n, c));
+    let (body, doc) = (&k.body, cost_line(&k.ops));
+    methods.extend(quote! {
+        /// COG Jacobians `G_i` (6 × DOF) of every body: rows `[ċ_i; ω_i]`, COG linear velocity
+        /// then angular velocity, world frame. Column `k` is `[z_k × (c_i − p_k); z_k]`
+        /// (revolute), `[z_k; 0]` (prismatic), zero unless joint `k` moves body `i`.
+        ///
+        #[doc = #doc]
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn cog_jacobians(&self, q: &#vec_n) -> [#mat_6n; #nb] { #body [#(#items),*] }
+    });
+    let zeros = g.s.zeros();
+    let qd = g.s.qd();
+    let mo = g.s.motion(&qd, &zeros, false);
+    let biases: Vec<NodeId> = (0..nb)
+        .flat_map(|i| v6(&mo.acc_cog[i], &mo.omega_dot[i]))
+        .collect();
+    let k = g.kernel("cog_acceleration_biases", &biases);
+    let items = k.outputs.chunks(6).map(vector);
+    let (body, doc) = (&k.body, cost_line(&k.ops));
+    methods.extend(quote! {
+        /// `Ġ_i θ̇` of every body: `[c̈_i; ω̇_i]` at `θ̈ = 0` without gravity, by the recursive
+        /// velocity-product terms `ω̇_p × r + ω_p × (ω_p × r)`, `ω_p × z_i θ̇_i`, ….
+        ///
+        #[doc = #doc]
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn cog_acceleration_biases(&self, q: &#vec_n, qd: &#vec_n) -> [#v6t; #nb] { #body [#(#items),*] }
+    });
+
+    // H.
+    let upper = g.s.mass_matrix_upper();
+    let nodes: Vec<NodeId> = upper.iter().map(|&(_, e)| e).collect();
+    let k = g.kernel("mass_matrix", &nodes);
+    let zero_lit = quote!(T::lit(0.0));
+    let mut full = vec![zero_lit; n * n];
+    for (((r, c), _), o) in upper.iter().zip(&k.outputs) {
+        full[r * n + c] = o.clone();
+        full[c * n + r] = o.clone();
+    }
+    let mut lines = vec![
+        "Mass matrix `H(θ) = Σ_i G_iᵀ M_i G_i`, `M_i = diag(m_i 1, R_i I_i R_iᵀ)`, symmetric positive definite.".to_string(),
+        String::new(),
+        "Column `l` is the backward sum over the bodies distal to joint `l` of `M_i G_i[:, l]`.".to_string(),
+        String::new(),
+    ];
+    if n <= 3 {
+        for ((r, c), e) in &upper {
+            lines.push(format!("- `H{}{} = {}`", r + 1, c + 1, g.formula(*e)));
+        }
+        lines.push(String::new());
+    }
+    lines.push(cost_line(&k.ops));
+    let doc = doc_lines(&lines);
+    let (body, outs) = (&k.body, matrix(n, n, &full));
+    methods.extend(quote! {
+        #doc
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn mass_matrix(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> { #body #outs }
+    });
+
+    // τ, B, g(θ).
+    for (name, qd, qdd, grav, doc) in [
+        (
+            "inverse_dynamics",
+            true,
+            true,
+            true,
+            "Inverse dynamics `τ = Σ_i G_iᵀ F_i`, `F_i = [m_i (c̈_i − g); I_w ω̇_i + ω_i × I_w ω_i]`, accelerations by the parent-first recursion and the sum re-associated backward over distal bodies (no `H`).",
+        ),
+        (
+            "bias",
+            true,
+            false,
+            true,
+            "Bias `B(θ, θ̇) = Gᵀ(M Ġ θ̇ + b)`: `τ` at `θ̈ = 0` (Coriolis, centrifugal, gyroscopic `ω × Iω` and gravity).",
+        ),
+        (
+            "gravity_torques",
+            false,
+            false,
+            true,
+            "Gravity torques `Gᵀ b = ∂V/∂θ`: the torques that hold the mechanism still.",
+        ),
+    ] {
+        let tau = g.s.rnea(qd, qdd, grav, &[]);
+        let k = g.kernel(name, &tau);
+        let f = ident(name);
+        let doc = doc_lines(&[doc.to_string(), String::new(), cost_line(&k.ops)]);
+        let (body, outs) = (&k.body, vector(&k.outputs));
+        let args = match (qd, qdd) {
+            (true, true) => quote!(q: &#vec_n, qd: &#vec_n, qdd: &#vec_n),
+            (true, false) => quote!(q: &#vec_n, qd: &#vec_n),
+            _ => quote!(q: &#vec_n),
+        };
+        methods.extend(quote! {
+            #doc
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn #f(&self, #args) -> #vec_n { #body #outs }
+        });
+    }
+    methods.extend(quote! {
+        /// Forward dynamics `θ̈ = H⁻¹(τ − B)` by Cholesky (no inverse).
+        ///
+        /// # Errors
+        /// [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) when `H` is not
+        /// positive definite (e.g. a non-physical parameter set at run time).
+        #[inline]
+        pub fn forward_dynamics(&self, q: &#vec_n, qd: &#vec_n, tau: &#vec_n)
+            -> ::core::result::Result<#vec_n, ::cogdyn::DynamicsError>
+        {
+            let h = self.mass_matrix(q);
+            let rhs = tau - self.bias(q, qd);
+            ::cogdyn::solve_spd(&h, &rhs)
+        }
+    });
+
+    let ke = g.s.kinetic_energy();
+    let k = g.kernel("kinetic_energy", &[ke]);
+    let (body, o, doc) = (&k.body, &k.outputs[0], cost_line(&k.ops));
+    methods.extend(quote! {
+        /// Kinetic energy `T = ½ Σ_i (m_i |ċ_i|² + ω_iᵀ R_i I_i R_iᵀ ω_i) = ½ θ̇ᵀ H θ̇`.
+        ///
+        #[doc = #doc]
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn kinetic_energy(&self, q: &#vec_n, qd: &#vec_n) -> T { #body #o }
+    });
+    let pe = g.s.potential_energy();
+    let k = g.kernel("potential_energy", &[pe]);
+    let (body, o, doc) = (&k.body, &k.outputs[0], cost_line(&k.ops));
+    methods.extend(quote! {
+        /// Potential energy of gravity `V = −Σ_i m_i g · c_i` (zero at the world origin).
+        ///
+        #[doc = #doc]
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn potential_energy(&self, q: &#vec_n) -> T { #body #o }
+    });
+
+    // Named frames.
+    let mo_bias = g.s.motion(&qd, &zeros, false);
+    let mut externals: Vec<(V3, V3)> = vec![([g.s.g.zero(); 3], [g.s.g.zero(); 3]); nb];
+    for (fi, frame) in m.frames.iter().enumerate() {
+        let fname = sanitize(&frame.name);
+        let on = frame.body.map_or("the ground".to_string(), |b| {
+            format!("body `{}`", m.bodies[b].name)
+        });
+        let (pos, rot) = g.s.frame_pose(frame.body, &frame.placement);
+        let k = g.kernel(&format!("frame_position_{fname}"), &pos);
+        let f = ident(&format!("frame_position_{fname}"));
+        let (body, outs) = (&k.body, vector(&k.outputs));
+        let doc = format!(" World position of frame `{}` (on {on}).", frame.name);
+        methods.extend(quote! {
+            #[doc = #doc]
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn #f(&self, q: &#vec_n) -> #v3 { #body #outs }
+        });
+        let flat: Vec<NodeId> = rot.iter().flatten().copied().collect();
+        let k = g.kernel(&format!("frame_rotation_{fname}"), &flat);
+        let f = ident(&format!("frame_rotation_{fname}"));
+        let (body, outs) = (&k.body, matrix(3, 3, &k.outputs));
+        let doc = format!(" World rotation of frame `{}` (on {on}).", frame.name);
+        methods.extend(quote! {
+            #[doc = #doc]
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn #f(&self, q: &#vec_n) -> #m3 { #body #outs }
+        });
+        let cols = g.s.frame_jacobian(frame.body, &frame.placement);
+        let k = g.kernel(&format!("frame_jacobian_{fname}"), &jac_rows(&cols));
+        let f = ident(&format!("frame_jacobian_{fname}"));
+        let (body, outs) = (&k.body, matrix(6, n, &k.outputs));
+        let doc = doc_lines(&[
+            format!(
+                "Jacobian `J` (6 × DOF) of frame `{}` (on {on}): `[ṗ; ω] = J θ̇`, linear velocity of the frame origin then angular velocity, world frame.",
+                frame.name
+            ),
+            String::new(),
+            cost_line(&k.ops),
+        ]);
+        methods.extend(quote! {
+            #doc
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn #f(&self, q: &#vec_n) -> #mat_6n { #body #outs }
+        });
+        let bias = g.s.frame_bias(frame.body, &frame.placement, &mo_bias);
+        let k = g.kernel(&format!("frame_acceleration_bias_{fname}"), &bias);
+        let f = ident(&format!("frame_acceleration_bias_{fname}"));
+        let (body, outs) = (&k.body, vector(&k.outputs));
+        let doc = format!(
+            " `J̇ θ̇` of frame `{}`: `[p̈; ω̇] = J θ̈ + J̇ θ̇` (world frame).",
+            frame.name
+        );
+        methods.extend(quote! {
+            #[doc = #doc]
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn #f(&self, q: &#vec_n, qd: &#vec_n) -> #v6t { #body #outs }
+        });
+        // The wrench of this frame, moved to its body origin: force f, moment n + r × f.
+        let vars: [NodeId; 6] = std::array::from_fn(|r| {
+            let name = format!("w{}_{r}", fi + 1);
+            let disp = format!("f_{}{}", fname, ["x", "y", "z", "nx", "ny", "nz"][r]);
+            g.s.g.var(&name, &disp, None)
+        });
+        g.wrench_vars.push(vars);
+        if let Some(b) = frame.body {
+            let r = g.s.frame_offset(b, &frame.placement);
+            let fv = [vars[0], vars[1], vars[2]];
+            let nv = [vars[3], vars[4], vars[5]];
+            let rf = g.s.cross(&r, &fv);
+            let nb_ = g.s.vadd(&nv, &rf);
+            let (ef, en) = externals[b];
+            externals[b] = (g.s.vadd(&ef, &fv), g.s.vadd(&en, &nb_));
+        }
+    }
+    if nf > 0 {
+        let tau = g.s.rnea(true, true, true, &externals);
+        let k = g.kernel("inverse_dynamics_with_wrenches", &tau);
+        let (body, outs, doc) = (&k.body, vector(&k.outputs), cost_line(&k.ops));
+        methods.extend(quote! {
+            /// Inverse dynamics with external wrenches, `τ = H θ̈ + B + Σ_f J_fᵀ w_f` (the paper's
+            /// eq. 19), one `w_f = [force; moment about the frame origin]` (world frame) per
+            /// named frame in `FRAME_NAMES` order.
+            ///
+            /// Sign: `w_f` is the wrench the mechanism exerts **on the environment** at the frame
+            /// (what a force sensor there reads as load); the environment pushes back with
+            /// `−w_f`, so the actuators must supply `+Jᵀ w_f` on top of `H θ̈ + B`.
+            ///
+            #[doc = #doc]
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn inverse_dynamics_with_wrenches(&self, q: &#vec_n, qd: &#vec_n, qdd: &#vec_n, wrenches: &[#v6t; #nf]) -> #vec_n { #body #outs }
+        });
+    }
+
+    assemble(&g, methods)
+}
+
+fn struct_docs(g: &Gen) -> Vec<String> {
+    let m = g.m;
+    let mut lines = Vec::new();
+    if !m.attrs.is_empty() {
+        lines.push(String::new());
+    }
+    lines.push(format!(
+        "Spatial mechanism generated by `cog_mechanism!`: {} coordinates, {} moving bodies, {} named frames.",
+        m.joints.len(),
+        m.bodies.len(),
+        m.frames.len()
+    ));
+    lines.extend(m.provenance.iter().cloned());
+    lines.extend([
+        String::new(),
+        "| # | joint | kind | parent → body | axis (joint frame) |".to_string(),
+        "|---|---|---|---|---|".to_string(),
+    ]);
+    for (k, j) in m.joints.iter().enumerate() {
+        let parent = j.parent.map_or("ground", |p| m.bodies[p].name.as_str());
+        let kind = match j.kind {
+            JointKind::Revolute => "revolute",
+            JointKind::Prismatic => "prismatic",
+        };
+        lines.push(format!(
+            "| {} | `{}` | {kind} | `{parent}` → `{}` | {:?} |",
+            k + 1,
+            j.name,
+            m.bodies[k].name,
+            j.axis
+        ));
+    }
+    lines.extend([
+        String::new(),
+        "Structure of `G` (`■`: a column that can be nonzero; rows are bodies):".to_string(),
+        String::new(),
+        "```text".to_string(),
+    ]);
+    for (i, b) in m.bodies.iter().enumerate() {
+        let row: String = (0..m.joints.len())
+            .map(|k| {
+                if g.s.path[i].contains(&k) {
+                    "■ "
+                } else {
+                    "· "
+                }
+            })
+            .collect();
+        lines.push(format!("{row} {}", b.name));
+    }
+    lines.push("```".to_string());
+    lines
+}
+
+fn assemble(g: &Gen, methods: TokenStream) -> TokenStream {
+    let m = g.m;
+    let name = ident(&m.name);
+    let vis = &m.vis;
+    let attrs = &m.attrs;
+    let n = m.joints.len();
+    let nb = m.bodies.len();
+    let nf = m.frames.len();
+    let struct_doc = doc_lines(&struct_docs(g));
+    let mut fields: Vec<TokenStream> = Vec::new();
+    let mut defaults: Vec<TokenStream> = Vec::new();
+    for p in &m.params {
+        let f = ident(&p.name);
+        let docs = p.docs.iter().map(|d| d.as_str());
+        let default = format!(" Default: `{:?}`.", p.default);
+        let v = p.default;
+        fields.push(quote!(#(#[doc = #docs])* #[doc = ""] #[doc = #default] pub #f: T,));
+        defaults.push(quote!(#f: T::lit(#v),));
+    }
+    if m.params.is_empty() {
+        fields.push(quote!(_scalar: ::core::marker::PhantomData<T>,));
+        defaults.push(quote!(_scalar: ::core::marker::PhantomData,));
+    }
+    let joint_names = m.joints.iter().map(|j| j.name.as_str());
+    let link_names = m.bodies.iter().map(|b| b.name.as_str());
+    let frame_names = m.frames.iter().map(|f| f.name.as_str());
+    let structure = (0..nb).map(|i| {
+        let row = (0..n).map(|k| g.s.path[i].contains(&k));
+        quote!([#(#row),*])
+    });
+    let parents = m.joints.iter().map(|j| match j.parent {
+        Some(p) => quote!(::core::option::Option::Some(#p)),
+        None => quote!(::core::option::Option::None),
+    });
+    let prismatic = m.joints.iter().map(|j| j.kind == JointKind::Prismatic);
+    let costs = g.costs.iter().map(|(f, o)| {
+        let (a, mu, d, t, s) = (o.add, o.mul, o.div, o.trig, o.sqrt);
+        quote!(::cogdyn::OpCount { function: #f, add: #a, mul: #mu, div: #d, trig: #t, sqrt: #s })
+    });
+    let n_costs = g.costs.len();
+    let helpers = &g.helpers;
+    let include = m.source_file.as_ref().map(|path| {
+        quote! {
+            // Rebuild when the URDF file changes.
+            const _: &[u8] = include_bytes!(#path);
+        }
+    });
+    let v = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    quote! {
+        #attrs
+        #struct_doc
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        #vis struct #name<T = f64> {
+            #(#fields)*
+        }
+
+        #include
+
+        impl<T: ::cogdyn::Real> ::core::default::Default for #name<T> {
+            /// Every parameter at its declared default.
+            fn default() -> Self {
+                Self { #(#defaults)* }
+            }
+        }
+
+        impl #name<f64> {
+            /// The mechanism in `f64` with every parameter at its default.
+            pub fn new() -> Self {
+                Self::default()
+            }
+        }
+
+        #[allow(clippy::too_many_arguments, clippy::neg_multiply, clippy::possible_missing_comma, clippy::approx_constant, clippy::excessive_precision, clippy::unnecessary_cast)]
+        impl<T: ::cogdyn::Real> #name<T> {
+            /// Degrees of freedom (one coordinate per joint, `JOINT_NAMES` order).
+            pub const DOF: usize = #n;
+            /// Number of moving bodies (`G` stacks `6 × NUM_LINKS` rows).
+            pub const NUM_LINKS: usize = #nb;
+            /// Coordinate (joint) names.
+            pub const JOINT_NAMES: [&'static str; #n] = [#(#joint_names),*];
+            /// Body names (the link each joint moves, with its fixed links merged in).
+            pub const LINK_NAMES: [&'static str; #nb] = [#(#link_names),*];
+            /// Named frames, the order of `inverse_dynamics_with_wrenches`' wrenches.
+            pub const FRAME_NAMES: [&'static str; #nf] = [#(#frame_names),*];
+            /// Parent body of each body (`None`: the ground).
+            pub const PARENTS: [::core::option::Option<usize>; #n] = [#(#parents),*];
+            /// Which joints are prismatic (the others are revolute).
+            pub const PRISMATIC: [bool; #n] = [#(#prismatic),*];
+            /// `COG_JACOBIAN_STRUCTURE[i][k]`: whether column `k` of `G_i` can be nonzero
+            /// (joint `k` is on body `i`'s path from the ground). Independent branches give
+            /// zero blocks.
+            pub const COG_JACOBIAN_STRUCTURE: [[bool; #n]; #nb] = [#(#structure),*];
+            /// Operation counts of every generated kernel.
+            pub const OPERATION_COUNTS: [::cogdyn::OpCount; #n_costs] = [#(#costs),*];
+
+            #methods
+            #(#helpers)*
+        }
+
+        impl<T: ::cogdyn::Real> ::cogdyn::Mechanism<T, #n> for #name<T> {
+            const JOINT_NAMES: [&'static str; #n] = Self::JOINT_NAMES;
+            #[inline]
+            fn mass_matrix(&self, q: &#v) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> {
+                #name::mass_matrix(self, q)
+            }
+            #[inline]
+            fn bias(&self, q: &#v, qd: &#v) -> #v {
+                #name::bias(self, q, qd)
+            }
+            #[inline]
+            fn gravity_torques(&self, q: &#v) -> #v {
+                #name::gravity_torques(self, q)
+            }
+            #[inline]
+            fn inverse_dynamics(&self, q: &#v, qd: &#v, qdd: &#v) -> #v {
+                #name::inverse_dynamics(self, q, qd, qdd)
+            }
+            #[inline]
+            fn forward_dynamics(&self, q: &#v, qd: &#v, tau: &#v) -> ::core::result::Result<#v, ::cogdyn::DynamicsError> {
+                #name::forward_dynamics(self, q, qd, tau)
+            }
+            #[inline]
+            fn kinetic_energy(&self, q: &#v, qd: &#v) -> T {
+                #name::kinetic_energy(self, q, qd)
+            }
+            #[inline]
+            fn potential_energy(&self, q: &#v) -> T {
+                #name::potential_energy(self, q)
+            }
+        }
+    }
+}

@@ -1,0 +1,662 @@
+//! Symbolic spatial kinematics and dynamics, built the way DESIGN §5 measured to be fast.
+//!
+//! - Poses parent-first: `R_i = R_p·R_fixed·R(axis, θ_i)`, `p_i = p_p + R_p·xyz_i` (`+ z_i θ_i`
+//!   for a prismatic joint), so every body shares its parent's expressions, and fixed rotations
+//!   with exact 0/±1 entries cost nothing.
+//! - COG Jacobian columns are geometric, never scalar derivatives of expanded poses:
+//!   `G_i[:, k] = [z_k × (c_i − p_k); z_k]` (revolute), `[z_k; 0]` (prismatic), with
+//!   `c_i − p_k` accumulated as a sum of the parent-to-child offsets on the path.
+//! - Velocities and accelerations recursively, parent-first (with `r_i = p_i − p_p`,
+//!   `ρ_i = c_i − p_i = R_i·com_i`):
+//!
+//!   ```text
+//!   ω_i = ω_p + z_i θ̇_i                     (revolute; prismatic: ω_i = ω_p)
+//!   ω̇_i = ω̇_p + z_i θ̈_i + ω_p × z_i θ̇_i
+//!   a_i = a_p + ω̇_p × r_i + ω_p × (ω_p × r_i)   (+ 2 ω_p × z_i θ̇_i + z_i θ̈_i, prismatic)
+//!   a_ci = a_i + ω̇_i × ρ_i + ω_i × (ω_i × ρ_i)
+//!   ```
+//!
+//!   with `a_ground = −g`, so that `m_i a_ci` already is `m_i (c̈_i − g)`. With `θ̈ = 0` and no
+//!   gravity this is exactly `Ġ_i θ̇` (the velocity-product terms).
+//! - World inertia applied as `R (I (Rᵀ x))`; `F_i = [m_i (c̈_i − g); I_w ω̇_i + ω_i × I_w ω_i]`.
+//! - `τ = Σ_i G_iᵀ F_i` re-associated as a backward sum over distal bodies:
+//!   `F_k = f_k + Σ_children F_c`, `N_k = ρ_k × f_k + n_k + Σ_children (N_c + r_c × F_c)`
+//!   (moment about `p_k`), `τ_k = z_k · N_k` (revolute) or `z_k · F_k` (prismatic).
+//! - `H` column by column with the same backward sum: column `l` is `τ` of the unit
+//!   acceleration `θ̈ = e_l` without velocity or gravity (`F_i = M_i G_i[:, l]`).
+
+use super::model::{JointKind, Mechanism, Placement, Value};
+use crate::sym::{Graph, NodeId};
+
+pub type V3 = [NodeId; 3];
+pub type M3 = [[NodeId; 3]; 3];
+
+/// Symbols of one coordinate.
+#[derive(Clone, Copy)]
+pub struct Coord {
+    pub q: NodeId,
+    pub qd: NodeId,
+    pub qdd: NodeId,
+}
+
+/// Per body: pose and mass properties (world frame unless noted).
+#[derive(Clone)]
+pub struct BodySym {
+    pub rot: M3,
+    pub pos: V3,
+    /// `p_i − p_parent`.
+    pub offset: V3,
+    /// Joint axis in the world frame.
+    pub axis: V3,
+    /// `ρ_i = c_i − p_i`.
+    pub rho: V3,
+    pub cog: V3,
+    pub mass: NodeId,
+    /// Inertia about the COG in the body frame.
+    pub inertia: M3,
+}
+
+/// Motion of every body for given `θ̇`, `θ̈` (possibly zero) and gravity on/off.
+pub struct Motion {
+    pub omega: Vec<V3>,
+    pub omega_dot: Vec<V3>,
+    /// Acceleration of the body origin (minus gravity, if on).
+    pub acc: Vec<V3>,
+    /// Acceleration of the COG (minus gravity, if on).
+    pub acc_cog: Vec<V3>,
+}
+
+pub struct Symbolic {
+    pub g: Graph,
+    pub coords: Vec<Coord>,
+    pub params: Vec<NodeId>,
+    pub gravity: V3,
+    pub bodies: Vec<BodySym>,
+    /// Parent body per body.
+    pub parent: Vec<Option<usize>>,
+    pub kind: Vec<JointKind>,
+    /// For each body, the coordinates (bodies) on its path from the ground, root first,
+    /// ending with itself.
+    pub path: Vec<Vec<usize>>,
+}
+
+/// Rust name of the local variable of coordinate `k` (`q1`, `qd1`, `qdd1`).
+pub fn coord_names(k: usize) -> [String; 3] {
+    [
+        format!("q{}", k + 1),
+        format!("qd{}", k + 1),
+        format!("qdd{}", k + 1),
+    ]
+}
+
+/// Rust name of the local of parameter `name`.
+pub fn param_local(name: &str) -> String {
+    format!("p_{name}")
+}
+
+impl Symbolic {
+    pub fn build(m: &Mechanism) -> Symbolic {
+        let mut g = Graph::new();
+        let coords: Vec<Coord> = (0..m.joints.len())
+            .map(|k| {
+                let [q, qd, qdd] = coord_names(k);
+                let label = (k + 1).to_string();
+                Coord {
+                    q: g.var(&q, &format!("θ{}", k + 1), Some(&label)),
+                    qd: g.var(&qd, &format!("θ̇{}", k + 1), None),
+                    qdd: g.var(&qdd, &format!("θ̈{}", k + 1), None),
+                }
+            })
+            .collect();
+        let params = m
+            .params
+            .iter()
+            .map(|p| g.var(&param_local(&p.name), &p.name, None))
+            .collect();
+        let zero = g.zero();
+        let mut s = Symbolic {
+            g,
+            coords,
+            params,
+            gravity: [zero; 3],
+            bodies: Vec::new(),
+            parent: m.joints.iter().map(|j| j.parent).collect(),
+            kind: m.joints.iter().map(|j| j.kind).collect(),
+            path: Vec::new(),
+        };
+        s.gravity = [0, 1, 2].map(|i| s.value(&m.gravity[i]));
+        for (k, joint) in m.joints.iter().enumerate() {
+            let mut path = joint.parent.map_or(Vec::new(), |p| s.path[p].clone());
+            path.push(k);
+            s.path.push(path);
+            let (prot, ppos) = match joint.parent {
+                None => (s.identity(), [zero; 3]),
+                Some(p) => (s.bodies[p].rot, s.bodies[p].pos),
+            };
+            let fixed = s.const_mat(&joint.placement.rot);
+            let rj = s.mat_mul(&prot, &fixed);
+            let xyz = s.const_vec(&joint.placement.xyz);
+            let mut offset = s.mat_vec(&prot, &xyz);
+            let axis_local = s.const_vec(&joint.axis);
+            let axis = s.mat_vec(&rj, &axis_local);
+            let q = s.coords[k].q;
+            let rot = match joint.kind {
+                JointKind::Revolute => {
+                    let r = s.axis_rotation(joint.axis, q);
+                    s.mat_mul(&rj, &r)
+                }
+                JointKind::Prismatic => {
+                    let d = s.scale(q, &axis);
+                    offset = s.vadd(&offset, &d);
+                    rj
+                }
+            };
+            let pos = s.vadd(&ppos, &offset);
+            let (mass, com, inertia) = s.merge(&m.bodies[k].parts);
+            let rho = s.mat_vec(&rot, &com);
+            let cog = s.vadd(&pos, &rho);
+            s.bodies.push(BodySym {
+                rot,
+                pos,
+                offset,
+                axis,
+                rho,
+                cog,
+                mass,
+                inertia,
+            });
+        }
+        s
+    }
+
+    /// Converts a definition value (literals fold, parameters stay symbols).
+    pub fn value(&mut self, v: &Value) -> NodeId {
+        match v {
+            Value::Lit(x) => self.g.constant(*x),
+            Value::Param(i) => self.params[*i],
+            Value::Neg(a) => {
+                let a = self.value(a);
+                self.g.neg(a)
+            }
+            Value::Add(a, b) => {
+                let (a, b) = (self.value(a), self.value(b));
+                self.g.add(a, b)
+            }
+            Value::Sub(a, b) => {
+                let (a, b) = (self.value(a), self.value(b));
+                self.g.sub(a, b)
+            }
+            Value::Mul(a, b) => {
+                let (a, b) = (self.value(a), self.value(b));
+                self.g.mul(a, b)
+            }
+            Value::Div(a, b) => {
+                let (a, b) = (self.value(a), self.value(b));
+                self.g.div(a, b)
+            }
+        }
+    }
+
+    /// Mass, COG (body frame) and inertia about the COG (body frame) of merged parts:
+    /// `m = Σ m_l`, `c = Σ m_l c_l / m`, `I = Σ R_l I_l R_lᵀ + m_l (|d_l|² 1 − d_l d_lᵀ)`,
+    /// `d_l = c_l − c`.
+    fn merge(&mut self, parts: &[super::model::Part]) -> (NodeId, V3, M3) {
+        let mut placed = Vec::new();
+        for part in parts {
+            let m = self.value(&part.inertial.mass);
+            let com_l = part.inertial.com.clone().map(|v| self.value(&v));
+            let i_l = part
+                .inertial
+                .inertia
+                .clone()
+                .map(|r| r.map(|v| self.value(&v)));
+            let rot = self.const_mat(&part.placement.rot);
+            let xyz = self.const_vec(&part.placement.xyz);
+            let rc = self.mat_vec(&rot, &com_l);
+            let c = self.vadd(&xyz, &rc);
+            let ri = self.mat_mul(&rot, &i_l);
+            let rt = transpose(&rot);
+            let i = self.mat_mul(&ri, &rt);
+            placed.push((m, c, i));
+        }
+        let masses: Vec<NodeId> = placed.iter().map(|p| p.0).collect();
+        let mass = self.g.sum(&masses);
+        if placed.len() == 1 {
+            let (_, c, i) = placed.pop().expect("one part");
+            return (mass, c, i);
+        }
+        let com = [0, 1, 2].map(|r| {
+            let terms: Vec<NodeId> = placed.iter().map(|p| self.g.mul(p.0, p.1[r])).collect();
+            let s = self.g.sum(&terms);
+            self.g.div(s, mass)
+        });
+        let zero = self.g.zero();
+        let mut inertia = [[zero; 3]; 3];
+        for (m, c, i) in &placed {
+            let d = self.vsub(c, &com);
+            let d2 = self.dot(&d, &d);
+            for r in 0..3 {
+                for col in 0..3 {
+                    let dd = self.g.mul(d[r], d[col]);
+                    let shift = if r == col {
+                        self.g.sub(d2, dd)
+                    } else {
+                        self.g.neg(dd)
+                    };
+                    let shift = self.g.mul(*m, shift);
+                    let e = self.g.add(i[r][col], shift);
+                    inertia[r][col] = self.g.add(inertia[r][col], e);
+                }
+            }
+        }
+        (mass, com, inertia)
+    }
+
+    fn identity(&mut self) -> M3 {
+        let (z, o) = (self.g.zero(), self.g.one());
+        [[o, z, z], [z, o, z], [z, z, o]]
+    }
+
+    pub fn const_vec(&mut self, v: &[f64; 3]) -> V3 {
+        v.map(|x| self.g.constant(x))
+    }
+
+    pub fn const_mat(&mut self, m: &[[f64; 3]; 3]) -> M3 {
+        m.map(|r| r.map(|x| self.g.constant(x)))
+    }
+
+    /// `R(a, θ) = cos θ·1 + sin θ·[a]× + (1 − cos θ)·a aᵀ` for a numeric unit axis.
+    fn axis_rotation(&mut self, a: [f64; 3], q: NodeId) -> M3 {
+        let (s, c) = (self.g.sin(q), self.g.cos(q));
+        let one = self.g.one();
+        let t = self.g.sub(one, c);
+        let cross = [[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]];
+        let mut out = [[self.g.zero(); 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                let diag = if i == j { c } else { self.g.zero() };
+                let sk = self.g.scale(cross[i][j], s);
+                let tk = self.g.scale(a[i] * a[j], t);
+                out[i][j] = self.g.sum(&[diag, sk, tk]);
+            }
+        }
+        out
+    }
+
+    pub fn mat_mul(&mut self, a: &M3, b: &M3) -> M3 {
+        let mut out = [[self.g.zero(); 3]; 3];
+        for (i, row) in out.iter_mut().enumerate() {
+            for (j, e) in row.iter_mut().enumerate() {
+                let terms: Vec<NodeId> = (0..3).map(|k| self.g.mul(a[i][k], b[k][j])).collect();
+                *e = self.g.sum(&terms);
+            }
+        }
+        out
+    }
+
+    pub fn mat_vec(&mut self, a: &M3, v: &V3) -> V3 {
+        [0, 1, 2].map(|i| {
+            let terms: Vec<NodeId> = (0..3).map(|k| self.g.mul(a[i][k], v[k])).collect();
+            self.g.sum(&terms)
+        })
+    }
+
+    /// `Rᵀ v`.
+    pub fn mat_tr_vec(&mut self, a: &M3, v: &V3) -> V3 {
+        let t = transpose(a);
+        self.mat_vec(&t, v)
+    }
+
+    pub fn vadd(&mut self, a: &V3, b: &V3) -> V3 {
+        [0, 1, 2].map(|i| self.g.add(a[i], b[i]))
+    }
+
+    pub fn vsub(&mut self, a: &V3, b: &V3) -> V3 {
+        [0, 1, 2].map(|i| self.g.sub(a[i], b[i]))
+    }
+
+    pub fn scale(&mut self, k: NodeId, v: &V3) -> V3 {
+        v.map(|x| self.g.mul(k, x))
+    }
+
+    pub fn dot(&mut self, a: &V3, b: &V3) -> NodeId {
+        let terms: Vec<NodeId> = (0..3).map(|i| self.g.mul(a[i], b[i])).collect();
+        self.g.sum(&terms)
+    }
+
+    pub fn cross(&mut self, a: &V3, b: &V3) -> V3 {
+        [(1, 2), (2, 0), (0, 1)].map(|(i, j)| {
+            let x = self.g.mul(a[i], b[j]);
+            let y = self.g.mul(a[j], b[i]);
+            self.g.sub(x, y)
+        })
+    }
+
+    fn is_zero_vec(&self, v: &V3) -> bool {
+        v.iter().all(|&x| self.g.is_zero(x))
+    }
+
+    /// `R (I (Rᵀ x))` of body `i`: its world-frame inertia about the COG applied to `x`.
+    pub fn inertia_apply(&mut self, i: usize, x: &V3) -> V3 {
+        if self.is_zero_vec(x) {
+            return *x;
+        }
+        let b = self.bodies[i].clone();
+        let local = self.mat_tr_vec(&b.rot, x);
+        let il = self.mat_vec(&b.inertia, &local);
+        self.mat_vec(&b.rot, &il)
+    }
+
+    /// `c_i − p_k` for an ancestor-or-self `k` of body `i`: `ρ_i + Σ r_j` over the path after `k`.
+    pub fn cog_from(&mut self, i: usize, k: usize) -> V3 {
+        self.point_from(i, k, self.bodies[i].rho)
+    }
+
+    /// `(p_i + local) − p_k` for an ancestor-or-self `k` of body `i`.
+    pub fn point_from(&mut self, i: usize, k: usize, local: V3) -> V3 {
+        let mut v = local;
+        let path = self.path[i].clone();
+        let start = path.iter().position(|&j| j == k).expect("k is on the path");
+        for &j in &path[start + 1..] {
+            let r = self.bodies[j].offset;
+            v = self.vadd(&v, &r);
+        }
+        v
+    }
+
+    /// Column `k` of the 6-row Jacobian of a point `p_i + local` of body `i`:
+    /// `[z_k × (p − p_k); z_k]` (revolute), `[z_k; 0]` (prismatic), zero off the path.
+    pub fn column(&mut self, i: usize, k: usize, local: V3) -> [NodeId; 6] {
+        let zero = self.g.zero();
+        if !self.path[i].contains(&k) {
+            return [zero; 6];
+        }
+        let z = self.bodies[k].axis;
+        match self.kind[k] {
+            JointKind::Revolute => {
+                let d = self.point_from(i, k, local);
+                let v = self.cross(&z, &d);
+                [v[0], v[1], v[2], z[0], z[1], z[2]]
+            }
+            JointKind::Prismatic => [z[0], z[1], z[2], zero, zero, zero],
+        }
+    }
+
+    /// `G_i` row-major (6 rows × N).
+    pub fn cog_jacobian(&mut self, i: usize) -> Vec<[NodeId; 6]> {
+        let rho = self.bodies[i].rho;
+        (0..self.coords.len())
+            .map(|k| self.column(i, k, rho))
+            .collect()
+    }
+
+    /// The parent-first recursion for velocities `qd` and accelerations `qdd` (nodes, may be
+    /// zero), with the ground accelerating at `−g` when `gravity`.
+    pub fn motion(&mut self, qd: &[NodeId], qdd: &[NodeId], gravity: bool) -> Motion {
+        let zero = self.g.zero();
+        let n = self.bodies.len();
+        let mut mo = Motion {
+            omega: Vec::with_capacity(n),
+            omega_dot: Vec::with_capacity(n),
+            acc: Vec::with_capacity(n),
+            acc_cog: Vec::with_capacity(n),
+        };
+        let a_ground = if gravity {
+            self.gravity.map(|x| self.g.neg(x))
+        } else {
+            [zero; 3]
+        };
+        for i in 0..n {
+            let (w_p, wd_p, a_p) = match self.parent[i] {
+                None => ([zero; 3], [zero; 3], a_ground),
+                Some(p) => (mo.omega[p], mo.omega_dot[p], mo.acc[p]),
+            };
+            let b = self.bodies[i].clone();
+            let zqd = self.scale(qd[i], &b.axis);
+            let zqdd = self.scale(qdd[i], &b.axis);
+            // a_i = a_p + ω̇_p × r + ω_p × (ω_p × r)
+            let t1 = self.cross(&wd_p, &b.offset);
+            let wr = self.cross(&w_p, &b.offset);
+            let t2 = self.cross(&w_p, &wr);
+            let mut acc = self.vadd(&a_p, &t1);
+            acc = self.vadd(&acc, &t2);
+            let (w, wd) = match self.kind[i] {
+                JointKind::Revolute => {
+                    let w = self.vadd(&w_p, &zqd);
+                    let c = self.cross(&w_p, &zqd);
+                    let wd = self.vadd(&wd_p, &zqdd);
+                    (w, self.vadd(&wd, &c))
+                }
+                JointKind::Prismatic => {
+                    let c = self.cross(&w_p, &zqd);
+                    let two = self.g.constant(2.0);
+                    let c2 = self.scale(two, &c);
+                    acc = self.vadd(&acc, &c2);
+                    acc = self.vadd(&acc, &zqdd);
+                    (w_p, wd_p)
+                }
+            };
+            let t3 = self.cross(&wd, &b.rho);
+            let wr = self.cross(&w, &b.rho);
+            let t4 = self.cross(&w, &wr);
+            let ac = self.vadd(&acc, &t3);
+            let ac = self.vadd(&ac, &t4);
+            mo.omega.push(w);
+            mo.omega_dot.push(wd);
+            mo.acc.push(acc);
+            mo.acc_cog.push(ac);
+        }
+        mo
+    }
+
+    /// Per-body force `f_i = m_i a_ci` and moment about the COG `n_i = I_w ω̇_i + ω_i × I_w ω_i`.
+    pub fn body_wrenches(&mut self, mo: &Motion) -> Vec<(V3, V3)> {
+        (0..self.bodies.len())
+            .map(|i| {
+                let m = self.bodies[i].mass;
+                let f = self.scale(m, &mo.acc_cog[i]);
+                let iwd = self.inertia_apply(i, &mo.omega_dot[i]);
+                let iw = self.inertia_apply(i, &mo.omega[i]);
+                let gyro = self.cross(&mo.omega[i], &iw);
+                (f, self.vadd(&iwd, &gyro))
+            })
+            .collect()
+    }
+
+    /// `τ = Σ_i G_iᵀ [f_i; n_i]` by the backward sum over distal bodies, with `f_i` acting at
+    /// the COG and `n_i` a moment. `extra[i]`, if given, adds a force and a moment about the
+    /// body origin `p_i` (external wrenches moved there).
+    pub fn backward(&mut self, wrenches: &[(V3, V3)], extra: &[(V3, V3)]) -> Vec<NodeId> {
+        let n = self.bodies.len();
+        let mut force: Vec<V3> = Vec::with_capacity(n);
+        let mut moment: Vec<V3> = Vec::with_capacity(n);
+        for (i, (f, nm)) in wrenches.iter().enumerate() {
+            let rho = self.bodies[i].rho;
+            let rf = self.cross(&rho, f);
+            let mut fi = *f;
+            let mut mi = self.vadd(&rf, nm);
+            if let Some((fe, ne)) = extra.get(i) {
+                fi = self.vadd(&fi, fe);
+                mi = self.vadd(&mi, ne);
+            }
+            force.push(fi);
+            moment.push(mi);
+        }
+        let mut tau = vec![self.g.zero(); n];
+        for i in (0..n).rev() {
+            let z = self.bodies[i].axis;
+            tau[i] = match self.kind[i] {
+                JointKind::Revolute => self.dot(&z, &moment[i]),
+                JointKind::Prismatic => self.dot(&z, &force[i]),
+            };
+            if let Some(p) = self.parent[i] {
+                let r = self.bodies[i].offset;
+                let rf = self.cross(&r, &force[i]);
+                let mi = self.vadd(&moment[i], &rf);
+                moment[p] = self.vadd(&moment[p], &mi);
+                force[p] = self.vadd(&force[p], &force[i]);
+            }
+        }
+        tau
+    }
+
+    pub fn qd(&self) -> Vec<NodeId> {
+        self.coords.iter().map(|c| c.qd).collect()
+    }
+
+    pub fn qdd(&self) -> Vec<NodeId> {
+        self.coords.iter().map(|c| c.qdd).collect()
+    }
+
+    pub fn zeros(&self) -> Vec<NodeId> {
+        vec![self.g.zero(); self.coords.len()]
+    }
+
+    /// `τ(θ, θ̇, θ̈)` with optional velocity, acceleration and gravity, plus external wrenches
+    /// (force, moment about the body origin) per body.
+    pub fn rnea(
+        &mut self,
+        qd: bool,
+        qdd: bool,
+        gravity: bool,
+        external: &[(V3, V3)],
+    ) -> Vec<NodeId> {
+        let vqd = if qd { self.qd() } else { self.zeros() };
+        let vqdd = if qdd { self.qdd() } else { self.zeros() };
+        let mo = self.motion(&vqd, &vqdd, gravity);
+        let w = self.body_wrenches(&mo);
+        self.backward(&w, external)
+    }
+
+    /// Upper triangle of `H` as `((k, l), node)`, `k ≤ l`, column by column: column `l` is the
+    /// backward sum of `F_i = M_i G_i[:, l]` over the bodies distal to `l`.
+    pub fn mass_matrix_upper(&mut self) -> Vec<((usize, usize), NodeId)> {
+        let n = self.bodies.len();
+        let zero = self.g.zero();
+        let mut entries = Vec::new();
+        for l in 0..n {
+            let mut w: Vec<(V3, V3)> = vec![([zero; 3], [zero; 3]); n];
+            for (i, wi) in w.iter_mut().enumerate() {
+                if !self.path[i].contains(&l) {
+                    continue;
+                }
+                let rho = self.bodies[i].rho;
+                let col = self.column(i, l, rho);
+                let v = [col[0], col[1], col[2]];
+                let om = [col[3], col[4], col[5]];
+                let m = self.bodies[i].mass;
+                let f = self.scale(m, &v);
+                let nm = self.inertia_apply(i, &om);
+                *wi = (f, nm);
+            }
+            let tau = self.backward(&w, &[]);
+            for (k, &t) in tau.iter().enumerate().take(l + 1) {
+                entries.push(((k, l), t));
+            }
+        }
+        entries
+    }
+
+    /// `T = ½ Σ_i (m_i |v_ci|² + ω_iᵀ I_w ω_i)` with velocities by the same recursion.
+    pub fn kinetic_energy(&mut self) -> NodeId {
+        let zero = self.g.zero();
+        let n = self.bodies.len();
+        let mut omega: Vec<V3> = Vec::with_capacity(n);
+        let mut vel: Vec<V3> = Vec::with_capacity(n);
+        let mut terms = Vec::new();
+        for i in 0..n {
+            let (w_p, v_p) = match self.parent[i] {
+                None => ([zero; 3], [zero; 3]),
+                Some(p) => (omega[p], vel[p]),
+            };
+            let b = self.bodies[i].clone();
+            let zqd = self.scale(self.coords[i].qd, &b.axis);
+            let wr = self.cross(&w_p, &b.offset);
+            let mut v = self.vadd(&v_p, &wr);
+            let w = match self.kind[i] {
+                JointKind::Revolute => self.vadd(&w_p, &zqd),
+                JointKind::Prismatic => {
+                    v = self.vadd(&v, &zqd);
+                    w_p
+                }
+            };
+            let wrho = self.cross(&w, &b.rho);
+            let vc = self.vadd(&v, &wrho);
+            let v2 = self.dot(&vc, &vc);
+            terms.push(self.g.mul(b.mass, v2));
+            let local = self.mat_tr_vec(&b.rot, &w);
+            let il = self.mat_vec(&b.inertia, &local);
+            terms.push(self.dot(&local, &il));
+            omega.push(w);
+            vel.push(v);
+        }
+        let s = self.g.sum(&terms);
+        self.g.scale(0.5, s)
+    }
+
+    /// `V = −Σ_i m_i g · c_i`.
+    pub fn potential_energy(&mut self) -> NodeId {
+        let mut terms = Vec::new();
+        for i in 0..self.bodies.len() {
+            let gc = self.dot(&self.gravity.clone(), &self.bodies[i].cog.clone());
+            terms.push(self.g.mul(self.bodies[i].mass, gc));
+        }
+        let s = self.g.sum(&terms);
+        self.g.neg(s)
+    }
+
+    /// World origin and rotation of a frame placed on body `b` (or the ground).
+    pub fn frame_pose(&mut self, body: Option<usize>, pl: &Placement) -> (V3, M3) {
+        let xyz = self.const_vec(&pl.xyz);
+        let rot = self.const_mat(&pl.rot);
+        match body {
+            None => (xyz, rot),
+            Some(b) => {
+                let br = self.bodies[b].rot;
+                let bp = self.bodies[b].pos;
+                let r = self.mat_vec(&br, &xyz);
+                (self.vadd(&bp, &r), self.mat_mul(&br, &rot))
+            }
+        }
+    }
+
+    /// `p_f − p_b` of a frame on body `b`: `R_b·xyz`.
+    pub fn frame_offset(&mut self, b: usize, pl: &Placement) -> V3 {
+        let xyz = self.const_vec(&pl.xyz);
+        let br = self.bodies[b].rot;
+        self.mat_vec(&br, &xyz)
+    }
+
+    /// `J` (6 × N, row-major by column list) and `J̇ θ̇` of a frame's origin.
+    pub fn frame_jacobian(&mut self, body: Option<usize>, pl: &Placement) -> Vec<[NodeId; 6]> {
+        let n = self.coords.len();
+        match body {
+            None => vec![[self.g.zero(); 6]; n],
+            Some(b) => {
+                let local = self.frame_offset(b, pl);
+                (0..n).map(|k| self.column(b, k, local)).collect()
+            }
+        }
+    }
+
+    /// `J̇ θ̇ = [a_b + β_b × r + ω_b × (ω_b × r); β_b]` from the recursion with `θ̈ = 0`, no
+    /// gravity.
+    pub fn frame_bias(&mut self, body: Option<usize>, pl: &Placement, mo: &Motion) -> [NodeId; 6] {
+        let zero = self.g.zero();
+        let Some(b) = body else {
+            return [zero; 6];
+        };
+        let r = self.frame_offset(b, pl);
+        let t1 = self.cross(&mo.omega_dot[b], &r);
+        let wr = self.cross(&mo.omega[b], &r);
+        let t2 = self.cross(&mo.omega[b], &wr);
+        let a = self.vadd(&mo.acc[b], &t1);
+        let a = self.vadd(&a, &t2);
+        let wd = mo.omega_dot[b];
+        [a[0], a[1], a[2], wd[0], wd[1], wd[2]]
+    }
+}
+
+pub fn transpose(a: &M3) -> M3 {
+    [0, 1, 2].map(|i| [0, 1, 2].map(|j| a[j][i]))
+}

@@ -1,0 +1,369 @@
+//! The spatial tree as written (DSL or URDF) and the resolved mechanism after locking joints
+//! and merging fixed joints. Plain data: no `syn` types, only spans for error reporting.
+//!
+//! Placements (`xyz`, `rpy`, axes) are numbers, so that rotations are known at compile time
+//! and multiples of π/2 become exact 0/±1. Masses, inertias and COG positions, and gravity,
+//! are [`Value`]s: literals fold, runtime parameters stay symbols.
+
+use proc_macro2::Span;
+
+/// A scalar of the definition: literals, runtime parameters and arithmetic.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Value {
+    Lit(f64),
+    /// A runtime parameter, by index into [`Tree::params`].
+    Param(usize),
+    Neg(Box<Value>),
+    Add(Box<Value>, Box<Value>),
+    Sub(Box<Value>, Box<Value>),
+    Mul(Box<Value>, Box<Value>),
+    Div(Box<Value>, Box<Value>),
+}
+
+impl Value {
+    /// The number, when the value uses no parameter.
+    pub fn number(&self) -> Option<f64> {
+        Some(match self {
+            Value::Lit(x) => *x,
+            Value::Param(_) => return None,
+            Value::Neg(a) => -a.number()?,
+            Value::Add(a, b) => a.number()? + b.number()?,
+            Value::Sub(a, b) => a.number()? - b.number()?,
+            Value::Mul(a, b) => a.number()? * b.number()?,
+            Value::Div(a, b) => a.number()? / b.number()?,
+        })
+    }
+
+    /// The value with every parameter at its default.
+    pub fn eval_default(&self, params: &[Param]) -> f64 {
+        match self {
+            Value::Lit(x) => *x,
+            Value::Param(i) => params[*i].default,
+            Value::Neg(a) => -a.eval_default(params),
+            Value::Add(a, b) => a.eval_default(params) + b.eval_default(params),
+            Value::Sub(a, b) => a.eval_default(params) - b.eval_default(params),
+            Value::Mul(a, b) => a.eval_default(params) * b.eval_default(params),
+            Value::Div(a, b) => a.eval_default(params) / b.eval_default(params),
+        }
+    }
+}
+
+/// A runtime parameter: a public field of the generated struct.
+#[derive(Clone, Debug)]
+pub struct Param {
+    pub name: String,
+    pub default: f64,
+    pub docs: Vec<String>,
+}
+
+/// Mass properties of one link, in the link frame.
+#[derive(Clone, Debug)]
+pub struct Inertial {
+    pub mass: Value,
+    /// COG position in the link frame.
+    pub com: [Value; 3],
+    /// Inertia tensor about the COG, link-frame axes (symmetric).
+    pub inertia: [[Value; 3]; 3],
+}
+
+/// Where a definition item came from, for error messages.
+#[derive(Clone, Debug)]
+pub struct Origin {
+    pub span: Span,
+    /// URDF line, when the item came from a file.
+    pub line: Option<usize>,
+}
+
+#[derive(Clone, Debug)]
+pub struct RawLink {
+    pub name: String,
+    /// `None`: a massless frame (allowed only where something else gives the body mass).
+    pub inertial: Option<Inertial>,
+    pub origin: Origin,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointKind {
+    Revolute,
+    Prismatic,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RawKind {
+    Moving(JointKind),
+    Fixed,
+}
+
+/// A joint as written: the child frame is `T(xyz)·R(rpy)·R(axis, θ)` (revolute) or
+/// `T(xyz)·R(rpy)·T(θ·axis)` (prismatic) in the parent frame (URDF convention).
+#[derive(Clone, Debug)]
+pub struct RawJoint {
+    pub name: String,
+    pub kind: RawKind,
+    /// Parent link, `None` for the ground.
+    pub parent: Option<usize>,
+    pub child: usize,
+    pub placement: Placement,
+    /// Unit axis in the joint frame.
+    pub axis: [f64; 3],
+    pub origin: Origin,
+}
+
+/// A named frame requested on a link (its own frame, or at an offset).
+#[derive(Clone, Debug)]
+pub struct RawFrame {
+    pub name: String,
+    pub link: usize,
+    pub placement: Placement,
+}
+
+/// The tree as written, after names were resolved.
+#[derive(Clone, Debug)]
+pub struct Tree {
+    pub links: Vec<RawLink>,
+    pub joints: Vec<RawJoint>,
+    pub frames: Vec<RawFrame>,
+}
+
+/// A rigid placement with numeric entries: `x_parent = rot · x_child + xyz`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Placement {
+    pub rot: [[f64; 3]; 3],
+    pub xyz: [f64; 3],
+}
+
+/// Sine and cosine, exact for multiples of π/2 (within 1e-12 rad): exact zeros and ones keep
+/// the generated code short.
+pub fn sin_cos_exact(a: f64) -> (f64, f64) {
+    let k = a / std::f64::consts::FRAC_PI_2;
+    let r = k.round();
+    if (k - r).abs() * std::f64::consts::FRAC_PI_2 < 1e-12 {
+        match (r as i64).rem_euclid(4) {
+            0 => (0.0, 1.0),
+            1 => (1.0, 0.0),
+            2 => (0.0, -1.0),
+            _ => (-1.0, 0.0),
+        }
+    } else {
+        a.sin_cos()
+    }
+}
+
+fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut out = [[0.0; 3]; 3];
+    for (i, row) in out.iter_mut().enumerate() {
+        for (j, e) in row.iter_mut().enumerate() {
+            *e = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    out
+}
+
+fn matvec(a: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
+    [0, 1, 2].map(|i| (0..3).map(|k| a[i][k] * v[k]).sum())
+}
+
+impl Placement {
+    pub const IDENTITY: Placement = Placement {
+        rot: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        xyz: [0.0; 3],
+    };
+
+    /// URDF `<origin xyz rpy>`: `R = Rz(yaw)·Ry(pitch)·Rx(roll)`.
+    pub fn from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Placement {
+        let (sr, cr) = sin_cos_exact(rpy[0]);
+        let (sp, cp) = sin_cos_exact(rpy[1]);
+        let (sy, cy) = sin_cos_exact(rpy[2]);
+        let rz = [[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]];
+        let ry = [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]];
+        let rx = [[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]];
+        Placement {
+            rot: matmul(&matmul(&rz, &ry), &rx),
+            xyz,
+        }
+    }
+
+    /// `self ∘ other`: `other` expressed in `self`'s parent.
+    pub fn then(&self, other: &Placement) -> Placement {
+        let p = matvec(&self.rot, &other.xyz);
+        Placement {
+            rot: matmul(&self.rot, &other.rot),
+            xyz: [0, 1, 2].map(|i| self.xyz[i] + p[i]),
+        }
+    }
+
+    /// The placement of a joint locked at `value`: rotation about / translation along `axis`.
+    pub fn locked(kind: JointKind, axis: [f64; 3], value: f64) -> Placement {
+        match kind {
+            JointKind::Prismatic => Placement {
+                rot: Placement::IDENTITY.rot,
+                xyz: axis.map(|a| a * value),
+            },
+            JointKind::Revolute => {
+                let (s, c) = sin_cos_exact(value);
+                let [x, y, z] = axis;
+                let t = 1.0 - c;
+                Placement {
+                    rot: [
+                        [c + t * x * x, t * x * y - s * z, t * x * z + s * y],
+                        [t * x * y + s * z, c + t * y * y, t * y * z - s * x],
+                        [t * x * z - s * y, t * y * z + s * x, c + t * z * z],
+                    ],
+                    xyz: [0.0; 3],
+                }
+            }
+        }
+    }
+}
+
+/// One part of a body: a link's inertial, placed in the body frame.
+#[derive(Clone, Debug)]
+pub struct Part {
+    pub inertial: Inertial,
+    pub placement: Placement,
+}
+
+/// A moving rigid body after merging: the child link of a coordinate joint plus every link
+/// fixed to it.
+#[derive(Clone, Debug)]
+pub struct Body {
+    /// Name of the link the joint moves.
+    pub name: String,
+    pub parts: Vec<Part>,
+}
+
+/// The coordinate joint that moves body `k` (same index).
+#[derive(Clone, Debug)]
+pub struct Joint {
+    pub name: String,
+    pub kind: JointKind,
+    /// Parent body, `None` for the ground.
+    pub parent: Option<usize>,
+    /// Joint frame in the parent body frame.
+    pub placement: Placement,
+    /// Unit axis in the joint frame.
+    pub axis: [f64; 3],
+}
+
+/// A named frame on a body (or the ground).
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub name: String,
+    pub body: Option<usize>,
+    pub placement: Placement,
+}
+
+/// The resolved spatial mechanism: bodies and joints parent-first, one coordinate per joint.
+#[derive(Clone, Debug)]
+pub struct Mechanism {
+    pub attrs: proc_macro2::TokenStream,
+    pub vis: proc_macro2::TokenStream,
+    pub name: String,
+    pub params: Vec<Param>,
+    pub gravity: [Value; 3],
+    pub bodies: Vec<Body>,
+    pub joints: Vec<Joint>,
+    pub frames: Vec<Frame>,
+    /// Absolute path of the URDF file the mechanism was read from (for `include_bytes!`).
+    pub source_file: Option<String>,
+    /// Lines describing where the model came from (doc comment).
+    pub provenance: Vec<String>,
+}
+
+/// How each movable joint of the tree is treated.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Use {
+    Coordinate,
+    Locked(f64),
+}
+
+/// An error of the resolution, with the origin it refers to.
+pub struct ResolveError {
+    pub origin: Origin,
+    pub message: String,
+}
+
+/// Locks joints, merges fixed joints into their parents and orders the bodies parent-first
+/// (stable: definition order wherever that is already parent-first).
+///
+/// `uses[j]` says how movable joint `j` is treated (ignored for fixed joints). Links not
+/// reachable from the ground are dropped (the caller decides what the ground is).
+pub fn resolve(
+    tree: &Tree,
+    uses: &[Use],
+) -> Result<(Vec<Body>, Vec<Joint>, Vec<Frame>), ResolveError> {
+    let mut bodies: Vec<Body> = Vec::new();
+    let mut joints: Vec<Joint> = Vec::new();
+    // For every link: (body, placement in the body frame), once reached.
+    let mut at: Vec<Option<(Option<usize>, Placement)>> = vec![None; tree.links.len()];
+    let mut done = vec![false; tree.joints.len()];
+    // Stable topological order: the first joint (definition order) whose parent is placed.
+    while let Some(j) = (0..tree.joints.len())
+        .find(|&j| !done[j] && tree.joints[j].parent.is_none_or(|p| at[p].is_some()))
+    {
+        done[j] = true;
+        let joint = &tree.joints[j];
+        let (pbody, pplace) = match joint.parent {
+            None => (None, Placement::IDENTITY),
+            Some(p) => at[p].expect("parents are reached first"),
+        };
+        let frame = pplace.then(&joint.placement);
+        let (body, place) = match (joint.kind, uses[j]) {
+            (RawKind::Fixed, _) => (pbody, frame),
+            (RawKind::Moving(kind), Use::Locked(v)) => {
+                (pbody, frame.then(&Placement::locked(kind, joint.axis, v)))
+            }
+            (RawKind::Moving(kind), Use::Coordinate) => {
+                let k = bodies.len();
+                bodies.push(Body {
+                    name: tree.links[joint.child].name.clone(),
+                    parts: Vec::new(),
+                });
+                joints.push(Joint {
+                    name: joint.name.clone(),
+                    kind,
+                    parent: pbody,
+                    placement: frame,
+                    axis: joint.axis,
+                });
+                (Some(k), Placement::IDENTITY)
+            }
+        };
+        at[joint.child] = Some((body, place));
+        if let (Some(b), Some(inertial)) = (body, &tree.links[joint.child].inertial) {
+            bodies[b].parts.push(Part {
+                inertial: inertial.clone(),
+                placement: place,
+            });
+        }
+    }
+    for (k, body) in bodies.iter().enumerate() {
+        if body.parts.is_empty() {
+            let link = tree
+                .links
+                .iter()
+                .position(|l| l.name == body.name)
+                .expect("bodies are links");
+            return Err(ResolveError {
+                origin: tree.links[link].origin.clone(),
+                message: format!(
+                    "link `{}` has no <inertial> (nor has any link fixed to it), but joint `{}` moves it: give it mass and inertia, or lock the joint",
+                    body.name, joints[k].name
+                ),
+            });
+        }
+    }
+    let frames = tree
+        .frames
+        .iter()
+        .filter_map(|f| {
+            let (body, place) = at[f.link]?;
+            Some(Frame {
+                name: f.name.clone(),
+                body,
+                placement: place.then(&f.placement),
+            })
+        })
+        .collect();
+    Ok((bodies, joints, frames))
+}
