@@ -761,7 +761,19 @@ fn loop_kernels(g: &mut Gen) -> TokenStream {
         String::new(),
     ];
     for (r, &e) in rows.iter().enumerate() {
-        lines.push(format!("- `Φ{} = {}`", r + 1, g.formula(e)));
+        let lj = &m.loops[r / 2];
+        let what = match (&lj.kind, r % 2) {
+            (JointKind::Revolute, 0) => "x gap",
+            (JointKind::Revolute, _) => "y gap",
+            (JointKind::Prismatic { .. }, 0) => "offset across the axis",
+            (JointKind::Prismatic { .. }, _) => "relative angle",
+        };
+        lines.push(format!(
+            "- `Φ{}` ({}, {what}) `= {}`",
+            r + 1,
+            lj.name,
+            g.formula(e)
+        ));
     }
     let doc = doc_lines(&lines);
     let (body, outs) = (&k.body, vector(&k.outputs));

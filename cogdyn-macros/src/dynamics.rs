@@ -404,16 +404,6 @@ impl Symbolic {
         self.g.sum(&terms)
     }
 
-    /// `row · θ̈`.
-    fn dot_qdd(&mut self, row: &[NodeId]) -> NodeId {
-        let terms: Vec<NodeId> = row
-            .iter()
-            .zip(&self.coords)
-            .map(|(&a, c)| self.g.mul(a, c.qdd))
-            .collect();
-        self.g.sum(&terms)
-    }
-
     /// Diagonal of `M_i`: `[m, m, I]`.
     fn link_mass(&self, i: usize) -> [NodeId; 3] {
         [self.mass[i], self.mass[i], self.inertia[i]]

@@ -1,8 +1,11 @@
 //! The resolved mechanism: plain data, no `syn` types.
 //!
 //! `check` produces a [`Mechanism`] only when every name resolves, the joints form a tree rooted
-//! at the ground, and every literal mass and inertia is positive. Everything downstream
-//! (kinematics, dynamics, emission) may rely on these invariants without re-checking them.
+//! at the ground, and every literal mass and inertia is positive. Also: a loop joint never joins
+//! a link to itself and spans at least two tree joints; `dof ≥ 1` and
+//! `independent.len() == dof`; [`Scalar::Coord`] appears only in `follows` formulas and only for
+//! independent joints. Everything downstream (kinematics, dynamics, emission) may rely on these
+//! invariants without re-checking them.
 
 use proc_macro2::TokenStream;
 
@@ -146,8 +149,10 @@ pub struct LoopJoint {
 pub enum Closure {
     /// No loops and no `follows`: every joint is a coordinate.
     Tree,
-    /// Every passive joint of the loops has a `follows` formula (or joints are coupled without
-    /// loops): all kinematics is closed form in the independent coordinates.
+    /// Some joints have `follows` formulas: one per loop constraint row (2 per loop joint), or
+    /// any number without loops (coupled joints). All kinematics is closed form in the
+    /// independent coordinates; the formulas are trusted to close the loops (the generated
+    /// `loop_residual` lets a test check them).
     Explicit,
     /// Loops solved at run time (Newton on `Φ(θ) = 0` for the dependent coordinates).
     Implicit,
