@@ -272,11 +272,15 @@ pub fn generate(m: &Mechanism) -> TokenStream {
             /// Weights `w` of the minimum-norm actuator torques, `min τᵀ diag(w) τ`, one per
             /// actuated joint (`ACTUATED` order). Default: all one.
             pub actuator_weights: ::cogdyn::nalgebra::SVector<T, #n_act>,
+            /// Tolerance and iteration budget of the loop-closure solve used by `solve`,
+            /// `assemble` and the `Mechanism` impl. Default: `64 ε`, 50 iterations.
+            pub loop_options: ::cogdyn::closed::LoopOptions<T>,
             /// Last closed configuration: the warm start that keeps the assembly mode.
             configuration: ::core::cell::Cell<::cogdyn::nalgebra::SVector<T, #n_tree>>,
         });
         field_defaults.push(quote! {
             actuator_weights: ::cogdyn::nalgebra::SVector::<T, #n_act>::repeat(T::one()),
+            loop_options: ::core::default::Default::default(),
             configuration: ::core::cell::Cell::new(::cogdyn::nalgebra::SVector::<T, #n_tree>::zeros()),
         });
     } else if m.params.is_empty() {
@@ -471,13 +475,13 @@ fn closed_api(g: &Gen) -> TokenStream {
         };
 
         /// Closes the loops for `qa` starting from `guess` (tree coordinates; its dependent
-        /// entries select the assembly mode), by a bounded Newton solve.
+        /// entries select the assembly mode), by a bounded Newton solve with `loop_options`.
         ///
         /// # Errors
         /// `LoopNotClosed` when `qa` cannot be assembled, `SingularConstraint` at a dead centre,
         /// `NonFinite` for NaN/∞ inputs.
         pub fn assemble(&self, qa: &#vd, guess: &#vn) -> #res<#closed::Assembly<T, #n>, #err> {
-            #closed::assemble(self, &Self::PARTITION, qa, guess, &#closed::LoopOptions::default())
+            #closed::assemble(self, &Self::PARTITION, qa, guess, &self.loop_options)
         }
 
         /// [`Self::assemble`] with explicit tolerance and iteration budget.

@@ -458,10 +458,10 @@ impl Symbolic {
             let mut fx = vec![f[0]];
             let mut fy = vec![f[1]];
             let mut n = vec![f[2], self.cross(self.cog_rel[c], [f[0], f[1]])];
-            for j in 0..n_joints {
-                if self.tree[j].0 != Some(c) {
-                    continue;
-                }
+            let children: Vec<usize> = (0..n_joints)
+                .filter(|&j| self.tree[j].0 == Some(c))
+                .collect();
+            for j in children {
                 let [sx, sy, sn] = sub[j].expect("children are accumulated first");
                 fx.push(sx);
                 fy.push(sy);

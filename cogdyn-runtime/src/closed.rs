@@ -50,10 +50,11 @@ pub struct LoopOptions<T> {
 }
 
 impl<T: Real> Default for LoopOptions<T> {
-    /// `1000 ε` (2.2e-13 in `f64`, 1.2e-4 in `f32`) and 50 iterations.
+    /// `64 ε` (1.4e-14 in `f64`, 7.6e-6 in `f32`; metres or radians: a few ulps of
+    /// link-sized numbers) and 50 iterations.
     fn default() -> Self {
         LoopOptions {
-            tolerance: T::default_epsilon() * T::lit(1000.0),
+            tolerance: T::default_epsilon() * T::lit(64.0),
             max_iterations: 50,
         }
     }
@@ -73,8 +74,11 @@ pub struct Assembly<T: Real, const N: usize> {
 fn max_abs<T: Real, const L: usize>(v: &SVector<T, L>) -> T {
     let mut m = T::zero();
     for &x in v.iter() {
-        // NaN must not hide: any NaN makes the maximum NaN.
-        if !(x.abs() <= m) {
+        // A NaN or ∞ must not hide behind a comparison: report it as the maximum.
+        if !x.is_finite() {
+            return x.abs();
+        }
+        if x.abs() > m {
             m = x.abs();
         }
     }
@@ -102,7 +106,8 @@ pub fn solve_lu<T: Real, const L: usize>(
                 piv = r;
             }
         }
-        if !(a[(piv, col)].abs() > threshold) {
+        let pivot = a[(piv, col)].abs();
+        if !pivot.is_finite() || pivot <= threshold {
             return None;
         }
         if piv != col {
