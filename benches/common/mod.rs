@@ -1,0 +1,250 @@
+//! The benchmark models and their seeded random states, shared by `benches/dynamics.rs`
+//! (criterion) and `examples/bench_timing.rs` (the Rust side of
+//! `scripts/bench_vs_pinocchio.sh`, which writes the same states for the C++ side).
+//!
+//! two_link and four_bar are the examples' models, number for number; five_bar is a symmetric
+//! five-bar with two actuators at the ground. Gravity: 9.81 m/s² along −y for every model
+//! (two_link's example default is the paper's horizontal plane, `g = 0`; the bench sets
+//! `g = 9.81` at run time so that the gravity terms are exercised on both sides).
+#![allow(dead_code)]
+
+use cogdyn::cog_mechanism;
+use cogdyn::nalgebra::{SMatrix, SVector, Vector1, Vector2, Vector3, Vector4};
+
+cog_mechanism! {
+    /// The paper's two-link arm (Fig. 4(a)), as in `examples/two_link.rs`.
+    pub struct TwoLink;
+
+    /// Gravity along −y in m/s².
+    param g = 0.0;
+    gravity: [0.0, -g];
+
+    link link1 { mass: 1.54e-2, inertia: 1.29e-5, cog: [0.05, 0.0], points { elbow: [0.10, 0.0] } }
+    link link2 { mass: 1.54e-2, inertia: 1.29e-5, cog: [0.05, 0.0], points { tip: [0.10, 0.0] } }
+
+    joint th1: revolute { parent: ground, child: link1, at: [0.0, 0.0], active }
+    joint th2: revolute { parent: link1, child: link2, at: [0.10, 0.0], active }
+}
+
+cog_mechanism! {
+    /// The paper's four-bar (Fig. 4(b)), as in `examples/four_bar.rs`.
+    pub struct FourBar;
+
+    /// Gravity along −y in m/s².
+    param g = 9.81;
+    gravity: [0.0, -g];
+
+    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+
+    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
+    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
+    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], active }
+
+    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
+cog_mechanism! {
+    /// A five-bar: ground pivots (0, 0) and (0.10, 0), proximal links 0.15 m driven at the
+    /// ground, distal links 0.20 m meeting above the base; each link 0.2 kg, `I = mL²/12` about
+    /// the COG at its midpoint.
+    pub struct FiveBar;
+
+    /// Gravity along −y in m/s².
+    param g = 9.81;
+    gravity: [0.0, -g];
+
+    link left_proximal  { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
+    link left_distal    { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
+    link right_proximal { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
+    link right_distal   { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
+
+    joint L1: revolute { parent: ground, child: left_proximal, at: [0.0, 0.0], active }
+    joint L2: revolute { parent: left_proximal, child: left_distal, at: [0.15, 0.0] }
+    joint R1: revolute { parent: ground, child: right_proximal, at: [0.10, 0.0], active }
+    joint R2: revolute { parent: right_proximal, child: right_distal, at: [0.15, 0.0] }
+
+    loop P: revolute { parent: left_distal, child: right_distal, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
+/// Gravity used by every benchmark model (m/s², along −y).
+pub const GRAVITY: f64 = 9.81;
+
+/// Number of benchmark states per model.
+pub const NUM_STATES: usize = 256;
+
+/// Seed of the state generator (fixed: every run and both sides see the same states).
+pub const SEED: u64 = 0x00C0_6D14;
+
+/// A small deterministic generator (SplitMix64), so the states do not depend on a crate.
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Rng(seed)
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `[lo, hi)`.
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        let u = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        lo + (hi - lo) * u
+    }
+
+    pub fn vector<const N: usize>(&mut self, lo: f64, hi: f64) -> SVector<f64, N> {
+        SVector::from_fn(|_, _| self.uniform(lo, hi))
+    }
+}
+
+/// A state of an open chain (`N` coordinates).
+#[derive(Clone, Copy, Debug)]
+pub struct TreeState<const N: usize> {
+    pub q: SVector<f64, N>,
+    pub qd: SVector<f64, N>,
+    pub qdd: SVector<f64, N>,
+    /// `inverse_dynamics(q, qd, qdd)`: the input of the forward-dynamics benchmarks.
+    pub tau: SVector<f64, N>,
+}
+
+/// A state of a closed loop: `N` tree coordinates, `D` independent ones, `A` actuators.
+#[derive(Clone, Copy, Debug)]
+pub struct LoopState<const N: usize, const D: usize, const A: usize> {
+    /// Independent coordinates and their rates.
+    pub qa: SVector<f64, D>,
+    pub qda: SVector<f64, D>,
+    pub qdda: SVector<f64, D>,
+    /// The closed tree configuration, `θ̇ = E θ̇a`, `θ̈ = E θ̈a + γ`.
+    pub q: SVector<f64, N>,
+    pub qd: SVector<f64, N>,
+    pub qdd: SVector<f64, N>,
+    /// `tree_inverse_dynamics(q, qd, qdd)`: the input of the tree forward-dynamics benchmarks.
+    pub tau_tree: SVector<f64, N>,
+    /// `inverse_dynamics_at(q, qda, qdda)`: the actuator torques of this motion.
+    pub tau_act: SVector<f64, A>,
+    /// Warm start: the closed configuration one 1 ms step earlier (`qa − qda · 1e-3`), as in
+    /// a control loop that re-solves every millisecond.
+    pub warm: SVector<f64, N>,
+}
+
+/// The two-link arm under gravity.
+pub fn two_link() -> TwoLink {
+    TwoLink { g: GRAVITY }
+}
+
+pub fn four_bar() -> FourBar {
+    let mut m = FourBar::new();
+    m.g = GRAVITY;
+    m
+}
+
+pub fn five_bar() -> FiveBar {
+    let mut m = FiveBar::new();
+    m.g = GRAVITY;
+    m
+}
+
+/// The four-bar's open parallelogram assembly at θD = 90°: the cold-start guess.
+pub fn four_bar_nominal() -> Vector3<f64> {
+    let a = 90f64.to_radians();
+    Vector3::new(a, -a, a)
+}
+
+/// The five-bar's "elbows out" assembly at θL1 = 120°, θR1 = 60°: the cold-start guess.
+pub fn five_bar_nominal() -> Vector4<f64> {
+    // Elbows at (−0.075, 0.1299) and (0.175, 0.1299), tip at (0.05, 0.2860): the distal links
+    // point at 51.3° and 128.7° from the ground x axis.
+    let d = 51.34f64.to_radians();
+    Vector4::new(
+        120f64.to_radians(),
+        d - 120f64.to_radians(),
+        60f64.to_radians(),
+        (180f64.to_radians() - d) - 60f64.to_radians(),
+    )
+}
+
+/// Two-link states: angles over the full circle, rates in ±2 rad/s, accelerations ±5 rad/s².
+pub fn two_link_states(arm: &TwoLink) -> Vec<TreeState<2>> {
+    let mut rng = Rng::new(SEED);
+    (0..NUM_STATES)
+        .map(|_| {
+            let q: Vector2<f64> = rng.vector(-std::f64::consts::PI, std::f64::consts::PI);
+            let qd = rng.vector(-2.0, 2.0);
+            let qdd = rng.vector(-5.0, 5.0);
+            let tau = arm.inverse_dynamics(&q, &qd, &qdd);
+            TreeState { q, qd, qdd, tau }
+        })
+        .collect()
+}
+
+/// Closes a loop state for `qa` from the cold-start guess, with its warm start.
+macro_rules! loop_state {
+    ($m:expr, $nominal:expr, $qa:expr, $qda:expr, $qdda:expr) => {{
+        let (m, nominal, qa, qda, qdda) = ($m, $nominal, $qa, $qda, $qdda);
+        let q = m
+            .assemble(&qa, &nominal)
+            .expect("benchmark state assembles")
+            .q;
+        let warm = m
+            .assemble(&(qa - qda * 1e-3), &q)
+            .expect("warm start assembles")
+            .q;
+        let (qd, qdd) = m.joint_motion(&q, &qda, &qdda).expect("regular state");
+        LoopState {
+            qa,
+            qda,
+            qdda,
+            q,
+            qd,
+            qdd,
+            tau_tree: m.tree_inverse_dynamics(&q, &qd, &qdd),
+            tau_act: m
+                .inverse_dynamics_at(&q, &qda, &qdda)
+                .expect("regular state"),
+            warm,
+        }
+    }};
+}
+
+/// Four-bar states: θD in [60°, 120°] (the example's motion), rates ±2 rad/s, ±5 rad/s².
+pub fn four_bar_states(m: &FourBar) -> Vec<LoopState<3, 1, 1>> {
+    let mut rng = Rng::new(SEED ^ 4);
+    (0..NUM_STATES)
+        .map(|_| {
+            let qa = Vector1::new(rng.uniform(60f64.to_radians(), 120f64.to_radians()));
+            let qda = Vector1::new(rng.uniform(-2.0, 2.0));
+            let qdda = Vector1::new(rng.uniform(-5.0, 5.0));
+            loop_state!(m, four_bar_nominal(), qa, qda, qdda)
+        })
+        .collect()
+}
+
+/// Five-bar states: θL1 in 120° ± 15°, θR1 in 60° ± 15°, rates ±2 rad/s, ±5 rad/s².
+pub fn five_bar_states(m: &FiveBar) -> Vec<LoopState<4, 2, 2>> {
+    let mut rng = Rng::new(SEED ^ 5);
+    (0..NUM_STATES)
+        .map(|_| {
+            let qa = Vector2::new(
+                rng.uniform(105f64.to_radians(), 135f64.to_radians()),
+                rng.uniform(45f64.to_radians(), 75f64.to_radians()),
+            );
+            let qda = rng.vector(-2.0, 2.0);
+            let qdda = rng.vector(-5.0, 5.0);
+            loop_state!(m, five_bar_nominal(), qa, qda, qdda)
+        })
+        .collect()
+}
+
+/// Row-major entries of a matrix.
+pub fn row_major<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<f64> {
+    (0..R)
+        .flat_map(|r| (0..C).map(move |c| m[(r, c)]))
+        .collect()
+}
