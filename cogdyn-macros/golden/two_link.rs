@@ -39,7 +39,8 @@ impl TwoLink<f64> {
 #[allow(
     clippy::too_many_arguments,
     clippy::neg_multiply,
-    clippy::possible_missing_comma
+    clippy::possible_missing_comma,
+    clippy::approx_constant
 )]
 impl<T: ::cogdyn::Real> TwoLink<T> {
     #[doc = r" Degrees of freedom: the number of independent coordinates `θa`."]

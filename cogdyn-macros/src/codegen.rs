@@ -339,7 +339,8 @@ pub fn generate(m: &Mechanism) -> TokenStream {
             }
         }
 
-        #[allow(clippy::too_many_arguments, clippy::neg_multiply, clippy::possible_missing_comma)]
+        // Folded constants such as `0.7853981633974483` (π/4) are exact, not approximations.
+        #[allow(clippy::too_many_arguments, clippy::neg_multiply, clippy::possible_missing_comma, clippy::approx_constant)]
         impl<T: ::cogdyn::Real> #name<T> {
             /// Degrees of freedom: the number of independent coordinates `θa`.
             pub const DOF: usize = #dof;

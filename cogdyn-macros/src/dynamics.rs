@@ -359,10 +359,12 @@ impl Symbolic {
                     let axis = self.vec2(axis);
                     let phi_j = self.g.add(parent.phi, angle);
                     let u = self.rotate(phi_j, axis);
-                    let (dx, dy) = (self.g.sub(pb[0], pa[0]), self.g.sub(pb[1], pa[1]));
-                    // Perpendicular offset n·(p_b − p_a), n = (−u_y, u_x).
+                    // Parent minus child, like the revolute rows, so that λ is what the child
+                    // exerts on the parent: the offset n·(p_a − p_b) across the axis,
+                    // n = (−u_y, u_x), and the relative angle φ_a + angle − φ_b.
+                    let (dx, dy) = (self.g.sub(pa[0], pb[0]), self.g.sub(pa[1], pb[1]));
                     let (a, b) = (self.g.mul(u[0], dy), self.g.mul(u[1], dx));
-                    [self.g.sub(a, b), self.g.sub(child.phi, phi_j)]
+                    [self.g.sub(a, b), self.g.sub(phi_j, child.phi)]
                 }
             };
             for r in rows {

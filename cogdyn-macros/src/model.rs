@@ -131,7 +131,8 @@ pub struct Joint {
 /// (child frame) coincide: 2 constraint rows `Φ = p_parent(at) − p_child(child_at)`.
 /// Prismatic: the point `child_at` of `child` stays on the line through `at` along
 /// `R(angle)·axis` of the parent, and the child's angle stays `φ_parent + angle`:
-/// 2 rows (perpendicular offset, relative angle).
+/// 2 rows (perpendicular offset `n·(p_parent − p_child)`, relative angle
+/// `φ_parent + angle − φ_child`), parent minus child like the revolute rows.
 #[derive(Clone, Debug)]
 pub struct LoopJoint {
     pub name: String,

@@ -14,6 +14,7 @@
 #![allow(dead_code, unused_imports)]
 
 pub mod absolute;
+pub mod checks;
 pub mod mechanisms;
 pub mod model;
 pub mod profile;

@@ -229,7 +229,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
     let mut seen: HashMap<String, Span> = HashMap::new();
     for item in &input.items {
         match item {
-            Item::Spatial(_) => {}
+            Item::Spatial => {}
             Item::Param { attrs, name, value } => {
                 let n = name.to_string();
                 if cx.params.iter().any(|p| p.name == n) {
@@ -522,7 +522,6 @@ fn from_urdf(cx: &mut Cx, path: &Name, path_expr: &Expr, us: &UrdfSettings) -> O
             child: root,
             placement: Placement::IDENTITY,
             axis: [1.0, 0.0, 0.0],
-            origin: Origin { span, line: None },
         },
     );
     kept_file_index.insert(0, usize::MAX);
@@ -691,7 +690,7 @@ fn from_dsl(cx: &mut Cx, input: &Input) -> Tree {
             }
         };
         if let (Some(m), Some(e)) = (&mass, f.get("mass"))
-            && m.number().is_some_and(|x| !(x > 0.0))
+            && m.number().is_some_and(|x| x.is_nan() || x <= 0.0)
         {
             cx.error_on(&e.value, "the mass must be positive");
         }
@@ -724,7 +723,7 @@ fn from_dsl(cx: &mut Cx, input: &Input) -> Tree {
         if let (Some(i), Some(e)) = (&inertia, f.get("inertia"))
             && [0, 1, 2]
                 .iter()
-                .any(|&k| i[k][k].number().is_some_and(|x| !(x > 0.0)))
+                .any(|&k| i[k][k].number().is_some_and(|x| x.is_nan() || x <= 0.0))
         {
             cx.error_on(
                 &e.value,
@@ -856,14 +855,12 @@ fn from_dsl(cx: &mut Cx, input: &Input) -> Tree {
             child,
             placement: Placement::from_xyz_rpy(xyz, rpy),
             axis,
-            origin: Origin {
-                span: name.span(),
-                line: None,
-            },
         });
     }
-    // Every link must hang from the ground through parents.
-    for (l, link) in tree.links.iter().enumerate() {
+    // Every link must hang from the ground through parents. Checked only when the joints
+    // are all valid: a joint with a mistake would otherwise leave its child "unconnected" too.
+    let valid = cx.errors.is_empty();
+    for (l, link) in tree.links.iter().enumerate().filter(|_| valid) {
         let mut at = l;
         let mut steps = 0;
         loop {

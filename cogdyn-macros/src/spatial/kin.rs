@@ -219,6 +219,11 @@ impl Symbolic {
             let i = self.mat_mul(&ri, &rt);
             placed.push((m, c, i));
         }
+        if placed.is_empty() {
+            // A massless link between two joints.
+            let zero = self.g.zero();
+            return (zero, [zero; 3], [[zero; 3]; 3]);
+        }
         let masses: Vec<NodeId> = placed.iter().map(|p| p.0).collect();
         let mass = self.g.sum(&masses);
         if placed.len() == 1 {
@@ -345,11 +350,6 @@ impl Symbolic {
         let local = self.mat_tr_vec(&b.rot, x);
         let il = self.mat_vec(&b.inertia, &local);
         self.mat_vec(&b.rot, &il)
-    }
-
-    /// `c_i − p_k` for an ancestor-or-self `k` of body `i`: `ρ_i + Σ r_j` over the path after `k`.
-    pub fn cog_from(&mut self, i: usize, k: usize) -> V3 {
-        self.point_from(i, k, self.bodies[i].rho)
     }
 
     /// `(p_i + local) − p_k` for an ancestor-or-self `k` of body `i`.
@@ -529,8 +529,9 @@ impl Symbolic {
     }
 
     /// Upper triangle of `H` as `((k, l), node)`, `k ≤ l`, column by column: column `l` is the
-    /// backward sum of `F_i = M_i G_i[:, l]` over the bodies distal to `l`.
-    pub fn mass_matrix_upper(&mut self) -> Vec<((usize, usize), NodeId)> {
+    /// backward sum of `F_i = M_i G_i[:, l]` over the bodies distal to `l`. (The reference for
+    /// [`Self::mass_matrix_upper`], which costs about half.)
+    pub fn mass_matrix_upper_by_columns(&mut self) -> Vec<((usize, usize), NodeId)> {
         let n = self.bodies.len();
         let zero = self.g.zero();
         let mut entries = Vec::new();
@@ -554,6 +555,98 @@ impl Symbolic {
                 entries.push(((k, l), t));
             }
         }
+        entries
+    }
+
+    /// Upper triangle of `H` as `((k, l), node)`, `k ≤ l`, by composite inertias in the world
+    /// frame (the composite-rigid-body form of `Σ_i G_iᵀ M_i G_i`):
+    ///
+    /// ```text
+    /// body i about the world origin:  m_i,  h_i = m_i c_i,  Ī_i = R_i I_i R_iᵀ + m_i (|c_i|² 1 − c_i c_iᵀ)
+    /// composite of the subtree of l:  (m, h, Ī)_l = Σ over the bodies distal to l (backward sum)
+    /// joint motion (world, at the origin): S_l = [v_l; ω_l] = [p_l × z_l; z_l] (revolute), [z_l; 0] (prismatic)
+    /// F_l = [m v − h × ω; Ī ω + h × v],   H_kl = S_kᵀ F_l for k on the path of l
+    /// ```
+    pub fn mass_matrix_upper(&mut self) -> Vec<((usize, usize), NodeId)> {
+        let n = self.bodies.len();
+        let zero = self.g.zero();
+        // Per body: mass, first moment, rotational inertia about the world origin (symmetric).
+        let mut mass: Vec<NodeId> = Vec::with_capacity(n);
+        let mut first: Vec<V3> = Vec::with_capacity(n);
+        let mut inertia: Vec<M3> = Vec::with_capacity(n);
+        for i in 0..n {
+            let b = self.bodies[i].clone();
+            let ri = self.mat_mul(&b.rot, &b.inertia);
+            let mut iw = [[zero; 3]; 3];
+            for r in 0..3 {
+                for c in r..3 {
+                    let terms: Vec<NodeId> =
+                        (0..3).map(|k| self.g.mul(ri[r][k], b.rot[c][k])).collect();
+                    iw[r][c] = self.g.sum(&terms);
+                }
+            }
+            let c = b.cog;
+            let c2 = self.dot(&c, &c);
+            for r in 0..3 {
+                for col in r..3 {
+                    let cc = self.g.mul(c[r], c[col]);
+                    let shift = if r == col {
+                        self.g.sub(c2, cc)
+                    } else {
+                        self.g.neg(cc)
+                    };
+                    let shift = self.g.mul(b.mass, shift);
+                    iw[r][col] = self.g.add(iw[r][col], shift);
+                    iw[col][r] = iw[r][col];
+                }
+            }
+            mass.push(b.mass);
+            first.push(self.scale(b.mass, &c));
+            inertia.push(iw);
+        }
+        for i in (0..n).rev() {
+            if let Some(p) = self.parent[i] {
+                mass[p] = self.g.add(mass[p], mass[i]);
+                first[p] = self.vadd(&first[p], &first[i]);
+                for r in 0..3 {
+                    for c in r..3 {
+                        inertia[p][r][c] = self.g.add(inertia[p][r][c], inertia[i][r][c]);
+                        inertia[p][c][r] = inertia[p][r][c];
+                    }
+                }
+            }
+        }
+        // Joint motions at the world origin.
+        let motion: Vec<(V3, V3)> = (0..n)
+            .map(|k| {
+                let z = self.bodies[k].axis;
+                match self.kind[k] {
+                    JointKind::Revolute => {
+                        let p = self.bodies[k].pos;
+                        (self.cross(&p, &z), z)
+                    }
+                    JointKind::Prismatic => (z, [zero; 3]),
+                }
+            })
+            .collect();
+        let mut entries = Vec::new();
+        for l in 0..n {
+            let (v, w) = motion[l];
+            let h = first[l];
+            let mv = self.scale(mass[l], &v);
+            let hw = self.cross(&h, &w);
+            let f = self.vsub(&mv, &hw);
+            let iw = self.mat_vec(&inertia[l], &w);
+            let hv = self.cross(&h, &v);
+            let nm = self.vadd(&iw, &hv);
+            for &k in &self.path[l].clone() {
+                let (vk, wk) = motion[k];
+                let a = self.dot(&vk, &f);
+                let b = self.dot(&wk, &nm);
+                entries.push(((k, l), self.g.add(a, b)));
+            }
+        }
+        entries.sort_by_key(|&((k, l), _)| (k, l));
         entries
     }
 

@@ -33,19 +33,6 @@ impl Value {
             Value::Div(a, b) => a.number()? / b.number()?,
         })
     }
-
-    /// The value with every parameter at its default.
-    pub fn eval_default(&self, params: &[Param]) -> f64 {
-        match self {
-            Value::Lit(x) => *x,
-            Value::Param(i) => params[*i].default,
-            Value::Neg(a) => -a.eval_default(params),
-            Value::Add(a, b) => a.eval_default(params) + b.eval_default(params),
-            Value::Sub(a, b) => a.eval_default(params) - b.eval_default(params),
-            Value::Mul(a, b) => a.eval_default(params) * b.eval_default(params),
-            Value::Div(a, b) => a.eval_default(params) / b.eval_default(params),
-        }
-    }
 }
 
 /// A runtime parameter: a public field of the generated struct.
@@ -106,7 +93,6 @@ pub struct RawJoint {
     pub placement: Placement,
     /// Unit axis in the joint frame.
     pub axis: [f64; 3],
-    pub origin: Origin,
 }
 
 /// A named frame requested on a link (its own frame, or at an offset).
@@ -270,6 +256,9 @@ pub struct Mechanism {
     pub provenance: Vec<String>,
 }
 
+/// Bodies, joints (one per body) and named frames, parent-first.
+pub type Resolved = (Vec<Body>, Vec<Joint>, Vec<Frame>);
+
 /// How each movable joint of the tree is treated.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Use {
@@ -288,10 +277,7 @@ pub struct ResolveError {
 ///
 /// `uses[j]` says how movable joint `j` is treated (ignored for fixed joints). Links not
 /// reachable from the ground are dropped (the caller decides what the ground is).
-pub fn resolve(
-    tree: &Tree,
-    uses: &[Use],
-) -> Result<(Vec<Body>, Vec<Joint>, Vec<Frame>), ResolveError> {
+pub fn resolve(tree: &Tree, uses: &[Use]) -> Result<Resolved, ResolveError> {
     let mut bodies: Vec<Body> = Vec::new();
     let mut joints: Vec<Joint> = Vec::new();
     // For every link: (body, placement in the body frame), once reached.
@@ -337,21 +323,28 @@ pub fn resolve(
             });
         }
     }
-    for (k, body) in bodies.iter().enumerate() {
-        if body.parts.is_empty() {
-            let link = tree
-                .links
-                .iter()
-                .position(|l| l.name == body.name)
-                .expect("bodies are links");
-            return Err(ResolveError {
-                origin: tree.links[link].origin.clone(),
-                message: format!(
-                    "link `{}` has no <inertial> (nor has any link fixed to it), but joint `{}` moves it: give it mass and inertia, or lock the joint",
-                    body.name, joints[k].name
-                ),
-            });
+    // A massless body is fine between two joints (URDF's "virtual" links of multi-axis
+    // joints), but a joint that moves no mass at all would make `H` singular.
+    let mut massive: Vec<bool> = bodies.iter().map(|b| !b.parts.is_empty()).collect();
+    for k in (0..bodies.len()).rev() {
+        if let Some(p) = joints[k].parent {
+            massive[p] |= massive[k];
         }
+    }
+    if let Some(k) = massive.iter().position(|&m| !m) {
+        let name = &bodies[k].name;
+        let link = tree
+            .links
+            .iter()
+            .position(|l| &l.name == name)
+            .expect("bodies are links");
+        return Err(ResolveError {
+            origin: tree.links[link].origin.clone(),
+            message: format!(
+                "link `{name}` has no <inertial> (nor has any link fixed to it or moved after it), but joint `{}` moves it: give it mass and inertia, or lock the joint",
+                joints[k].name
+            ),
+        });
     }
     let frames = tree
         .frames

@@ -36,7 +36,7 @@ pub struct Name {
 }
 
 pub enum Item {
-    Spatial(Ident),
+    Spatial,
     Param {
         attrs: Vec<Attribute>,
         name: Ident,
@@ -114,7 +114,7 @@ impl Parse for Input {
             let item = match key.to_string().as_str() {
                 "spatial" => {
                     input.parse::<Token![;]>()?;
-                    Item::Spatial(key)
+                    Item::Spatial
                 }
                 "param" => {
                     let name: Ident = input.parse()?;

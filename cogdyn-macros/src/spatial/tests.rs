@@ -40,3 +40,130 @@ fn dump_spatial_arm() {
         std::fs::write(path, text).unwrap();
     }
 }
+
+/// Expands every `*.urdf` below `$COGDYN_URDF_DIR` (e.g. example-robot-data's `robots/`
+/// folder, which no test of the repo uses): `cargo test -p cogdyn-macros every_urdf --
+/// --ignored --nocapture`. Reports which files expand and which give which error.
+#[test]
+#[ignore]
+fn every_urdf_in_a_folder() {
+    let Ok(dir) = std::env::var("COGDYN_URDF_DIR") else {
+        return;
+    };
+    let mut stack = vec![std::path::PathBuf::from(dir)];
+    let (mut ok, mut failed) = (0, 0);
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|x| x == "urdf") {
+                let path = p.to_string_lossy().into_owned();
+                let start = std::time::Instant::now();
+                let text = super::expand(quote! { pub struct R; urdf: #path; }).to_string();
+                let dt = start.elapsed();
+                if let Some(i) = text.find("compile_error") {
+                    failed += 1;
+                    println!("ERR {path}: {}", &text[i..text.len().min(i + 300)]);
+                } else {
+                    ok += 1;
+                    println!("ok  {path}: {} KiB in {dt:?}", text.len() / 1024);
+                }
+            }
+        }
+    }
+    println!("{ok} expanded, {failed} refused");
+}
+
+/// Expansion time of the Panda import (as `examples/panda_tracking.rs` writes it); with
+/// `COGDYN_SPATIAL_DUMP=path` also writes the expansion. `cargo test --release -p
+/// cogdyn-macros panda_expansion -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn panda_expansion() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/panda.urdf");
+    let input = quote! {
+        pub struct Panda;
+        urdf: #path;
+        root: "panda_link0";
+        lock: { panda_finger_joint1: 0.0, panda_finger_joint2: 0.0 };
+        frames: [panda_hand_tcp];
+        param g = 9.81;
+        gravity: [0.0, 0.0, -g];
+    };
+    let start = std::time::Instant::now();
+    let out = super::expand(input);
+    let dt = start.elapsed();
+    let text = out.to_string();
+    assert!(!text.contains("compile_error"), "{text}");
+    println!("expansion: {dt:?}, {} bytes of tokens", text.len());
+    if let Ok(dump) = std::env::var("COGDYN_SPATIAL_DUMP") {
+        std::fs::write(dump, text).unwrap();
+    }
+}
+
+/// The composite-inertia `H` equals the column-by-column backward sum, numerically.
+#[test]
+fn mass_matrix_forms_agree() {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../models/panda.urdf"))
+            .unwrap();
+    let u = super::urdf::read(&text, proc_macro2::Span::call_site()).unwrap();
+    let mut tree = u.tree;
+    tree.joints.insert(
+        0,
+        super::model::RawJoint {
+            name: "<ground>".into(),
+            kind: super::model::RawKind::Fixed,
+            parent: None,
+            child: 0,
+            placement: super::model::Placement::IDENTITY,
+            axis: [1.0, 0.0, 0.0],
+        },
+    );
+    let uses: Vec<super::model::Use> = tree
+        .joints
+        .iter()
+        .map(|j| {
+            if j.name.contains("finger") {
+                super::model::Use::Locked(0.01)
+            } else {
+                super::model::Use::Coordinate
+            }
+        })
+        .collect();
+    let Ok((bodies, joints, frames)) = super::model::resolve(&tree, &uses) else {
+        panic!("resolves")
+    };
+    let m = super::model::Mechanism {
+        attrs: Default::default(),
+        vis: Default::default(),
+        name: "P".into(),
+        params: Vec::new(),
+        gravity: [0.0, 0.0, -9.81].map(super::model::Value::Lit),
+        bodies,
+        joints,
+        frames,
+        source_file: None,
+        provenance: Vec::new(),
+    };
+    let mut s = super::kin::Symbolic::build(&m);
+    let a = s.mass_matrix_upper();
+    let mut b = s.mass_matrix_upper_by_columns();
+    b.sort_by_key(|&((k, l), _)| (k, l));
+    assert_eq!(a.len(), 28);
+    let values: Vec<_> = s
+        .coords
+        .iter()
+        .enumerate()
+        .map(|(k, c)| (c.q, 0.3 + 0.7 * k as f64))
+        .collect();
+    for (((ka, la), ea), ((kb, lb), eb)) in a.iter().zip(&b) {
+        assert_eq!((ka, la), (kb, lb));
+        let (x, y) = (s.g.eval(*ea, &values), s.g.eval(*eb, &values));
+        assert!(
+            (x - y).abs() < 1e-12 * y.abs().max(1.0),
+            "H{ka}{la}: {x} vs {y}"
+        );
+    }
+}

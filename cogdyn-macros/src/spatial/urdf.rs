@@ -29,8 +29,6 @@ pub struct Urdf {
     pub robot: String,
     pub tree: Tree,
     pub mimic: Vec<Option<(usize, String)>>,
-    /// Line of every link and joint element (for messages).
-    pub link_lines: Vec<usize>,
 }
 
 fn numbers<const K: usize>(
@@ -159,6 +157,9 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
         });
         link_lines.push(l.line);
     }
+    if links.is_empty() {
+        return err(root.line, "the <robot> has no <link>");
+    }
     let find = |name: &str| links.iter().position(|l| l.name == name);
     let mut joints: Vec<RawJoint> = Vec::new();
     let mut mimic = Vec::new();
@@ -237,10 +238,6 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
             child,
             placement: origin(j)?,
             axis,
-            origin: Origin {
-                span,
-                line: Some(j.line),
-            },
         });
     }
     // A cycle leaves no link without a parent joint, or a component that never reaches one.
@@ -266,6 +263,5 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
             frames: Vec::<RawFrame>::new(),
         },
         mimic,
-        link_lines,
     })
 }
