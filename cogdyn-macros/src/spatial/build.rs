@@ -216,7 +216,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         errors: Vec::new(),
         params: Vec::new(),
     };
-    let mut gravity: Option<[Value; 3]> = None;
+    let mut gravity_expr: Option<&Expr> = None;
     let mut us = UrdfSettings {
         path: None,
         root: None,
@@ -262,16 +262,12 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             }
             Item::Setting { key, value } => {
                 let k = key.to_string();
-                if let Some(_prev) = seen.insert(k.clone(), key.span()) {
+                if seen.insert(k.clone(), key.span()).is_some() {
                     cx.error(key.span(), format!("`{k}` is given twice"));
                     continue;
                 }
                 match k.as_str() {
-                    "gravity" => {
-                        gravity = cx
-                            .values(value, &[3])
-                            .map(|v| [v[0].clone(), v[1].clone(), v[2].clone()])
-                    }
+                    "gravity" => gravity_expr = Some(value),
                     "urdf" => us.path = cx.string(value).map(|n| (n, value)),
                     "root" => us.root = cx.string(value),
                     "tip" => us.tips = cx.string(value).into_iter().collect(),
@@ -300,8 +296,12 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             Item::Link { .. } | Item::Joint { .. } | Item::Frame { .. } => dsl_items += 1,
         }
     }
-    // Params are collected first so that values may refer to them wherever they are declared;
-    // the DSL items are converted after this loop.
+    // Params are collected first so that values may refer to them wherever they are declared:
+    // gravity and the DSL items are converted after this loop.
+    let gravity: Option<[Value; 3]> = gravity_expr.and_then(|e| {
+        cx.values(e, &[3])
+            .map(|v| [v[0].clone(), v[1].clone(), v[2].clone()])
+    });
     let (tree, uses, provenance, source_file) = if let Some((path, path_expr)) = us.path.take() {
         for item in &input.items {
             match item {
@@ -319,18 +319,11 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             None => return Err(combine(cx.errors)),
         }
     } else {
-        for (key, what) in [
-            ("root", "root"),
-            ("tip", "tip"),
-            ("tips", "tips"),
-            ("actuated", "actuated"),
-            ("frames", "frames"),
-            ("lock", "lock"),
-        ] {
+        for key in ["root", "tip", "tips", "actuated", "frames", "lock"] {
             if let Some(&span) = seen.get(key) {
                 cx.error(
                     span,
-                    format!("`{what}` belongs to a URDF import (`urdf: \"…\";`)"),
+                    format!("`{key}` belongs to a URDF import (`urdf: \"…\";`)"),
                 );
             }
         }
@@ -348,7 +341,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
     if !cx.errors.is_empty() {
         return Err(combine(cx.errors));
     }
-    let (bodies, joints, frames) = match model::resolve(&tree, &uses) {
+    let (bodies, joints, frames, coordinates) = match model::resolve(&tree, &uses) {
         Ok(x) => x,
         Err(e) => {
             let msg = match (&source_file, e.origin.line) {
@@ -364,6 +357,20 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             "the mechanism has no moving joint (every joint is fixed or locked)",
         ));
     }
+    // Frame names become method names (`frame_jacobian_<name>`, other characters as `_`).
+    let mut idents: HashMap<String, &str> = HashMap::new();
+    for f in &frames {
+        if let Some(other) = idents.insert(super::codegen::sanitize(&f.name), &f.name) {
+            return Err(syn::Error::new(
+                input.name.span(),
+                format!(
+                    "frames `{other}` and `{}` would both be named `{}` in method names: name only one of them",
+                    f.name,
+                    super::codegen::sanitize(&f.name)
+                ),
+            ));
+        }
+    }
     let default_gravity = if source_file.is_some() {
         [Value::Lit(0.0), Value::Lit(0.0), Value::Lit(-9.81)]
     } else {
@@ -378,6 +385,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         bodies,
         joints,
         frames,
+        coordinates,
         source_file,
         provenance,
     })
@@ -544,8 +552,8 @@ fn from_urdf(cx: &mut Cx, path: &Name, path_expr: &Expr, us: &UrdfSettings) -> O
             ),
         }
     }
+    let mut chosen = vec![false; tree.joints.len()];
     if let Some(act) = &us.actuated {
-        let mut chosen = vec![false; tree.joints.len()];
         for n in act {
             match find_joint(&tree, &n.text) {
                 Some(j) if matches!(tree.joints[j].kind, RawKind::Moving(_)) => {
@@ -553,6 +561,16 @@ fn from_urdf(cx: &mut Cx, path: &Name, path_expr: &Expr, us: &UrdfSettings) -> O
                         cx.error(
                             n.span,
                             format!("joint `{}` is both actuated and locked", n.text),
+                        );
+                    }
+                    let fi = kept_file_index[j];
+                    if let Some(mm) = u.mimic.get(fi).and_then(Option::as_ref) {
+                        cx.error(
+                            n.span,
+                            format!(
+                                "joint `{}` mimics `{}` and follows it: it cannot be actuated on its own",
+                                n.text, mm.joint
+                            ),
                         );
                     }
                     chosen[j] = true;
@@ -574,21 +592,45 @@ fn from_urdf(cx: &mut Cx, path: &Name, path_expr: &Expr, us: &UrdfSettings) -> O
             uses[j] = Use::Locked(v);
         }
     }
-    // Mimic joints are honoured only by locking them.
-    for (j, joint) in tree.joints.iter().enumerate() {
+    // Mimic joints follow their master, `θ = multiplier·θ_master + offset` (URDF), unless
+    // locked explicitly; a mimic of a locked joint is locked at the corresponding value.
+    let masters = uses.clone();
+    for j in 0..tree.joints.len() {
         let fi = kept_file_index[j];
-        if fi == usize::MAX || uses[j] != Use::Coordinate {
+        if fi == usize::MAX || lock_value.contains_key(&j) {
             continue;
         }
-        if let Some((line, of)) = &u.mimic[fi] {
-            file_err(
+        let Some(mm) = &u.mimic[fi] else { continue };
+        let master = find_joint(&tree, &mm.joint)
+            .filter(|&k| matches!(tree.joints[k].kind, RawKind::Moving(_)));
+        let is_mimic = |k: usize| u.mimic.get(kept_file_index[k]).is_some_and(Option::is_some);
+        match master.map(|k| (k, masters[k])) {
+            Some((k, Use::Coordinate)) if !is_mimic(k) => {
+                uses[j] = Use::Mimic {
+                    master: k,
+                    multiplier: mm.multiplier,
+                    offset: mm.offset,
+                }
+            }
+            Some((k, Use::Locked(v))) if !is_mimic(k) => {
+                uses[j] = Use::Locked(mm.multiplier * v + mm.offset)
+            }
+            Some(_) => file_err(
                 cx,
-                *line,
+                mm.line,
                 &format!(
-                    "joint `{}` mimics `{of}`: mimic joints are not supported; lock it (`lock: {{ {}: 0.0 }};`) or leave it out of `actuated`",
-                    joint.name, joint.name
+                    "joint `{}` mimics `{}`, which is itself a mimic joint (not supported): lock one of them",
+                    tree.joints[j].name, mm.joint
                 ),
-            );
+            ),
+            None => file_err(
+                cx,
+                mm.line,
+                &format!(
+                    "joint `{}` mimics `{}`, which is not a movable joint of the kept tree",
+                    tree.joints[j].name, mm.joint
+                ),
+            ),
         }
     }
     // Named frames: the given links, or the tips, or the leaves.

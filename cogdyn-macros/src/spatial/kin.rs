@@ -18,12 +18,15 @@
 //!
 //!   with `a_ground = −g`, so that `m_i a_ci` already is `m_i (c̈_i − g)`. With `θ̈ = 0` and no
 //!   gravity this is exactly `Ġ_i θ̇` (the velocity-product terms).
-//! - World inertia applied as `R (I (Rᵀ x))`; `F_i = [m_i (c̈_i − g); I_w ω̇_i + ω_i × I_w ω_i]`.
+//! - World inertia applied as `R (I (Rᵀ x))`, both terms of the moment with one rotation back:
+//!   `F_i = [m_i (c̈_i − g); I_w ω̇_i + ω_i × I_w ω_i]`, `I_w ω̇ + ω × I_w ω = R (I α + w × I w)`,
+//!   `w = Rᵀ ω`, `α = Rᵀ ω̇`.
 //! - `τ = Σ_i G_iᵀ F_i` re-associated as a backward sum over distal bodies:
 //!   `F_k = f_k + Σ_children F_c`, `N_k = ρ_k × f_k + n_k + Σ_children (N_c + r_c × F_c)`
 //!   (moment about `p_k`), `τ_k = z_k · N_k` (revolute) or `z_k · F_k` (prismatic).
-//! - `H` column by column with the same backward sum: column `l` is `τ` of the unit
-//!   acceleration `θ̈ = e_l` without velocity or gravity (`F_i = M_i G_i[:, l]`).
+//! - `H = Σ_i G_iᵀ M_i G_i` by composite inertias about the world origin (backward sums of
+//!   `m`, `m c`, `R I Rᵀ + m [c]×ᵀ[c]×`), `H_kl = S_kᵀ I_l^c S_l` with the world joint motions
+//!   `S_k` (half the operations of the column-by-column backward sum, kept as a test reference).
 
 use super::model::{JointKind, Mechanism, Placement, Value};
 use crate::sym::{Graph, NodeId};
@@ -75,9 +78,15 @@ pub struct Symbolic {
     /// Parent body per body.
     pub parent: Vec<Option<usize>>,
     pub kind: Vec<JointKind>,
-    /// For each body, the coordinates (bodies) on its path from the ground, root first,
-    /// ending with itself.
+    /// For each body, the bodies on its path from the ground, root first, ending with itself.
     pub path: Vec<Vec<usize>>,
+    /// Per body: the coordinate driving its joint and the factor `∂θ_joint/∂θ_coordinate`.
+    pub coord_of: Vec<usize>,
+    pub mult: Vec<f64>,
+    /// Per body: joint value, rate and acceleration (`k θ_c + o`, `k θ̇_c`, `k θ̈_c`).
+    pub joint_q: Vec<NodeId>,
+    pub joint_qd: Vec<NodeId>,
+    pub joint_qdd: Vec<NodeId>,
 }
 
 /// Rust name of the local variable of coordinate `k` (`q1`, `qd1`, `qdd1`).
@@ -97,7 +106,7 @@ pub fn param_local(name: &str) -> String {
 impl Symbolic {
     pub fn build(m: &Mechanism) -> Symbolic {
         let mut g = Graph::new();
-        let coords: Vec<Coord> = (0..m.joints.len())
+        let coords: Vec<Coord> = (0..m.coordinates.len())
             .map(|k| {
                 let [q, qd, qdd] = coord_names(k);
                 let label = (k + 1).to_string();
@@ -123,7 +132,23 @@ impl Symbolic {
             parent: m.joints.iter().map(|j| j.parent).collect(),
             kind: m.joints.iter().map(|j| j.kind).collect(),
             path: Vec::new(),
+            coord_of: m.joints.iter().map(|j| j.coordinate).collect(),
+            mult: m.joints.iter().map(|j| j.multiplier).collect(),
+            joint_q: Vec::new(),
+            joint_qd: Vec::new(),
+            joint_qdd: Vec::new(),
         };
+        for j in &m.joints {
+            let c = s.coords[j.coordinate];
+            let q = s.g.scale(j.multiplier, c.q);
+            let o = s.g.constant(j.offset);
+            let q = s.g.add(q, o);
+            let qd = s.g.scale(j.multiplier, c.qd);
+            let qdd = s.g.scale(j.multiplier, c.qdd);
+            s.joint_q.push(q);
+            s.joint_qd.push(qd);
+            s.joint_qdd.push(qdd);
+        }
         s.gravity = [0, 1, 2].map(|i| s.value(&m.gravity[i]));
         for (k, joint) in m.joints.iter().enumerate() {
             let mut path = joint.parent.map_or(Vec::new(), |p| s.path[p].clone());
@@ -139,7 +164,7 @@ impl Symbolic {
             let mut offset = s.mat_vec(&prot, &xyz);
             let axis_local = s.const_vec(&joint.axis);
             let axis = s.mat_vec(&rj, &axis_local);
-            let q = s.coords[k].q;
+            let q = s.joint_q[k];
             let rot = match joint.kind {
                 JointKind::Revolute => {
                     let r = s.axis_rotation(joint.axis, q);
@@ -337,11 +362,13 @@ impl Symbolic {
         })
     }
 
+    #[cfg(test)]
     fn is_zero_vec(&self, v: &V3) -> bool {
         v.iter().all(|&x| self.g.is_zero(x))
     }
 
     /// `R (I (Rᵀ x))` of body `i`: its world-frame inertia about the COG applied to `x`.
+    #[cfg(test)]
     pub fn inertia_apply(&mut self, i: usize, x: &V3) -> V3 {
         if self.is_zero_vec(x) {
             return *x;
@@ -382,19 +409,60 @@ impl Symbolic {
         }
     }
 
-    /// `G_i` row-major (6 rows × N).
-    pub fn cog_jacobian(&mut self, i: usize) -> Vec<[NodeId; 6]> {
-        let rho = self.bodies[i].rho;
-        (0..self.coords.len())
-            .map(|k| self.column(i, k, rho))
-            .collect()
+    /// Columns per coordinate of a point `p_i + local` of body `i`: the body columns of the
+    /// joints on its path, each times `∂θ_joint/∂θ_coordinate` (1, or a mimic multiplier).
+    pub fn point_jacobian(&mut self, i: usize, local: V3) -> Vec<[NodeId; 6]> {
+        let zero = self.g.zero();
+        let mut cols = vec![[zero; 6]; self.coords.len()];
+        for b in self.path[i].clone() {
+            let col = self.column(i, b, local);
+            let c = self.coord_of[b];
+            let k = self.mult[b];
+            for r in 0..6 {
+                let t = self.g.scale(k, col[r]);
+                cols[c][r] = self.g.add(cols[c][r], t);
+            }
+        }
+        cols
     }
 
-    /// The parent-first recursion for velocities `qd` and accelerations `qdd` (nodes, may be
-    /// zero), with the ground accelerating at `−g` when `gravity`.
-    pub fn motion(&mut self, qd: &[NodeId], qdd: &[NodeId], gravity: bool) -> Motion {
+    /// `Σ_b k_b x_b` per coordinate: body-level generalized forces to coordinates.
+    pub fn contract(&mut self, per_body: &[NodeId]) -> Vec<NodeId> {
+        let mut out = self.zeros();
+        for (b, &x) in per_body.iter().enumerate() {
+            let c = self.coord_of[b];
+            let t = self.g.scale(self.mult[b], x);
+            out[c] = self.g.add(out[c], t);
+        }
+        out
+    }
+
+    /// Whether coordinate `c` moves body `i`.
+    pub fn moves(&self, i: usize, c: usize) -> bool {
+        self.path[i].iter().any(|&b| self.coord_of[b] == c)
+    }
+
+    /// `G_i`, one 6-row column per coordinate.
+    pub fn cog_jacobian(&mut self, i: usize) -> Vec<[NodeId; 6]> {
+        let rho = self.bodies[i].rho;
+        self.point_jacobian(i, rho)
+    }
+
+    /// The parent-first recursion with the joint rates and accelerations (or zero where not
+    /// `with_qd` / `with_qdd`), the ground accelerating at `−g` when `gravity`.
+    pub fn motion(&mut self, with_qd: bool, with_qdd: bool, gravity: bool) -> Motion {
         let zero = self.g.zero();
         let n = self.bodies.len();
+        let qd = if with_qd {
+            self.joint_qd.clone()
+        } else {
+            vec![zero; n]
+        };
+        let qdd = if with_qdd {
+            self.joint_qdd.clone()
+        } else {
+            vec![zero; n]
+        };
         let mut mo = Motion {
             omega: Vec::with_capacity(n),
             omega_dot: Vec::with_capacity(n),
@@ -449,16 +517,21 @@ impl Symbolic {
         mo
     }
 
-    /// Per-body force `f_i = m_i a_ci` and moment about the COG `n_i = I_w ω̇_i + ω_i × I_w ω_i`.
+    /// Per-body force `f_i = m_i a_ci` and moment about the COG
+    /// `n_i = I_w ω̇_i + ω_i × I_w ω_i = R (I α + w × I w)` with `w = Rᵀ ω_i`, `α = Rᵀ ω̇_i`
+    /// (one rotation back instead of two).
     pub fn body_wrenches(&mut self, mo: &Motion) -> Vec<(V3, V3)> {
         (0..self.bodies.len())
             .map(|i| {
-                let m = self.bodies[i].mass;
-                let f = self.scale(m, &mo.acc_cog[i]);
-                let iwd = self.inertia_apply(i, &mo.omega_dot[i]);
-                let iw = self.inertia_apply(i, &mo.omega[i]);
-                let gyro = self.cross(&mo.omega[i], &iw);
-                (f, self.vadd(&iwd, &gyro))
+                let b = self.bodies[i].clone();
+                let f = self.scale(b.mass, &mo.acc_cog[i]);
+                let w = self.mat_tr_vec(&b.rot, &mo.omega[i]);
+                let alpha = self.mat_tr_vec(&b.rot, &mo.omega_dot[i]);
+                let ia = self.mat_vec(&b.inertia, &alpha);
+                let iw = self.mat_vec(&b.inertia, &w);
+                let gyro = self.cross(&w, &iw);
+                let local = self.vadd(&ia, &gyro);
+                (f, self.mat_vec(&b.rot, &local))
             })
             .collect()
     }
@@ -500,14 +573,6 @@ impl Symbolic {
         tau
     }
 
-    pub fn qd(&self) -> Vec<NodeId> {
-        self.coords.iter().map(|c| c.qd).collect()
-    }
-
-    pub fn qdd(&self) -> Vec<NodeId> {
-        self.coords.iter().map(|c| c.qdd).collect()
-    }
-
     pub fn zeros(&self) -> Vec<NodeId> {
         vec![self.g.zero(); self.coords.len()]
     }
@@ -521,16 +586,16 @@ impl Symbolic {
         gravity: bool,
         external: &[(V3, V3)],
     ) -> Vec<NodeId> {
-        let vqd = if qd { self.qd() } else { self.zeros() };
-        let vqdd = if qdd { self.qdd() } else { self.zeros() };
-        let mo = self.motion(&vqd, &vqdd, gravity);
+        let mo = self.motion(qd, qdd, gravity);
         let w = self.body_wrenches(&mo);
-        self.backward(&w, external)
+        let tau = self.backward(&w, external);
+        self.contract(&tau)
     }
 
     /// Upper triangle of `H` as `((k, l), node)`, `k ≤ l`, column by column: column `l` is the
     /// backward sum of `F_i = M_i G_i[:, l]` over the bodies distal to `l`. (The reference for
     /// [`Self::mass_matrix_upper`], which costs about half.)
+    #[cfg(test)]
     pub fn mass_matrix_upper_by_columns(&mut self) -> Vec<((usize, usize), NodeId)> {
         let n = self.bodies.len();
         let zero = self.g.zero();
@@ -551,11 +616,11 @@ impl Symbolic {
                 *wi = (f, nm);
             }
             let tau = self.backward(&w, &[]);
-            for (k, &t) in tau.iter().enumerate().take(l + 1) {
-                entries.push(((k, l), t));
+            for &k in &self.path[l] {
+                entries.push(((k, l), tau[k]));
             }
         }
-        entries
+        self.contract_matrix(&entries)
     }
 
     /// Upper triangle of `H` as `((k, l), node)`, `k ≤ l`, by composite inertias in the world
@@ -567,6 +632,8 @@ impl Symbolic {
     /// joint motion (world, at the origin): S_l = [v_l; ω_l] = [p_l × z_l; z_l] (revolute), [z_l; 0] (prismatic)
     /// F_l = [m v − h × ω; Ī ω + h × v],   H_kl = S_kᵀ F_l for k on the path of l
     /// ```
+    // Symmetric 3 × 3 blocks read best with explicit indices.
+    #[allow(clippy::needless_range_loop)]
     pub fn mass_matrix_upper(&mut self) -> Vec<((usize, usize), NodeId)> {
         let n = self.bodies.len();
         let zero = self.g.zero();
@@ -646,8 +713,30 @@ impl Symbolic {
                 entries.push(((k, l), self.g.add(a, b)));
             }
         }
-        entries.sort_by_key(|&((k, l), _)| (k, l));
-        entries
+        self.contract_matrix(&entries)
+    }
+
+    /// `Kᵀ H_body K` for the body-level upper triangle `((a, b), node)`, `a` on the path of
+    /// `b`: coordinate-level upper triangle, sorted, without structural zeros. A body-level
+    /// off-diagonal entry counts twice when both bodies are driven by one coordinate (mimic).
+    fn contract_matrix(
+        &mut self,
+        body: &[((usize, usize), NodeId)],
+    ) -> Vec<((usize, usize), NodeId)> {
+        let mut acc: std::collections::BTreeMap<(usize, usize), NodeId> = Default::default();
+        for &((a, b), e) in body {
+            let (ca, cb) = (self.coord_of[a], self.coord_of[b]);
+            let mut k = self.mult[a] * self.mult[b];
+            if a != b && ca == cb {
+                k *= 2.0;
+            }
+            let t = self.g.scale(k, e);
+            let key = (ca.min(cb), ca.max(cb));
+            let zero = self.g.zero();
+            let prev = *acc.get(&key).unwrap_or(&zero);
+            acc.insert(key, self.g.add(prev, t));
+        }
+        acc.into_iter().collect()
     }
 
     /// `T = ½ Σ_i (m_i |v_ci|² + ω_iᵀ I_w ω_i)` with velocities by the same recursion.
@@ -663,7 +752,7 @@ impl Symbolic {
                 Some(p) => (omega[p], vel[p]),
             };
             let b = self.bodies[i].clone();
-            let zqd = self.scale(self.coords[i].qd, &b.axis);
+            let zqd = self.scale(self.joint_qd[i], &b.axis);
             let wr = self.cross(&w_p, &b.offset);
             let mut v = self.vadd(&v_p, &wr);
             let w = match self.kind[i] {
@@ -727,7 +816,7 @@ impl Symbolic {
             None => vec![[self.g.zero(); 6]; n],
             Some(b) => {
                 let local = self.frame_offset(b, pl);
-                (0..n).map(|k| self.column(b, k, local)).collect()
+                self.point_jacobian(b, local)
             }
         }
     }

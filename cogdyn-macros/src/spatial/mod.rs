@@ -21,10 +21,14 @@
 //! urdf: "models/robot.urdf";            relative to the calling crate's CARGO_MANIFEST_DIR
 //! root: "base_link";                    default: the file's one root link
 //! tip: "tool0";  tips: [a, b];          keep only the paths root → tips (default: everything)
-//! actuated: [j1, j2, …];                the coordinates (default: every movable joint)
+//! actuated: [j1, j2, …];                the coordinates (default: every movable, non-mimic joint)
 //! lock: { j: 0.0, "j-7": 0.02 };        locked joints and their values (others at 0)
 //! frames: [tool0, …];                   named frames = URDF link frames (default: tips, or leaves)
 //! ```
+//!
+//! URDF `<mimic>` joints follow their master, `θ = multiplier·θ_master + offset`, without a
+//! coordinate of their own (unless locked with `lock`); their columns are added to the master's
+//! in `G`, `J` and `H`, and their torques to the master's generalized force.
 //!
 //! Inertias are about the COG in the link frame (URDF: in the `<inertial>` frame, rotated
 //! here). The child frame of a joint is `T(xyz)·Rz(yaw)·Ry(pitch)·Rx(roll)·R(axis, θ)`

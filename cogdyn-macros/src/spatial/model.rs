@@ -218,11 +218,16 @@ pub struct Body {
     pub parts: Vec<Part>,
 }
 
-/// The coordinate joint that moves body `k` (same index).
+/// The joint that moves body `k` (same index). Its value is `multiplier · θ_coordinate + offset`:
+/// `1 · θ_c + 0` for a coordinate joint, the URDF `<mimic>` factors for a mimic joint.
 #[derive(Clone, Debug)]
 pub struct Joint {
     pub name: String,
     pub kind: JointKind,
+    /// Index of the coordinate that drives it.
+    pub coordinate: usize,
+    pub multiplier: f64,
+    pub offset: f64,
     /// Parent body, `None` for the ground.
     pub parent: Option<usize>,
     /// Joint frame in the parent body frame.
@@ -239,7 +244,8 @@ pub struct Frame {
     pub placement: Placement,
 }
 
-/// The resolved spatial mechanism: bodies and joints parent-first, one coordinate per joint.
+/// The resolved spatial mechanism: bodies and joints parent-first, one joint per body, one
+/// coordinate per joint except mimic joints.
 #[derive(Clone, Debug)]
 pub struct Mechanism {
     pub attrs: proc_macro2::TokenStream,
@@ -250,20 +256,28 @@ pub struct Mechanism {
     pub bodies: Vec<Body>,
     pub joints: Vec<Joint>,
     pub frames: Vec<Frame>,
+    /// Coordinate names (the coordinate joints, body order; mimic joints have none).
+    pub coordinates: Vec<String>,
     /// Absolute path of the URDF file the mechanism was read from (for `include_bytes!`).
     pub source_file: Option<String>,
     /// Lines describing where the model came from (doc comment).
     pub provenance: Vec<String>,
 }
 
-/// Bodies, joints (one per body) and named frames, parent-first.
-pub type Resolved = (Vec<Body>, Vec<Joint>, Vec<Frame>);
+/// Bodies, joints (one per body), named frames, parent-first, and the coordinate names.
+pub type Resolved = (Vec<Body>, Vec<Joint>, Vec<Frame>, Vec<String>);
 
 /// How each movable joint of the tree is treated.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Use {
     Coordinate,
     Locked(f64),
+    /// `θ = multiplier · θ_master + offset`, `master` a tree joint that is a coordinate.
+    Mimic {
+        master: usize,
+        multiplier: f64,
+        offset: f64,
+    },
 }
 
 /// An error of the resolution, with the origin it refers to.
@@ -283,6 +297,8 @@ pub fn resolve(tree: &Tree, uses: &[Use]) -> Result<Resolved, ResolveError> {
     // For every link: (body, placement in the body frame), once reached.
     let mut at: Vec<Option<(Option<usize>, Placement)>> = vec![None; tree.links.len()];
     let mut done = vec![false; tree.joints.len()];
+    // Per body: its tree joint and how that joint is used.
+    let mut source: Vec<(usize, Use)> = Vec::new();
     // Stable topological order: the first joint (definition order) whose parent is placed.
     while let Some(j) = (0..tree.joints.len())
         .find(|&j| !done[j] && tree.joints[j].parent.is_none_or(|p| at[p].is_some()))
@@ -299,15 +315,25 @@ pub fn resolve(tree: &Tree, uses: &[Use]) -> Result<Resolved, ResolveError> {
             (RawKind::Moving(kind), Use::Locked(v)) => {
                 (pbody, frame.then(&Placement::locked(kind, joint.axis, v)))
             }
-            (RawKind::Moving(kind), Use::Coordinate) => {
+            (RawKind::Moving(kind), u) => {
                 let k = bodies.len();
                 bodies.push(Body {
                     name: tree.links[joint.child].name.clone(),
                     parts: Vec::new(),
                 });
+                let (multiplier, offset) = match u {
+                    Use::Mimic {
+                        multiplier, offset, ..
+                    } => (multiplier, offset),
+                    _ => (1.0, 0.0),
+                };
+                source.push((j, u));
                 joints.push(Joint {
                     name: joint.name.clone(),
                     kind,
+                    coordinate: usize::MAX,
+                    multiplier,
+                    offset,
                     parent: pbody,
                     placement: frame,
                     axis: joint.axis,
@@ -321,6 +347,21 @@ pub fn resolve(tree: &Tree, uses: &[Use]) -> Result<Resolved, ResolveError> {
                 inertial: inertial.clone(),
                 placement: place,
             });
+        }
+    }
+    // Coordinates in body order; mimic joints take their master's.
+    let mut coordinates: Vec<String> = Vec::new();
+    let mut coordinate_of: Vec<Option<usize>> = vec![None; tree.joints.len()];
+    for (k, &(j, u)) in source.iter().enumerate() {
+        if u == Use::Coordinate {
+            coordinate_of[j] = Some(coordinates.len());
+            joints[k].coordinate = coordinates.len();
+            coordinates.push(joints[k].name.clone());
+        }
+    }
+    for (k, &(_, u)) in source.iter().enumerate() {
+        if let Use::Mimic { master, .. } = u {
+            joints[k].coordinate = coordinate_of[master].expect("the caller checks mimic masters");
         }
     }
     // A massless body is fine between two joints (URDF's "virtual" links of multi-axis
@@ -358,5 +399,5 @@ pub fn resolve(tree: &Tree, uses: &[Use]) -> Result<Resolved, ResolveError> {
             })
         })
         .collect();
-    Ok((bodies, joints, frames))
+    Ok((bodies, joints, frames, coordinates))
 }

@@ -21,8 +21,9 @@ fn arm() -> proc_macro2::TokenStream {
     quote! {
         pub struct Arm;
         spatial;
-        param g = 9.81;
+        // Gravity may refer to a parameter declared after it.
         gravity: [0.0, 0.0, -g];
+        param g = 9.81;
         link l1 { mass: 1.0, inertia: [0.01, 0.02, 0.03], cog: [0.1, 0.0, 0.0] }
         link l2 { mass: 0.5, inertia: [0.01, 0.0, 0.0, 0.01, 0.0, 0.02], cog: [0.0, 0.1, 0.0] }
         joint j1: revolute { parent: ground, child: l1, axis: [0.0, 0.0, 1.0] }
@@ -132,7 +133,7 @@ fn mass_matrix_forms_agree() {
             }
         })
         .collect();
-    let Ok((bodies, joints, frames)) = super::model::resolve(&tree, &uses) else {
+    let Ok((bodies, joints, frames, coordinates)) = super::model::resolve(&tree, &uses) else {
         panic!("resolves")
     };
     let m = super::model::Mechanism {
@@ -144,6 +145,7 @@ fn mass_matrix_forms_agree() {
         bodies,
         joints,
         frames,
+        coordinates,
         source_file: None,
         provenance: Vec::new(),
     };

@@ -23,12 +23,21 @@ fn err<T>(line: usize, message: impl Into<String>) -> Result<T, UrdfError> {
     })
 }
 
+/// A `<mimic joint multiplier offset>` element: `θ = multiplier·θ_joint + offset`.
+#[derive(Debug)]
+pub struct Mimic {
+    pub line: usize,
+    pub joint: String,
+    pub multiplier: f64,
+    pub offset: f64,
+}
+
 /// A parsed URDF: the tree (joint `k` of the file is `tree.joints[k]`), and per joint its
-/// `<mimic>` line if it has one.
+/// `<mimic>` if it has one.
 pub struct Urdf {
     pub robot: String,
     pub tree: Tree,
-    pub mimic: Vec<Option<(usize, String)>>,
+    pub mimic: Vec<Option<Mimic>>,
 }
 
 fn numbers<const K: usize>(
@@ -227,10 +236,22 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
                 if n < 1e-12 { v } else { v.map(|x| x / n) }
             }
         };
-        mimic.push(
-            j.child("mimic")
-                .map(|m| (m.line, m.attr("joint").unwrap_or("?").to_string())),
-        );
+        mimic.push(match j.child("mimic") {
+            None => None,
+            Some(m) => {
+                let Some(of) = m.attr("joint") else {
+                    return err(m.line, format!("<mimic> of joint `{name}` has no `joint`"));
+                };
+                let [multiplier] = numbers(m, "multiplier", [1.0])?;
+                let [offset] = numbers(m, "offset", [0.0])?;
+                Some(Mimic {
+                    line: m.line,
+                    joint: of.to_string(),
+                    multiplier,
+                    offset,
+                })
+            }
+        });
         joints.push(RawJoint {
             name: name.to_string(),
             kind,

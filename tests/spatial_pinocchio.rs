@@ -1,0 +1,220 @@
+//! The generated URDF imports against Pinocchio (`rnea`, `crba`, `aba`, frame Jacobians,
+//! energies) at the fixed-seed states of `tests/fixtures/pinocchio/*.csv`, written by
+//! `scripts/pinocchio_fixtures.py`. Every quantity must agree to 1e-9 relative to its largest
+//! entry.
+
+use cogdyn::cog_mechanism;
+use cogdyn::nalgebra::{SMatrix, SVector};
+
+cog_mechanism! {
+    /// Universal Robots UR5 (example-robot-data's `ur5_robot.urdf`).
+    pub struct Ur5;
+    urdf: "models/ur5_robot.urdf";
+    frames: [tool0];
+}
+
+cog_mechanism! {
+    /// Franka Emika Panda, fingers locked at 0 (example-robot-data's `panda.urdf`).
+    pub struct Panda;
+    urdf: "models/panda.urdf";
+    root: "panda_link0";
+    lock: { panda_finger_joint1: 0.0, panda_finger_joint2: 0.0 };
+    frames: [panda_hand_tcp];
+}
+
+cog_mechanism! {
+    /// The Panda with its gripper: `panda_finger_joint2` mimics `panda_finger_joint1`.
+    pub struct PandaGripper;
+    urdf: "models/panda.urdf";
+    frames: [panda_rightfinger];
+}
+
+cog_mechanism! {
+    /// A test tree: skewed axes, a prismatic joint, a branch, a massless link, rotated fixed
+    /// joints and inertial frames (`tests/fixtures/urdf/skew_tree.urdf`).
+    pub struct SkewTree;
+    urdf: "tests/fixtures/urdf/skew_tree.urdf";
+    frames: [tool];
+}
+
+cog_mechanism! {
+    /// PUMA 560 from published parameters (`models/puma560.urdf`).
+    pub struct Puma560;
+    urdf: "models/puma560.urdf";
+    frames: [tool];
+}
+
+/// One fixture file: metadata rows (state −1) and per-state quantities.
+struct Fixture {
+    joints: Vec<String>,
+    frame: String,
+    states: Vec<Vec<(String, Vec<f64>)>>,
+}
+
+impl Fixture {
+    fn parse(text: &str) -> Fixture {
+        let mut fx = Fixture {
+            joints: Vec::new(),
+            frame: String::new(),
+            states: Vec::new(),
+        };
+        for line in text.lines().skip(2) {
+            let mut cells = line.split(',');
+            let state: i64 = cells.next().unwrap().parse().unwrap();
+            let key = cells.next().unwrap().to_string();
+            let rest: Vec<&str> = cells.collect();
+            if state < 0 {
+                match key.as_str() {
+                    "joints" => fx.joints = rest.iter().map(|s| s.to_string()).collect(),
+                    "frame" => fx.frame = rest[0].to_string(),
+                    _ => {}
+                }
+                continue;
+            }
+            let s = state as usize;
+            if fx.states.len() <= s {
+                fx.states.resize_with(s + 1, Vec::new);
+            }
+            let values = rest.iter().map(|v| v.parse().unwrap()).collect();
+            fx.states[s].push((key, values));
+        }
+        fx
+    }
+}
+
+fn get<'a>(state: &'a [(String, Vec<f64>)], key: &str) -> &'a [f64] {
+    &state.iter().find(|(k, _)| k == key).unwrap().1
+}
+
+/// `‖a − b‖∞ ≤ 1e-9 ‖b‖∞`.
+fn check(a: &[f64], b: &[f64], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: length");
+    let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let err = a
+        .iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(
+        err <= 1e-9 * scale,
+        "{what}: error {err:e} relative {:e}\n ours {a:?}\n pin  {b:?}",
+        err / scale
+    );
+}
+
+fn row_major<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<f64> {
+    (0..R)
+        .flat_map(|r| (0..C).map(move |c| m[(r, c)]))
+        .collect()
+}
+
+/// Our coordinate order may differ from Pinocchio's for trees (it numbers a tree's joints in its
+/// own depth-first order): `perm[k]` is Pinocchio's index of our joint `k`.
+fn permutation(ours: &[&str], theirs: &[String]) -> Vec<usize> {
+    let mut sorted_ours: Vec<&str> = ours.to_vec();
+    sorted_ours.sort_unstable();
+    let mut sorted_theirs: Vec<&str> = theirs.iter().map(String::as_str).collect();
+    sorted_theirs.sort_unstable();
+    assert_eq!(sorted_ours, sorted_theirs, "the same joints");
+    ours.iter()
+        .map(|n| theirs.iter().position(|t| t == n).unwrap())
+        .collect()
+}
+
+macro_rules! compare {
+    ($ty:ty, $n:literal, $file:literal, $jac:ident) => {{
+        let fx = Fixture::parse(include_str!($file));
+        let perm = permutation(&<$ty>::JOINT_NAMES, &fx.joints);
+        assert_eq!(<$ty>::FRAME_NAMES, [fx.frame.as_str()]);
+        assert!(fx.states.len() >= 8);
+        let m = <$ty>::new();
+        // A fixture vector in our order.
+        let v = |s: &[f64]| SVector::<f64, $n>::from_fn(|k, _| s[perm[k]]);
+        for (i, st) in fx.states.iter().enumerate() {
+            let (q, qd, qdd) = (v(get(st, "q")), v(get(st, "v")), v(get(st, "a")));
+            let tau = m.inverse_dynamics(&q, &qd, &qdd);
+            check(
+                tau.as_slice(),
+                v(get(st, "tau")).as_slice(),
+                &format!("state {i}: τ vs rnea"),
+            );
+            let pm = get(st, "M");
+            let hm = SMatrix::<f64, $n, $n>::from_fn(|r, c| pm[perm[r] * $n + perm[c]]);
+            check(
+                &row_major(&m.mass_matrix(&q)),
+                &row_major(&hm),
+                &format!("state {i}: H vs crba"),
+            );
+            let acc = m
+                .forward_dynamics(&q, &qd, &v(get(st, "tau_in")))
+                .expect("positive definite");
+            check(
+                acc.as_slice(),
+                v(get(st, "qdd")).as_slice(),
+                &format!("state {i}: θ̈ vs aba"),
+            );
+            let pj = get(st, "J");
+            let jm = SMatrix::<f64, 6, $n>::from_fn(|r, c| pj[r * $n + perm[c]]);
+            check(
+                &row_major(&m.$jac(&q)),
+                &row_major(&jm),
+                &format!("state {i}: frame J"),
+            );
+            check(
+                &[m.kinetic_energy(&q, &qd)],
+                get(st, "kinetic"),
+                &format!("state {i}: kinetic energy"),
+            );
+            check(
+                &[m.potential_energy(&q)],
+                get(st, "potential"),
+                &format!("state {i}: potential energy"),
+            );
+        }
+    }};
+}
+
+#[test]
+fn ur5_matches_pinocchio() {
+    compare!(Ur5, 6, "fixtures/pinocchio/ur5.csv", frame_jacobian_tool0);
+}
+
+#[test]
+fn panda_matches_pinocchio() {
+    compare!(
+        Panda,
+        7,
+        "fixtures/pinocchio/panda.csv",
+        frame_jacobian_panda_hand_tcp
+    );
+}
+
+#[test]
+fn puma560_matches_pinocchio() {
+    compare!(
+        Puma560,
+        6,
+        "fixtures/pinocchio/puma560.csv",
+        frame_jacobian_tool
+    );
+}
+
+#[test]
+fn skew_tree_matches_pinocchio() {
+    compare!(
+        SkewTree,
+        6,
+        "fixtures/pinocchio/skew_tree.csv",
+        frame_jacobian_tool
+    );
+}
+
+#[test]
+fn panda_with_mimic_gripper_matches_pinocchio() {
+    assert_eq!(PandaGripper::<f64>::NUM_LINKS, 9);
+    compare!(
+        PandaGripper,
+        8,
+        "fixtures/pinocchio/panda_mimic.csv",
+        frame_jacobian_panda_rightfinger
+    );
+}
