@@ -138,7 +138,7 @@ pub fn check(def: &ast::Definition) -> syn::Result<Mechanism> {
 }
 
 fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
-    check_header_attrs(cx, &def.attrs);
+    let max_statements = check_header_attrs(cx, &def.attrs);
     let decls = Decls::collect(def);
     let params = ParamTable::evaluate(&decls);
     let values = Values {
@@ -269,9 +269,10 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
     }
     let (topo, parent_joint) = tree?;
     let (closure, dof, independent) = mobility?;
-    let attrs = &def.attrs;
+    let attrs = def.attrs.iter().filter(|a| !a.path().is_ident(COGDYN_ATTR));
     Some(Mechanism {
         attrs: quote!(#(#attrs)*),
+        max_statements,
         vis: def.vis.to_token_stream(),
         name: def.name.to_string(),
         params: params.params,
@@ -1007,17 +1008,49 @@ fn zero2() -> Vec2 {
     [Scalar::Lit(0.0), Scalar::Lit(0.0)]
 }
 
+/// The generator's own attribute on the header: `#[cogdyn(max_statements = N)]`.
+const COGDYN_ATTR: &str = "cogdyn";
+
+/// Statements per generated function when the definition does not say (the brief's ~1,000
+/// limit with margin: rustc's stack and compile time grow badly beyond it).
+pub const DEFAULT_MAX_STATEMENTS: usize = 800;
+
+/// Checks the header's attributes and returns the statement limit of generated functions.
+///
 /// The derives of the generated struct are fixed by the code generator; a user derive would
 /// collide with them ("conflicting implementations"), so say so at the attribute instead.
-fn check_header_attrs(cx: &Ctxt, attrs: &[syn::Attribute]) {
+fn check_header_attrs(cx: &Ctxt, attrs: &[syn::Attribute]) -> usize {
+    let mut max_statements = DEFAULT_MAX_STATEMENTS;
     for attr in attrs {
         if attr.path().is_ident("derive") {
             cx.error_spanned_by(
                 attr,
                 "the derives of a mechanism struct are generated; remove this attribute",
             );
+        } else if attr.path().is_ident(COGDYN_ATTR) {
+            let parsed = attr.parse_nested_meta(|meta| {
+                if meta.path.is_ident("max_statements") {
+                    let lit: syn::LitInt = meta.value()?.parse()?;
+                    match lit.base10_parse::<usize>() {
+                        Ok(n) if n >= 1 => max_statements = n,
+                        _ => {
+                            return Err(syn::Error::new_spanned(
+                                &lit,
+                                "`max_statements` must be a positive integer",
+                            ));
+                        }
+                    }
+                    Ok(())
+                } else {
+                    Err(meta.error("unknown cogdyn option; expected `max_statements = N`"))
+                }
+            });
+            if let Err(e) = parsed {
+                cx.syn_error(e);
+            }
         }
     }
+    max_statements
 }
 
 /// The doc comments among `attrs`; any other attribute is an error.

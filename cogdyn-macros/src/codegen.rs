@@ -2,8 +2,8 @@
 //!
 //! Every method is one straight-line kernel: inputs bound to named locals (`th1`, `dth1`, …),
 //! CSE'd temporaries (`s1`, `c12`, `t3`, …) from [`crate::sym::emit`], and the result built in
-//! place. No loops over links, no heap; kernels longer than [`MAX_STMTS`] are split into helper
-//! functions by the emitter.
+//! place. No loops over links, no heap; kernels longer than `max_statements` (default 800) are
+//! split into helper functions by the emitter.
 
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::quote;
@@ -12,10 +12,6 @@ use crate::ast::Definition;
 use crate::dynamics::Symbolic;
 use crate::model::{Closure, JointKind, Mechanism};
 use crate::sym::{self, EmitOptions, NodeId, OpCount};
-
-/// Statements per generated function before the emitter splits it (the brief's ~1,000 limit,
-/// with margin: rustc's stack and compile time grow badly beyond it).
-const MAX_STMTS: usize = 800;
 
 /// Longest formula shown in a doc comment; longer ones are summarised.
 const MAX_DOC_FORMULA: usize = 240;
@@ -113,7 +109,7 @@ impl Gen<'_> {
         let fn_name = &format!("{}{fn_name}", self.prefix);
         let opts = EmitOptions {
             scalar: quote!(T),
-            max_stmts: MAX_STMTS,
+            max_stmts: self.m.max_statements,
             helper_prefix: format!("__{fn_name}"),
             call_prefix: quote!(Self::),
         };
@@ -1391,5 +1387,33 @@ mod chain_ops {
             assert_eq!(ops.trig, n, "one sin_cos per absolute angle");
             assert!(ops.add + ops.mul + ops.div <= budget, "chain {n}: {ops:?}");
         }
+    }
+}
+
+#[cfg(test)]
+mod split_tests {
+    /// `#[cogdyn(max_statements = N)]` makes the emitter split kernels into helpers, and the
+    /// attribute itself does not reach the generated struct.
+    #[test]
+    fn small_statement_limit_emits_helpers() {
+        let src: proc_macro2::TokenStream = quote::quote! {
+            #[cogdyn(max_statements = 3)]
+            pub struct Arm;
+            link a { mass: 1.0, inertia: 0.01, cog: [0.1, 0.0] }
+            link b { mass: 1.0, inertia: 0.01, cog: [0.1, 0.0] }
+            joint j1: revolute { parent: ground, child: a, active }
+            joint j2: revolute { parent: a, child: b, at: [0.2, 0.0], active }
+        };
+        let out = crate::expand(src).to_string();
+        assert!(
+            out.contains("__inverse_dynamics_part1"),
+            "no helper emitted"
+        );
+        assert!(!out.contains("cogdyn (max_statements"), "attribute leaked");
+        let whole = crate::expand(super::tests::two_link()).to_string();
+        assert!(
+            !whole.contains("_part1"),
+            "the default limit splits nothing here"
+        );
     }
 }

@@ -166,6 +166,9 @@ pub struct Mechanism {
     pub attrs: TokenStream,
     /// Visibility of the generated struct.
     pub vis: TokenStream,
+    /// Longest generated function, in `let` statements, before the emitter splits it into
+    /// helpers (`#[cogdyn(max_statements = N)]`, default 800).
+    pub max_statements: usize,
     pub name: String,
     pub params: Vec<Param>,
     /// Gravity acceleration vector in the ground frame (m/s²).
