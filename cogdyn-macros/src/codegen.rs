@@ -264,21 +264,9 @@ pub fn generate(m: &Mechanism) -> TokenStream {
         .collect();
     let n_act = m.joints.iter().filter(|j| j.active).count();
     if implicit {
-        fields.push(quote! {
-            /// Weights `w` of the minimum-norm actuator torques, `min τᵀ diag(w) τ`, one per
-            /// actuated joint (`ACTUATED` order). Default: all one.
-            pub actuator_weights: ::cogdyn::nalgebra::SVector<T, #n_act>,
-            /// Tolerance and iteration budget of the loop-closure solve used by `solve`,
-            /// `assemble` and the `Mechanism` impl. Default: `64 ε`, 50 iterations.
-            pub loop_options: ::cogdyn::closed::LoopOptions<T>,
-            /// Last closed configuration: the warm start that keeps the assembly mode.
-            configuration: ::core::cell::Cell<::cogdyn::nalgebra::SVector<T, #n_tree>>,
-        });
-        field_defaults.push(quote! {
-            actuator_weights: ::cogdyn::nalgebra::SVector::<T, #n_act>::repeat(T::one()),
-            loop_options: ::core::default::Default::default(),
-            configuration: ::core::cell::Cell::new(::cogdyn::nalgebra::SVector::<T, #n_tree>::zeros()),
-        });
+        let (f, d) = closed_fields(n_tree, n_act);
+        fields.push(f);
+        field_defaults.push(d);
     } else if m.params.is_empty() {
         fields.push(quote!(_scalar: ::core::marker::PhantomData<T>,));
         field_defaults.push(quote!(_scalar: ::core::marker::PhantomData,));
@@ -296,12 +284,12 @@ pub fn generate(m: &Mechanism) -> TokenStream {
     let link_names = m.links.iter().map(|l| l.name.as_str());
     let active = m.joints.iter().map(|j| j.active);
     let closed = if implicit {
-        closed_api(&gen_)
+        closed_api(&planar_spec(&gen_))
     } else {
         TokenStream::new()
     };
     let mechanism_impl = if implicit {
-        closed_mechanism_impl(&gen_)
+        closed_mechanism_impl(&planar_spec(&gen_))
     } else {
         tree_mechanism_impl(&gen_)
     };
@@ -435,22 +423,95 @@ fn tree_mechanism_impl(g: &Gen) -> TokenStream {
     }
 }
 
-/// Dimensions of an implicitly closed mechanism: tree joints, DOF, loop rows, actuators.
-fn closed_dims(g: &Gen) -> (usize, usize, usize, usize) {
+/// What the closed-loop emission needs to know of an implicitly closed mechanism, planar or
+/// spatial: its name, dimensions and coordinate split. The generated API is written in terms of
+/// the cut tree's kernels (`tree_mass_matrix`, `tree_inverse_dynamics`, `tree_cog_jacobians`,
+/// `tree_kinetic_energy`, `tree_potential_energy`), the loop kernels (`loop_residual`,
+/// `loop_jacobian`, `loop_bias`), the fields of [`closed_fields`] and `cogdyn::closed`.
+pub struct ClosedSpec<'a> {
+    pub name: &'a str,
+    /// Tree coordinates `N`.
+    pub n: usize,
+    /// Degrees of freedom `D`.
+    pub d: usize,
+    /// Loop-constraint rows `L = N − D`.
+    pub l: usize,
+    /// Indices of `θa` in `θ`, ascending.
+    pub independent: &'a [usize],
+    /// Indices of the actuated coordinates in `θ`, ascending.
+    pub actuated: Vec<usize>,
+    pub n_links: usize,
+    /// Rows of one link's COG Jacobian (3 planar, 6 spatial).
+    pub jac_rows: usize,
+    /// Doc lines of `constraint_forces_at` saying what each entry of `λ` is.
+    pub multiplier_doc: Vec<String>,
+}
+
+impl ClosedSpec<'_> {
+    /// Actuators `A`.
+    fn a(&self) -> usize {
+        self.actuated.len()
+    }
+}
+
+/// The fields (and their defaults) an implicitly closed mechanism adds to its struct.
+pub fn closed_fields(n: usize, n_act: usize) -> (TokenStream, TokenStream) {
+    (
+        quote! {
+            /// Weights `w` of the minimum-norm actuator torques, `min τᵀ diag(w) τ`, one per
+            /// actuated joint (`ACTUATED` order). Default: all one.
+            pub actuator_weights: ::cogdyn::nalgebra::SVector<T, #n_act>,
+            /// Tolerance and iteration budget of the loop-closure solve used by `solve`,
+            /// `assemble` and the `Mechanism` impl. Default: `64 ε`, 50 iterations.
+            pub loop_options: ::cogdyn::closed::LoopOptions<T>,
+            /// Last closed configuration: the warm start that keeps the assembly mode.
+            configuration: ::core::cell::Cell<::cogdyn::nalgebra::SVector<T, #n>>,
+        },
+        quote! {
+            actuator_weights: ::cogdyn::nalgebra::SVector::<T, #n_act>::repeat(T::one()),
+            loop_options: ::core::default::Default::default(),
+            configuration: ::core::cell::Cell::new(::cogdyn::nalgebra::SVector::<T, #n>::zeros()),
+        },
+    )
+}
+
+/// The planar mechanism's [`ClosedSpec`].
+fn planar_spec<'a>(g: &Gen<'a>) -> ClosedSpec<'a> {
     let m = g.m;
-    let n_act = m.joints.iter().filter(|j| j.active).count();
-    (m.joints.len(), m.dof, 2 * m.loops.len(), n_act)
+    let n = m.joints.len();
+    ClosedSpec {
+        name: &m.name,
+        n,
+        d: m.dof,
+        l: 2 * m.loops.len(),
+        independent: &m.independent,
+        actuated: (0..n).filter(|&j| m.joints[j].active).collect(),
+        n_links: m.links.len(),
+        jac_rows: 3,
+        multiplier_doc: [
+            "Two entries per loop joint, in declaration order. Revolute: the force (ground-frame",
+            "x, y) that the child link exerts on the parent link at the joint (the child feels",
+            "`−λ`). Prismatic: the force perpendicular to the axis on the parent, then the moment",
+            "on the parent.",
+        ]
+        .map(String::from)
+        .to_vec(),
+    }
 }
 
 /// The public API of an implicitly closed mechanism, in terms of the tree kernels, the loop
 /// kernels and `cogdyn::closed`.
-fn closed_api(g: &Gen) -> TokenStream {
-    let m = g.m;
-    let (n, d, l, a) = closed_dims(g);
-    let independent = &m.independent;
+pub fn closed_api(spec: &ClosedSpec) -> TokenStream {
+    let (n, d, l, a) = (spec.n, spec.d, spec.l, spec.a());
+    let independent = spec.independent;
     let dependent: Vec<usize> = (0..n).filter(|j| !independent.contains(j)).collect();
-    let actuated: Vec<usize> = (0..n).filter(|&j| m.joints[j].active).collect();
-    let n_links = m.links.len();
+    let actuated = &spec.actuated;
+    let n_links = spec.n_links;
+    let jr = spec.jac_rows;
+    let jac_doc = format!(
+        " COG Jacobians of the closed mechanism `G_i = G_i,tree E` ({jr} × DOF) at a closed `q`."
+    );
+    let multiplier_doc = doc_lines(&spec.multiplier_doc);
     let vn = quote!(::cogdyn::nalgebra::SVector<T, #n>);
     let vd = quote!(::cogdyn::nalgebra::SVector<T, #d>);
     let va = quote!(::cogdyn::nalgebra::SVector<T, #a>);
@@ -523,16 +584,32 @@ fn closed_api(g: &Gen) -> TokenStream {
         /// `SingularConstraint` when `Φp` is singular at `q`.
         pub fn joint_motion(&self, q: &#vn, qda: &#vd, qdda: &#vd) -> #res<(#vn, #vn), #err> {
             let e = self.velocity_map(q)?;
+            self.motion_with(&e, q, qda, qdda)
+        }
+
+        /// `(θ̇, θ̈)` from a velocity map already computed at `q` (one `E` per call).
+        fn motion_with(
+            &self,
+            e: &::cogdyn::nalgebra::SMatrix<T, #n, #d>,
+            q: &#vn,
+            qda: &#vd,
+            qdda: &#vd,
+        ) -> #res<(#vn, #vn), #err> {
             let qd = e * qda;
             let gamma = #closed::acceleration_bias(self, &Self::PARTITION, q, &qd)?;
             Ok((qd, e * qdda + gamma))
         }
 
-        /// COG Jacobians of the closed mechanism `G_i = G_i,tree E` (3 × DOF) at a closed `q`.
+        /// `S`: the actuated rows of `E`.
+        fn actuators_of(e: &::cogdyn::nalgebra::SMatrix<T, #n, #d>) -> ::cogdyn::nalgebra::SMatrix<T, #a, #d> {
+            ::cogdyn::nalgebra::SMatrix::<T, #a, #d>::from_fn(|r, c| e[(Self::ACTUATED[r], c)])
+        }
+
+        #[doc = #jac_doc]
         ///
         /// # Errors
         /// `SingularConstraint` when `Φp` is singular at `q`.
-        pub fn cog_jacobians_at(&self, q: &#vn) -> #res<[::cogdyn::nalgebra::SMatrix<T, 3, #d>; #n_links], #err> {
+        pub fn cog_jacobians_at(&self, q: &#vn) -> #res<[::cogdyn::nalgebra::SMatrix<T, #jr, #d>; #n_links], #err> {
             let e = self.velocity_map(q)?;
             Ok(self.tree_cog_jacobians(q).map(|g| g * e))
         }
@@ -560,8 +637,8 @@ fn closed_api(g: &Gen) -> TokenStream {
         /// # Errors
         /// `SingularConstraint` when `Φp` is singular at `q`.
         pub fn generalized_forces_at(&self, q: &#vn, qda: &#vd, qdda: &#vd) -> #res<#vd, #err> {
-            let (qd, qdd) = self.joint_motion(q, qda, qdda)?;
             let e = self.velocity_map(q)?;
+            let (qd, qdd) = self.motion_with(&e, q, qda, qdda)?;
             Ok(e.transpose() * self.tree_inverse_dynamics(q, &qd, &qdd))
         }
 
@@ -571,8 +648,7 @@ fn closed_api(g: &Gen) -> TokenStream {
         /// # Errors
         /// `SingularConstraint` when `Φp` is singular at `q`.
         pub fn actuator_map(&self, q: &#vn) -> #res<::cogdyn::nalgebra::SMatrix<T, #a, #d>, #err> {
-            let e = self.velocity_map(q)?;
-            Ok(::cogdyn::nalgebra::SMatrix::<T, #a, #d>::from_fn(|r, c| e[(Self::ACTUATED[r], c)]))
+            Ok(Self::actuators_of(&self.velocity_map(q)?))
         }
 
         /// Actuator torques for the motion `(θ̇a, θ̈a)` at a closed `q`: the unique ones when there
@@ -584,8 +660,10 @@ fn closed_api(g: &Gen) -> TokenStream {
         /// `SingularConstraint` at a dead centre, `SingularActuation` when the actuators cannot
         /// drive the mechanism here.
         pub fn inverse_dynamics_at(&self, q: &#vn, qda: &#vd, qdda: &#vd) -> #res<#va, #err> {
-            let tau_a = self.generalized_forces_at(q, qda, qdda)?;
-            #closed::distribute(&self.actuator_map(q)?, &self.actuator_weights, &tau_a)
+            let e = self.velocity_map(q)?;
+            let (qd, qdd) = self.motion_with(&e, q, qda, qdda)?;
+            let tau_a = e.transpose() * self.tree_inverse_dynamics(q, &qd, &qdd);
+            #closed::distribute(&Self::actuators_of(&e), &self.actuator_weights, &tau_a)
         }
 
         /// Projector onto actuator torques that produce no motion (`Sᵀ P = 0`).
@@ -602,20 +680,18 @@ fn closed_api(g: &Gen) -> TokenStream {
         /// # Errors
         /// `SingularConstraint`, `NotPositiveDefinite`.
         pub fn forward_dynamics_at(&self, q: &#vn, qda: &#vd, tau: &#va) -> #res<#vd, #err> {
-            let s = self.actuator_map(q)?;
-            let h = self.mass_matrix_at(q)?;
-            let b = self.bias_at(q, qda)?;
-            ::cogdyn::solve_spd(&h, &(s.transpose() * tau - b))
+            let e = self.velocity_map(q)?;
+            let h = e.transpose() * self.tree_mass_matrix(q) * e;
+            let (qd, gamma) = self.motion_with(&e, q, qda, &::cogdyn::nalgebra::SVector::<T, #d>::zeros())?;
+            let b = e.transpose() * self.tree_inverse_dynamics(q, &qd, &gamma);
+            ::cogdyn::solve_spd(&h, &(Self::actuators_of(&e).transpose() * tau - b))
         }
 
         /// Loop-joint reaction forces `λ` at a closed `q` for the motion `(θ̇a, θ̈a)` driven by
         /// actuator torques `tau`, from the cut tree's equations
         /// `τ_tree(θ, θ̇, θ̈) = τ_applied + Φ_θᵀ λ` (dependent rows).
         ///
-        /// Two entries per loop joint, in declaration order. Revolute: the force (ground-frame
-        /// x, y) that the child link exerts on the parent link at the joint (the child feels
-        /// `−λ`). Prismatic: the force perpendicular to the axis on the parent, then the moment
-        /// on the parent.
+        #multiplier_doc
         ///
         /// # Errors
         /// `SingularConstraint` when `Φp` is singular at `q`.
@@ -666,9 +742,9 @@ fn closed_api(g: &Gen) -> TokenStream {
 /// The trait's infallible methods cannot report a failed assembly; they return NaN entries then
 /// (documented on the type), and the fallible ones (`forward_dynamics`, `*_checked`) return the
 /// typed error.
-fn closed_mechanism_impl(g: &Gen) -> TokenStream {
-    let name = ident(&g.m.name);
-    let (n, d, l, _) = closed_dims(g);
+pub fn closed_mechanism_impl(spec: &ClosedSpec) -> TokenStream {
+    let name = ident(spec.name);
+    let (n, d, l) = (spec.n, spec.d, spec.l);
     let vn = quote!(::cogdyn::nalgebra::SVector<T, #n>);
     let vl = quote!(::cogdyn::nalgebra::SVector<T, #l>);
     let v = quote!(::cogdyn::nalgebra::SVector<T, #d>);
