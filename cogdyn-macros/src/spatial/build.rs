@@ -11,7 +11,7 @@ use syn::{Expr, Lit, UnOp};
 
 use super::model::{
     self, Inertial, JointKind, Mechanism, Origin, Param, Placement, RawFrame, RawJoint, RawKind,
-    RawLink, Tree, Use, Value,
+    RawLink, RawLoop, Tree, Use, Value,
 };
 use super::parse::{Entry, Input, Item, Name};
 use super::urdf;
@@ -294,6 +294,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
                 }
             }
             Item::Link { .. } | Item::Joint { .. } | Item::Frame { .. } => dsl_items += 1,
+            Item::Loop { .. } => {}
         }
     }
     // Params are collected first so that values may refer to them wherever they are declared:
@@ -302,6 +303,9 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         cx.values(e, &[3])
             .map(|v| [v[0].clone(), v[1].clone(), v[2].clone()])
     });
+    let has_loops = input.items.iter().any(|i| matches!(i, Item::Loop { .. }));
+    // Actuated joints by name (they matter with loops only).
+    let mut active_names: Vec<String> = Vec::new();
     let (tree, uses, provenance, source_file) = if let Some((path, path_expr)) = us.path.take() {
         for item in &input.items {
             match item {
@@ -314,7 +318,10 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
                 _ => {}
             }
         }
-        match from_urdf(&mut cx, &path, path_expr, &us) {
+        if has_loops && let Some(act) = &us.actuated {
+            active_names = act.iter().map(|n| n.text.clone()).collect();
+        }
+        match from_urdf(&mut cx, &path, path_expr, &us, has_loops) {
             Some(x) => x,
             None => return Err(combine(cx.errors)),
         }
@@ -334,23 +341,27 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             );
             return Err(combine(cx.errors));
         }
-        let tree = from_dsl(&mut cx, input);
+        let tree = from_dsl(&mut cx, input, &mut active_names);
         let uses = vec![Use::Coordinate; tree.joints.len()];
         (tree, uses, Vec::new(), None)
     };
+    let raw_loops = loops_from(&mut cx, input, &tree);
     if !cx.errors.is_empty() {
         return Err(combine(cx.errors));
     }
-    let (bodies, joints, frames, coordinates) = match model::resolve(&tree, &uses) {
-        Ok(x) => x,
-        Err(e) => {
-            let msg = match (&source_file, e.origin.line) {
-                (Some(_), Some(line)) => format!("{}:{line}: {}", display_path(input), e.message),
-                _ => e.message,
-            };
-            return Err(syn::Error::new(e.origin.span, msg));
-        }
-    };
+    let ((bodies, joints, frames, coordinates), places) =
+        match model::resolve_with_links(&tree, &uses) {
+            Ok(x) => x,
+            Err(e) => {
+                let msg = match (&source_file, e.origin.line) {
+                    (Some(_), Some(line)) => {
+                        format!("{}:{line}: {}", display_path(input), e.message)
+                    }
+                    _ => e.message,
+                };
+                return Err(syn::Error::new(e.origin.span, msg));
+            }
+        };
     if joints.is_empty() {
         return Err(syn::Error::new(
             input.name.span(),
@@ -371,6 +382,32 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             ));
         }
     }
+    let mut loops = Vec::new();
+    for raw in &raw_loops {
+        let Some(lp) = model::Loop::resolve(raw, &places) else {
+            return Err(syn::Error::new(
+                raw.origin.span,
+                format!(
+                    "loop `{}` joins a link that is not part of the kept tree",
+                    raw.name
+                ),
+            ));
+        };
+        if lp.parent == lp.child {
+            return Err(syn::Error::new(
+                raw.origin.span,
+                format!(
+                    "loop `{}` joins two links that move as one body (fixed or locked to each other): it closes nothing",
+                    raw.name
+                ),
+            ));
+        }
+        loops.push(lp);
+    }
+    let active = coordinates
+        .iter()
+        .map(|c| active_names.contains(c))
+        .collect();
     let default_gravity = if source_file.is_some() {
         [Value::Lit(0.0), Value::Lit(0.0), Value::Lit(-9.81)]
     } else {
@@ -388,6 +425,8 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         coordinates,
         source_file,
         provenance,
+        loops,
+        active,
     })
 }
 
@@ -407,7 +446,13 @@ fn display_path(input: &Input) -> String {
 
 type Built = (Tree, Vec<Use>, Vec<String>, Option<String>);
 
-fn from_urdf(cx: &mut Cx, path: &Name, path_expr: &Expr, us: &UrdfSettings) -> Option<Built> {
+fn from_urdf(
+    cx: &mut Cx,
+    path: &Name,
+    path_expr: &Expr,
+    us: &UrdfSettings,
+    has_loops: bool,
+) -> Option<Built> {
     let span = path_expr.span();
     let dir = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| ".".to_string());
     let full = std::path::Path::new(&dir).join(&path.text);
@@ -582,8 +627,11 @@ fn from_urdf(cx: &mut Cx, path: &Name, path_expr: &Expr, us: &UrdfSettings) -> O
                 ),
             }
         }
+        // With loops, `actuated` names the actuators; the other joints stay passive coordinates
+        // of the cut tree (lock them with `lock`).
         for (j, u) in uses.iter_mut().enumerate() {
-            if !chosen[j] {
+            let passive = has_loops && !lock_value.contains_key(&j);
+            if !chosen[j] && !passive {
                 *u = Use::Locked(lock_value.get(&j).copied().unwrap_or(0.0));
             }
         }
@@ -700,7 +748,7 @@ fn entry_map<'a>(
     out
 }
 
-fn from_dsl(cx: &mut Cx, input: &Input) -> Tree {
+fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
     let mut tree = Tree {
         links: Vec::new(),
         joints: Vec::new(),
@@ -817,9 +865,25 @@ fn from_dsl(cx: &mut Cx, input: &Input) -> Tree {
         let f = entry_map(
             cx,
             body,
-            &["parent", "child", "xyz", "rpy", "axis"],
+            &["parent", "child", "xyz", "rpy", "axis", "active"],
             "a joint",
         );
+        if let Some(e) = f.get("active") {
+            match (&e.value, k) {
+                (_, RawKind::Fixed) => cx.error(e.key.span(), "a fixed joint cannot be active"),
+                (
+                    Expr::Lit(syn::ExprLit {
+                        lit: Lit::Bool(b), ..
+                    }),
+                    _,
+                ) => {
+                    if b.value {
+                        active.push(n.clone());
+                    }
+                }
+                _ => cx.error_on(&e.value, "expected `active` or `active: true`/`false`"),
+            }
+        }
         let link_field = |cx: &mut Cx, key: &str, ground_ok: bool| -> Option<Option<usize>> {
             let Some(e) = f.get(key) else {
                 cx.error(name.span(), format!("joint `{n}` needs `{key}`"));
@@ -965,4 +1029,147 @@ fn from_dsl(cx: &mut Cx, input: &Input) -> Tree {
         }
     }
     tree
+}
+
+/// The `loop` items, on the links of `tree` (DSL links or the URDF's).
+fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
+    let mut out: Vec<RawLoop> = Vec::new();
+    let find = |n: &str| tree.links.iter().position(|l| l.name == n);
+    for item in &input.items {
+        let Item::Loop { name, kind, body } = item else {
+            continue;
+        };
+        let n = name.to_string();
+        if out.iter().any(|l| l.name == n) || tree.joints.iter().any(|j| j.name == n) {
+            cx.error(name.span(), format!("joint `{n}` is declared twice"));
+            continue;
+        }
+        let kind = match kind.to_string().as_str() {
+            "revolute" => model::LoopKind::Revolute,
+            "spherical" => model::LoopKind::Spherical,
+            other => {
+                cx.error(
+                    kind.span(),
+                    format!("unknown loop joint kind `{other}` (expected revolute or spherical)"),
+                );
+                continue;
+            }
+        };
+        let f = entry_map(
+            cx,
+            body,
+            &[
+                "parent",
+                "child",
+                "xyz",
+                "child_xyz",
+                "rpy",
+                "axis",
+                "child_axis",
+            ],
+            "a loop joint",
+        );
+        let link = |cx: &mut Cx, key: &str, ground_ok: bool| -> Option<Option<usize>> {
+            let Some(e) = f.get(key) else {
+                cx.error(name.span(), format!("loop `{n}` needs `{key}`"));
+                return None;
+            };
+            let nm = cx.string(&e.value)?;
+            if nm.text == "ground" && ground_ok {
+                return Some(None);
+            }
+            match find(&nm.text) {
+                Some(l) => Some(Some(l)),
+                None => {
+                    cx.error(nm.span, format!("unknown link `{}`", nm.text));
+                    None
+                }
+            }
+        };
+        let parent = link(cx, "parent", true);
+        let child = link(cx, "child", false).flatten();
+        let xyz = f.get("xyz").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
+        let child_xyz = f
+            .get("child_xyz")
+            .map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
+        let rpy = f.get("rpy").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
+        let unit = |cx: &mut Cx, key: &str| -> Option<Option<[f64; 3]>> {
+            let Some(e) = f.get(key) else {
+                return Some(None);
+            };
+            let v = cx.vec3(&e.value)?;
+            let norm = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            if norm < 1e-12 {
+                cx.error_on(&e.value, "the axis must not be zero");
+                return None;
+            }
+            Some(Some(v.map(|x| x / norm)))
+        };
+        let axis = unit(cx, "axis");
+        let child_axis = unit(cx, "child_axis");
+        let (
+            Some(parent),
+            Some(child),
+            Some(xyz),
+            Some(child_xyz),
+            Some(rpy),
+            Some(axis),
+            Some(child_axis),
+        ) = (parent, child, xyz, child_xyz, rpy, axis, child_axis)
+        else {
+            continue;
+        };
+        let placement = Placement::from_xyz_rpy(xyz, rpy);
+        let axis = match (kind, axis) {
+            (model::LoopKind::Revolute, Some(a)) => a,
+            (model::LoopKind::Revolute, None) => {
+                cx.error(
+                    name.span(),
+                    format!("loop `{n}` needs `axis: [x, y, z]` (in the joint frame)"),
+                );
+                continue;
+            }
+            (model::LoopKind::Spherical, None) => [0.0, 0.0, 1.0],
+            (model::LoopKind::Spherical, Some(_)) => {
+                cx.error(f["axis"].key.span(), "a spherical loop joint has no axis");
+                continue;
+            }
+        };
+        if kind == model::LoopKind::Spherical && child_axis.is_some() {
+            cx.error(
+                f["child_axis"].key.span(),
+                "a spherical loop joint has no axis",
+            );
+            continue;
+        }
+        let child_axis = child_axis.unwrap_or_else(|| {
+            let r = &placement.rot;
+            [0, 1, 2].map(|i| (0..3).map(|k| r[i][k] * axis[k]).sum())
+        });
+        if parent == Some(child) {
+            cx.error(
+                name.span(),
+                format!(
+                    "loop `{n}` connects link `{}` to itself",
+                    tree.links[child].name
+                ),
+            );
+            continue;
+        }
+        out.push(RawLoop {
+            name: n,
+            kind,
+            parent,
+            child,
+            placement,
+            child_xyz,
+            axis,
+            child_axis,
+            origin: Origin {
+                span: name.span(),
+                line: None,
+            },
+        });
+    }
+    out
 }

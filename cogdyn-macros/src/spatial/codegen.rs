@@ -145,8 +145,174 @@ fn v6(a: &V3, b: &V3) -> [NodeId; 6] {
     [a[0], a[1], a[2], b[0], b[1], b[2]]
 }
 
+/// The loop kernels and the closed-mechanism specification of a spatial closed mechanism.
+struct Closed {
+    /// `loop_residual`, `loop_jacobian`, `loop_bias`.
+    kernels: TokenStream,
+    labels: Vec<String>,
+    dof: usize,
+    independent: Vec<usize>,
+    actuated: Vec<usize>,
+}
+
+/// Symbolic loop rows, mobility and the loop kernels (see [`kin::Symbolic::loops`]).
+///
+/// Degrees of freedom = tree coordinates − kept rows (no redundant constraint assumed); the
+/// independent coordinates are the first `DOF` actuated ones.
+fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
+    let m = g.m;
+    let n = m.coordinates.len();
+    let defaults: Vec<f64> = m.params.iter().map(|p| p.default).collect();
+    let ls = g.s.loops(&m.loops, &defaults);
+    let l = ls.rows.len();
+    let last = m.loops.last().expect("closed mechanisms have loops");
+    let s = |k: usize| if k == 1 { "" } else { "s" };
+    if l >= n {
+        return Err(syn::Error::new(
+            last.span,
+            format!(
+                "the loops leave the mechanism immobile: {n} tree coordinate{} − {l} loop constraint row{} = {} degrees of freedom",
+                s(n),
+                s(l),
+                if l > n {
+                    format!("−{}", l - n)
+                } else {
+                    "0".to_string()
+                }
+            ),
+        ));
+    }
+    let dof = n - l;
+    let actuated: Vec<usize> = (0..n).filter(|&c| m.active[c]).collect();
+    if actuated.len() < dof {
+        let have = match actuated.len() {
+            0 => "no actuated joint".to_string(),
+            k => format!("only {k} actuated joint{}", s(k)),
+        };
+        return Err(syn::Error::new(
+            last.span,
+            format!(
+                "the mechanism has {dof} degree{} of freedom ({n} tree coordinate{} − {l} loop constraint row{}) but {have}; mark more joints `active`",
+                s(dof),
+                s(n),
+                s(l)
+            ),
+        ));
+    }
+    let independent = actuated[..dof].to_vec();
+    let vec_n = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    let mut kernels = TokenStream::new();
+    let rows: Vec<NodeId> = ls.rows.iter().map(|r| r.1).collect();
+    let k = g.kernel("loop_residual", &rows);
+    let mut lines = vec![
+        "Loop-closure residual `Φ(θ)` (zero when the loops are closed), parent minus child:"
+            .to_string(),
+        String::new(),
+    ];
+    for (r, (label, _)) in ls.rows.iter().enumerate() {
+        lines.push(format!("- `Φ{}`: {label}", r + 1));
+    }
+    lines.extend([String::new(), cost_line(&k.ops)]);
+    let doc = doc_lines(&lines);
+    let (body, outs) = (&k.body, vector(&k.outputs));
+    kernels.extend(quote! {
+        #doc
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn loop_residual(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #l> { #body #outs }
+    });
+    let flat: Vec<NodeId> = ls.jac.iter().flatten().copied().collect();
+    let k = g.kernel("loop_jacobian", &flat);
+    let doc = doc_lines(&[
+        "Constraint Jacobian `Φ_θ = ∂Φ/∂θ`, rows as in `loop_residual`.".to_string(),
+        String::new(),
+        cost_line(&k.ops),
+    ]);
+    let (body, outs) = (&k.body, matrix(l, n, &k.outputs));
+    kernels.extend(quote! {
+        #doc
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn loop_jacobian(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #l, #n> { #body #outs }
+    });
+    let k = g.kernel("loop_bias", &ls.bias);
+    let doc = doc_lines(&[
+        "`(d/dt Φ_θ) θ̇`: with it, `Φ̈ = Φ_θ θ̈ + (d/dt Φ_θ) θ̇ = 0` gives the dependent accelerations.".to_string(),
+        String::new(),
+        cost_line(&k.ops),
+    ]);
+    let (body, outs) = (&k.body, vector(&k.outputs));
+    kernels.extend(quote! {
+        #doc
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn loop_bias(&self, q: &#vec_n, qd: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #l> { #body #outs }
+    });
+    Ok(Closed {
+        kernels,
+        labels: ls.rows.into_iter().map(|r| r.0).collect(),
+        dof,
+        independent,
+        actuated,
+    })
+}
+
+/// Renames the public methods `f` of `methods` to `tree_f`: their definitions (`fn f`) and
+/// their calls (`.f(…)`). A closed mechanism's own API takes the unprefixed names.
+fn prefix_methods(methods: TokenStream) -> TokenStream {
+    use proc_macro2::{Delimiter, Group, TokenTree};
+    fn names(ts: &TokenStream, out: &mut std::collections::HashSet<String>) {
+        let mut after_fn = false;
+        for t in ts.clone() {
+            match &t {
+                TokenTree::Ident(i) if after_fn => {
+                    out.insert(i.to_string());
+                }
+                TokenTree::Group(g) => names(&g.stream(), out),
+                _ => {}
+            }
+            after_fn = matches!(&t, TokenTree::Ident(i) if i == "fn");
+        }
+    }
+    fn rename(ts: TokenStream, set: &std::collections::HashSet<String>) -> TokenStream {
+        let toks: Vec<TokenTree> = ts.into_iter().collect();
+        let mut out = Vec::with_capacity(toks.len());
+        for (k, t) in toks.iter().enumerate() {
+            let prev = k.checked_sub(1).map(|p| &toks[p]);
+            let next = toks.get(k + 1);
+            match t {
+                TokenTree::Ident(i) if set.contains(&i.to_string()) => {
+                    let is_def = matches!(prev, Some(TokenTree::Ident(p)) if p == "fn");
+                    let is_call = matches!(prev, Some(TokenTree::Punct(p)) if p.as_char() == '.')
+                        && matches!(next, Some(TokenTree::Group(g)) if g.delimiter() == Delimiter::Parenthesis);
+                    if is_def || is_call {
+                        out.push(TokenTree::Ident(Ident::new(&format!("tree_{i}"), i.span())));
+                    } else {
+                        out.push(t.clone());
+                    }
+                }
+                TokenTree::Group(g) => {
+                    let mut ng = Group::new(g.delimiter(), rename(g.stream(), set));
+                    ng.set_span(g.span());
+                    out.push(TokenTree::Group(ng));
+                }
+                _ => out.push(t.clone()),
+            }
+        }
+        out.into_iter().collect()
+    }
+    let mut set = std::collections::HashSet::new();
+    names(&methods, &mut set);
+    // Generated helpers (`__…`) keep their names.
+    set.retain(|n| !n.starts_with("__"));
+    rename(methods, &set)
+}
+
 /// Generates the struct, its methods and `impl Mechanism`.
-pub fn generate(m: &Mechanism) -> TokenStream {
+///
+/// # Errors
+/// A spanned error when loops leave the mechanism immobile or under-actuated.
+pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     let s = Symbolic::build(m);
     let mut g = Gen {
         m,
@@ -469,7 +635,12 @@ pub fn generate(m: &Mechanism) -> TokenStream {
         });
     }
 
-    assemble(&g, methods)
+    let closed = if m.loops.is_empty() {
+        None
+    } else {
+        Some(closed(&mut g)?)
+    };
+    Ok(assemble(&g, methods, closed))
 }
 
 fn struct_docs(g: &Gen) -> Vec<String> {
@@ -485,6 +656,16 @@ fn struct_docs(g: &Gen) -> Vec<String> {
         m.frames.len()
     ));
     lines.extend(m.provenance.iter().cloned());
+    if !m.loops.is_empty() {
+        let names: Vec<String> = m.loops.iter().map(|l| format!("`{}`", l.name)).collect();
+        lines.extend([
+            String::new(),
+            format!(
+                "Closed by the loop joint(s) {}: the `tree_*` kernels are the cut tree's (every coordinate above); the loops are closed at run time (`solve`, `assemble`) and the closed mechanism's API is in the independent coordinates `COORDINATE_NAMES`.",
+                names.join(", ")
+            ),
+        ]);
+    }
     lines.extend([
         String::new(),
         "| body | joint | kind | parent → body | axis (joint frame) | joint value |".to_string(),
@@ -526,7 +707,7 @@ fn struct_docs(g: &Gen) -> Vec<String> {
     lines
 }
 
-fn assemble(g: &Gen, methods: TokenStream) -> TokenStream {
+fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStream {
     let m = g.m;
     let name = ident(&m.name);
     let vis = &m.vis;
@@ -545,7 +726,11 @@ fn assemble(g: &Gen, methods: TokenStream) -> TokenStream {
         fields.push(quote!(#(#[doc = #docs])* #[doc = ""] #[doc = #default] pub #f: T,));
         defaults.push(quote!(#f: T::lit(#v),));
     }
-    if m.params.is_empty() {
+    if let Some(c) = &closed {
+        let (f, d) = crate::codegen::closed_fields(n, c.actuated.len());
+        fields.push(f);
+        defaults.push(d);
+    } else if m.params.is_empty() {
         fields.push(quote!(_scalar: ::core::marker::PhantomData<T>,));
         defaults.push(quote!(_scalar: ::core::marker::PhantomData,));
     }
@@ -574,12 +759,76 @@ fn assemble(g: &Gen, methods: TokenStream) -> TokenStream {
             const _: &[u8] = include_bytes!(#path);
         }
     });
-    let v = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    let (derives, bound) = if closed.is_some() {
+        // A `Cell` is not `Copy`.
+        (
+            quote!(#[derive(Clone, Debug, PartialEq)]),
+            quote!(: ::core::marker::Copy),
+        )
+    } else {
+        (quote!(#[derive(Clone, Copy, Debug, PartialEq)]), quote!())
+    };
+    let (methods, dof_items, mechanism_impl) = match closed {
+        None => (
+            methods,
+            quote! {
+                /// Degrees of freedom (one coordinate per joint that is neither fixed, locked nor a
+                /// mimic joint, `JOINT_NAMES` order).
+                pub const DOF: usize = #n;
+            },
+            tree_mechanism_impl(&name, n),
+        ),
+        Some(c) => {
+            let spec = crate::codegen::ClosedSpec {
+                name: &m.name,
+                n,
+                d: c.dof,
+                l: c.labels.len(),
+                independent: &c.independent,
+                actuated: c.actuated.clone(),
+                n_links: nb,
+                jac_rows: 6,
+                multiplier_doc: vec![
+                    "One entry per row of `loop_residual` (`LOOP_ROWS`). Point rows: the force".to_string(),
+                    "(world x, y, z) that the child body exerts on the parent body at the joint point".to_string(),
+                    "(the child feels `−λ`). Axis rows of a revolute loop: the moment".to_string(),
+                    "`λ_k (e_k × u_c)` (world) that the child exerts on the parent, perpendicular to the".to_string(),
+                    "axis (`e_k` the row's direction on the parent, `u_c` the child's axis).".to_string(),
+                ],
+            };
+            let api = crate::codegen::closed_api(&spec);
+            let imp = crate::codegen::closed_mechanism_impl(&spec);
+            let (d, l) = (c.dof, c.labels.len());
+            let independent_names = c.independent.iter().map(|&k| m.coordinates[k].as_str());
+            let active = m.active.iter();
+            let labels = c.labels.iter();
+            let tree = prefix_methods(methods);
+            let kernels = c.kernels;
+            (
+                quote!(#tree #kernels #api),
+                quote! {
+                    /// Degrees of freedom of the closed mechanism: the number of independent
+                    /// coordinates `θa` (tree coordinates − loop constraint rows).
+                    pub const DOF: usize = #d;
+                    /// Names of the independent coordinates, in the order of `θa`.
+                    pub const COORDINATE_NAMES: [&'static str; #d] = [#(#independent_names),*];
+                    /// Number of tree coordinates `θ` of the cut tree.
+                    pub const NUM_JOINTS: usize = #n;
+                    /// Which tree coordinates are actuated.
+                    pub const ACTIVE: [bool; #n] = [#(#active),*];
+                    /// What each loop-constraint row (of `loop_residual`, and entry of
+                    /// `constraint_forces_at`) is.
+                    pub const LOOP_ROWS: [&'static str; #l] = [#(#labels),*];
+                },
+                imp,
+            )
+        }
+    };
     quote! {
         #attrs
         #struct_doc
-        #[derive(Clone, Copy, Debug, PartialEq)]
-        #vis struct #name<T = f64> {
+        #derives
+        #vis struct #name<T #bound = f64> {
             #(#fields)*
         }
 
@@ -601,9 +850,7 @@ fn assemble(g: &Gen, methods: TokenStream) -> TokenStream {
 
         #[allow(clippy::too_many_arguments, clippy::neg_multiply, clippy::possible_missing_comma, clippy::approx_constant, clippy::excessive_precision, clippy::unnecessary_cast)]
         impl<T: ::cogdyn::Real> #name<T> {
-            /// Degrees of freedom (one coordinate per joint that is neither fixed, locked nor a
-            /// mimic joint, `JOINT_NAMES` order).
-            pub const DOF: usize = #n;
+            #dof_items
             /// Number of moving bodies (`G` stacks `6 × NUM_LINKS` rows).
             pub const NUM_LINKS: usize = #nb;
             /// Coordinate names: the joints they are the angle or displacement of.
@@ -630,36 +877,44 @@ fn assemble(g: &Gen, methods: TokenStream) -> TokenStream {
             #(#helpers)*
         }
 
+        #mechanism_impl
+    }
+}
+
+/// `impl Mechanism` of a tree: the kernels themselves.
+fn tree_mechanism_impl(name: &Ident, n: usize) -> TokenStream {
+    let v = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    quote! {
         impl<T: ::cogdyn::Real> ::cogdyn::Mechanism<T, #n> for #name<T> {
-            const JOINT_NAMES: [&'static str; #n] = Self::JOINT_NAMES;
-            #[inline]
-            fn mass_matrix(&self, q: &#v) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> {
-                #name::mass_matrix(self, q)
-            }
-            #[inline]
-            fn bias(&self, q: &#v, qd: &#v) -> #v {
-                #name::bias(self, q, qd)
-            }
-            #[inline]
-            fn gravity_torques(&self, q: &#v) -> #v {
-                #name::gravity_torques(self, q)
-            }
-            #[inline]
-            fn inverse_dynamics(&self, q: &#v, qd: &#v, qdd: &#v) -> #v {
-                #name::inverse_dynamics(self, q, qd, qdd)
-            }
-            #[inline]
-            fn forward_dynamics(&self, q: &#v, qd: &#v, tau: &#v) -> ::core::result::Result<#v, ::cogdyn::DynamicsError> {
-                #name::forward_dynamics(self, q, qd, tau)
-            }
-            #[inline]
-            fn kinetic_energy(&self, q: &#v, qd: &#v) -> T {
-                #name::kinetic_energy(self, q, qd)
-            }
-            #[inline]
-            fn potential_energy(&self, q: &#v) -> T {
-                #name::potential_energy(self, q)
-            }
+        const JOINT_NAMES: [&'static str; #n] = Self::JOINT_NAMES;
+        #[inline]
+        fn mass_matrix(&self, q: &#v) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> {
+            #name::mass_matrix(self, q)
         }
+        #[inline]
+        fn bias(&self, q: &#v, qd: &#v) -> #v {
+            #name::bias(self, q, qd)
+        }
+        #[inline]
+        fn gravity_torques(&self, q: &#v) -> #v {
+            #name::gravity_torques(self, q)
+        }
+        #[inline]
+        fn inverse_dynamics(&self, q: &#v, qd: &#v, qdd: &#v) -> #v {
+            #name::inverse_dynamics(self, q, qd, qdd)
+        }
+        #[inline]
+        fn forward_dynamics(&self, q: &#v, qd: &#v, tau: &#v) -> ::core::result::Result<#v, ::cogdyn::DynamicsError> {
+            #name::forward_dynamics(self, q, qd, tau)
+        }
+        #[inline]
+        fn kinetic_energy(&self, q: &#v, qd: &#v) -> T {
+            #name::kinetic_energy(self, q, qd)
+        }
+        #[inline]
+        fn potential_energy(&self, q: &#v) -> T {
+            #name::potential_energy(self, q)
+        }
+    }
     }
 }

@@ -839,6 +839,161 @@ impl Symbolic {
     }
 }
 
+/// Loop-closure rows of a spatial closed mechanism: `Φ(θ)`, `Φ_θ` and `(d/dt Φ_θ) θ̇`.
+pub struct LoopSym {
+    /// `(label, Φ_r)` per row.
+    pub rows: Vec<(String, NodeId)>,
+    /// `Φ_θ`, row-major.
+    pub jac: Vec<Vec<NodeId>>,
+    pub bias: Vec<NodeId>,
+}
+
+/// Two unit vectors perpendicular to the unit vector `a` (and to each other).
+pub fn perpendiculars(a: [f64; 3]) -> [[f64; 3]; 2] {
+    // Cross with the coordinate axis least aligned with `a`: exact for coordinate axes.
+    let k = (0..3)
+        .min_by(|&i, &j| a[i].abs().total_cmp(&a[j].abs()))
+        .expect("three entries");
+    let mut e = [0.0; 3];
+    e[k] = 1.0;
+    let cross = |u: [f64; 3], v: [f64; 3]| {
+        [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ]
+    };
+    let b1 = cross(a, e);
+    let norm = (b1[0] * b1[0] + b1[1] * b1[1] + b1[2] * b1[2]).sqrt();
+    let b1 = b1.map(|x| x / norm);
+    [b1, cross(a, b1)]
+}
+
+impl Symbolic {
+    /// Residual rows of the loop-closing joints, parent minus child (so that a multiplier is
+    /// what the child exerts on the parent):
+    ///
+    /// - `p_a − p_b` (world, 3 rows): the joint point on the parent, `p_P + R_P·xyz`, minus the
+    ///   one on the child, `p_C + R_C·child_xyz`;
+    /// - revolute, 2 more: `(R_P e_k) · (R_C u_c)`, `k = 1, 2`, the components of the child's
+    ///   axis `u_c` (child frame) along two directions `e_1`, `e_2` perpendicular to the joint
+    ///   axis in the parent frame: zero when the axes are parallel.
+    ///
+    /// `Φ_θ` and `(d/dt Φ_θ) θ̇` by the structured rules of the tree (never by differentiating
+    /// the expanded rows): the point rows from the two points' geometric Jacobians and their
+    /// `J̇ θ̇` by the velocity recursion ([`Self::frame_jacobian`], [`Self::frame_bias`]); the
+    /// axis rows from `d/dt (e·u) = (u × e)·(ω_C − ω_P)` (see the body). The unit tests check
+    /// both against scalar differentiation of the rows. Rows that vanish identically (evaluated at several
+    /// configurations, with their gradients) are dropped: in a planar arrangement of parallel
+    /// axes the out-of-plane rows constrain nothing.
+    pub fn loops(&mut self, loops: &[super::model::Loop], param_defaults: &[f64]) -> LoopSym {
+        let n = self.coords.len();
+        let zero = self.g.zero();
+        let mo = self.motion(true, false, false);
+        // (label, Φ_r, Φ_θ row, (d/dt Φ_θ) θ̇).
+        let mut rows: Vec<(String, NodeId, Vec<NodeId>, NodeId)> = Vec::new();
+        for lp in loops {
+            let child_pl = Placement {
+                rot: Placement::IDENTITY.rot,
+                xyz: lp.child_point,
+            };
+            let (pa, rp) = self.frame_pose(lp.parent, &lp.parent_placement);
+            let (pb, rc) = self.frame_pose(lp.child, &child_pl);
+            // Point Jacobians `[v; ω]` per coordinate and `J̇ θ̇` of both joint points.
+            let ja = self.frame_jacobian(lp.parent, &lp.parent_placement);
+            let jb = self.frame_jacobian(lp.child, &child_pl);
+            let ba = self.frame_bias(lp.parent, &lp.parent_placement, &mo);
+            let bb = self.frame_bias(lp.child, &child_pl, &mo);
+            for (r, axis) in ["x", "y", "z"].iter().enumerate() {
+                let row = self.g.sub(pa[r], pb[r]);
+                let jac = (0..n).map(|k| self.g.sub(ja[k][r], jb[k][r])).collect();
+                let bias = self.g.sub(ba[r], bb[r]);
+                rows.push((format!("{}: {axis} gap", lp.name), row, jac, bias));
+            }
+            if lp.kind == super::model::LoopKind::Revolute {
+                // `rp` is the joint frame's world rotation; `e_k` are perpendicular to the axis
+                // in it. With `ė = ω_P × e`, `u̇ = ω_C × u`:
+                //   d/dt (e·u) = (u × e)·(ω_C − ω_P)
+                //   (d/dt Φ_θ) θ̇ = ((ω_C × u) × e + u × (ω_P × e))·(ω_C − ω_P) + (u × e)·(ω̇_C − ω̇_P)|θ̈=0
+                let per = perpendiculars(lp.axis);
+                let uc_local = self.const_vec(&lp.child_axis);
+                let uc = self.mat_vec(&rc, &uc_local);
+                let (w_p, wd_p) = lp
+                    .parent
+                    .map_or(([zero; 3], [zero; 3]), |p| (mo.omega[p], mo.omega_dot[p]));
+                let (w_c, wd_c) = lp
+                    .child
+                    .map_or(([zero; 3], [zero; 3]), |c| (mo.omega[c], mo.omega_dot[c]));
+                let dw = self.vsub(&w_c, &w_p);
+                let dwd = self.vsub(&wd_c, &wd_p);
+                let wu = self.cross(&w_c, &uc);
+                for (k, e) in per.iter().enumerate() {
+                    let e_local = self.const_vec(e);
+                    let ew = self.mat_vec(&rp, &e_local);
+                    let row = self.dot(&ew, &uc);
+                    let ue = self.cross(&uc, &ew);
+                    let jac = (0..n)
+                        .map(|c| {
+                            let wa = [ja[c][3], ja[c][4], ja[c][5]];
+                            let wb = [jb[c][3], jb[c][4], jb[c][5]];
+                            let d = self.vsub(&wb, &wa);
+                            self.dot(&ue, &d)
+                        })
+                        .collect();
+                    let wue = self.cross(&wu, &ew);
+                    let we = self.cross(&w_p, &ew);
+                    let uwe = self.cross(&uc, &we);
+                    let rate = self.vadd(&wue, &uwe);
+                    let b1 = self.dot(&rate, &dw);
+                    let b2 = self.dot(&ue, &dwd);
+                    let bias = self.g.add(b1, b2);
+                    rows.push((format!("{}: axis tilt {}", lp.name, k + 1), row, jac, bias));
+                }
+            }
+        }
+        // Drop identically vanishing rows.
+        let mut samples: Vec<Vec<(NodeId, f64)>> = Vec::new();
+        let mut seed: u64 = 0x9E37_79B9_7F4A_7C15;
+        for _ in 0..3 {
+            let mut v = Vec::new();
+            for c in &self.coords {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let x = ((seed >> 11) as f64 / (1u64 << 53) as f64) * 4.0 - 2.0;
+                v.push((c.q, x));
+            }
+            v.extend(
+                self.params
+                    .iter()
+                    .copied()
+                    .zip(param_defaults.iter().copied()),
+            );
+            samples.push(v);
+        }
+        let mut out = LoopSym {
+            rows: Vec::new(),
+            jac: Vec::new(),
+            bias: Vec::new(),
+        };
+        for (label, r, jac, bias) in rows {
+            let vanishes = self.g.is_zero(r)
+                || samples.iter().all(|v| {
+                    std::iter::once(r)
+                        .chain(jac.iter().copied())
+                        .all(|e| self.g.eval(e, v).abs() < 1e-12)
+                });
+            if vanishes {
+                continue;
+            }
+            out.rows.push((label, r));
+            out.jac.push(jac);
+            out.bias.push(bias);
+        }
+        out
+    }
+}
+
 pub fn transpose(a: &M3) -> M3 {
     [0, 1, 2].map(|i| [0, 1, 2].map(|j| a[j][i]))
 }

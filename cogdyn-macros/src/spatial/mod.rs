@@ -17,14 +17,52 @@
 //! joint NAME: revolute | prismatic | fixed {
 //!     parent: LINK | ground, child: LINK, xyz: [..], rpy: [..], axis: [..] }
 //! frame NAME { link: LINK, xyz: [..], rpy: [..] }
+//! loop NAME: revolute | spherical {      a loop-closing joint between two links of the tree
+//!     parent: LINK | ground, child: LINK, xyz: [..], rpy: [..], child_xyz: [..],
+//!     axis: [..], child_axis: [..] }     (axes: revolute only)
+//! joint NAME: revolute { …, active }     a flag: an actuator (meaningful with loops only)
 //!
 //! urdf: "models/robot.urdf";            relative to the calling crate's CARGO_MANIFEST_DIR
 //! root: "base_link";                    default: the file's one root link
 //! tip: "tool0";  tips: [a, b];          keep only the paths root → tips (default: everything)
-//! actuated: [j1, j2, …];                the coordinates (default: every movable, non-mimic joint)
+//! actuated: [j1, j2, …];                the coordinates (default: every movable, non-mimic joint);
+//!                                       with `loop` items: the actuators (the rest stay passive)
 //! lock: { j: 0.0, "j-7": 0.02 };        locked joints and their values (others at 0)
 //! frames: [tool0, …];                   named frames = URDF link frames (default: tips, or leaves)
 //! ```
+//!
+//! # Closed loops
+//!
+//! `loop` items close loops in the tree (in the DSL, or next to `urdf:`, naming the file's
+//! links), as the planar language's implicit closure does: the tree's kernels become the cut
+//! tree's (`tree_mass_matrix`, `tree_inverse_dynamics`, …, every coordinate of the tree) and the
+//! closed mechanism's API is the planar one (`assemble`, `solve`, `velocity_map`,
+//! `joint_motion`, `mass_matrix_at`, `bias_at`, `generalized_forces_at`, `actuator_map`,
+//! `inverse_dynamics_at` with weighted minimum-norm torques, `null_space_at`,
+//! `forward_dynamics_at`, `constraint_forces_at`, `kinetic_energy_at`, `impl LoopKernels` and
+//! `impl Mechanism` in the independent coordinates), on `cogdyn::closed`.
+//!
+//! - The joint frame on the parent is `T(xyz)·R(rpy)` in the parent link frame; the joint point
+//!   on the child is `child_xyz` in the child link frame. A revolute loop's axis is `axis` in
+//!   the joint frame on the parent, and `child_axis` in the child link frame (default: the
+//!   joint axis's components in the parent link frame, `R(rpy)·axis`, i.e. the child frame
+//!   parallel to the parent's at assembly).
+//! - Residual rows, parent minus child: `p_a − p_b` (world, 3 rows: the points coincide) and,
+//!   revolute, `(R_P e_k)·(R_C u_c)` for two unit vectors `e_1`, `e_2` perpendicular to the
+//!   axis in the joint frame (2 rows: the child's axis has no component across the parent's).
+//!   `Φ_θ` and `(d/dt Φ_θ) θ̇` follow by the tree's structured rules (the points' geometric
+//!   Jacobians and `J̇ θ̇`; `d/dt (e·u) = (u × e)·(ω_C − ω_P)` for the axis rows), checked
+//!   against scalar differentiation of the rows in the unit tests. Rows that vanish
+//!   identically (value and gradient zero at three pseudo-random configurations) are dropped:
+//!   with all axes parallel, the out-of-plane rows of a revolute loop constrain nothing, and
+//!   the mechanism is the planar one. `LOOP_ROWS` names the kept rows (the entries of
+//!   `constraint_forces_at`).
+//! - Degrees of freedom = tree coordinates − kept rows (no further redundancy is assumed); the
+//!   independent coordinates `θa` are the first `DOF` joints marked `active` (coordinate
+//!   order), and the actuators are every `active` joint. Fewer actuators than `DOF`, or
+//!   `DOF ≤ 0`, is a compile error on the last loop.
+//! - Next to a URDF, `actuated: [..]` names the actuators and, unlike a tree import, does not
+//!   lock the other joints: they stay passive coordinates of the cut tree (`lock` still locks).
 //!
 //! URDF `<mimic>` joints follow their master, `θ = multiplier·θ_master + offset`, without a
 //! coordinate of their own (unless locked with `lock`); their columns are added to the master's
@@ -88,8 +126,8 @@ pub fn expand(input: TokenStream) -> TokenStream {
         Ok(p) => p,
         Err(e) => return e.into_compile_error(),
     };
-    match build::build(&parsed) {
-        Ok(m) => codegen::generate(&m),
+    match build::build(&parsed).and_then(|m| codegen::generate(&m)) {
+        Ok(out) => out,
         Err(e) => {
             let (vis, name) = (&parsed.vis, &parsed.name);
             let mut out = e.into_compile_error();

@@ -262,10 +262,92 @@ pub struct Mechanism {
     pub source_file: Option<String>,
     /// Lines describing where the model came from (doc comment).
     pub provenance: Vec<String>,
+    /// Loop-closing joints (empty: a tree).
+    pub loops: Vec<Loop>,
+    /// Per coordinate: whether it is actuated (used with loops only).
+    pub active: Vec<bool>,
 }
 
 /// Bodies, joints (one per body), named frames, parent-first, and the coordinate names.
 pub type Resolved = (Vec<Body>, Vec<Joint>, Vec<Frame>, Vec<String>);
+
+/// Where every link ended up after merging: its body (`None`: the ground) and its placement in
+/// that body's frame; `None` for links not reachable from the ground.
+pub type LinkPlaces = Vec<Option<(Option<usize>, Placement)>>;
+
+/// What a loop-closing joint constrains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoopKind {
+    /// Coincident points (3 rows) and parallel axes (2 rows).
+    Revolute,
+    /// Coincident points (3 rows).
+    Spherical,
+}
+
+/// A loop-closing joint as written, between two links of the tree.
+#[derive(Clone, Debug)]
+pub struct RawLoop {
+    pub name: String,
+    pub kind: LoopKind,
+    /// Parent link, `None` for the ground.
+    pub parent: Option<usize>,
+    pub child: usize,
+    /// The joint frame on the parent link (`xyz`, `rpy`).
+    pub placement: Placement,
+    /// The joint point on the child link, child link frame.
+    pub child_xyz: [f64; 3],
+    /// Unit axis in the joint frame (revolute).
+    pub axis: [f64; 3],
+    /// Unit axis in the child link frame (revolute): `child_axis`, or by default the joint
+    /// axis's components in the parent link frame, `R(rpy)·axis`.
+    pub child_axis: [f64; 3],
+    pub origin: Origin,
+}
+
+/// A loop-closing joint between two bodies of the resolved tree.
+#[derive(Clone, Debug)]
+pub struct Loop {
+    pub name: String,
+    pub kind: LoopKind,
+    /// Parent body, `None` for the ground.
+    pub parent: Option<usize>,
+    /// Joint frame in the parent body frame (its origin is the parent's joint point).
+    pub parent_placement: Placement,
+    pub child: Option<usize>,
+    /// The child's joint point in the child body frame.
+    pub child_point: [f64; 3],
+    /// Unit axis in the joint frame.
+    pub axis: [f64; 3],
+    /// Unit axis in the child body frame.
+    pub child_axis: [f64; 3],
+    pub span: Span,
+}
+
+impl Loop {
+    /// Resolves a loop written on links to the bodies they were merged into.
+    pub fn resolve(raw: &RawLoop, at: &LinkPlaces) -> Option<Loop> {
+        let (parent, pplace) = match raw.parent {
+            None => (None, Placement::IDENTITY),
+            Some(l) => at[l]?,
+        };
+        let (child, cplace) = at[raw.child]?;
+        let child_point = {
+            let p = matvec(&cplace.rot, &raw.child_xyz);
+            [0, 1, 2].map(|i| cplace.xyz[i] + p[i])
+        };
+        Some(Loop {
+            name: raw.name.clone(),
+            kind: raw.kind,
+            parent,
+            parent_placement: pplace.then(&raw.placement),
+            child,
+            child_point,
+            axis: raw.axis,
+            child_axis: matvec(&cplace.rot, &raw.child_axis),
+            span: raw.origin.span,
+        })
+    }
+}
 
 /// How each movable joint of the tree is treated.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -291,7 +373,16 @@ pub struct ResolveError {
 ///
 /// `uses[j]` says how movable joint `j` is treated (ignored for fixed joints). Links not
 /// reachable from the ground are dropped (the caller decides what the ground is).
+#[cfg(test)]
 pub fn resolve(tree: &Tree, uses: &[Use]) -> Result<Resolved, ResolveError> {
+    resolve_with_links(tree, uses).map(|(r, _)| r)
+}
+
+/// [`resolve`], and where every link ended up (for loop-closing joints).
+pub fn resolve_with_links(
+    tree: &Tree,
+    uses: &[Use],
+) -> Result<(Resolved, LinkPlaces), ResolveError> {
     let mut bodies: Vec<Body> = Vec::new();
     let mut joints: Vec<Joint> = Vec::new();
     // For every link: (body, placement in the body frame), once reached.
@@ -399,5 +490,5 @@ pub fn resolve(tree: &Tree, uses: &[Use]) -> Result<Resolved, ResolveError> {
             })
         })
         .collect();
-    Ok((bodies, joints, frames, coordinates))
+    Ok(((bodies, joints, frames, coordinates), at))
 }

@@ -8,8 +8,9 @@
 //!                     | `lock` `:` `{` (Name `:` Expr),* `}` `;`
 //!                     | `link` Ident `{` Entries `}`
 //!                     | `joint` Ident `:` Ident `{` Entries `}`
-//!                     | `frame` Ident `{` Entries `}` )
-//! Entries    := (Ident `:` Expr),* `,`?
+//!                     | `frame` Ident `{` Entries `}`
+//!                     | `loop` Ident `:` Ident `{` Entries `}` )
+//! Entries    := (Ident `:` Expr | Ident),* `,`?      a bare `Ident` is a flag (`active`)
 //! Name       := Ident | "string"
 //! ```
 
@@ -63,6 +64,11 @@ pub enum Item {
         name: Ident,
         body: Vec<Entry>,
     },
+    Loop {
+        name: Ident,
+        kind: Ident,
+        body: Vec<Entry>,
+    },
 }
 
 impl Parse for Name {
@@ -89,8 +95,16 @@ fn entries(input: ParseStream) -> syn::Result<Vec<Entry>> {
     let mut out = Vec::new();
     while !content.is_empty() {
         let key: Ident = content.parse()?;
-        content.parse::<Token![:]>()?;
-        let value: Expr = content.parse()?;
+        let value: Expr = if content.is_empty() || content.peek(Token![,]) {
+            // A flag: `active` reads as `active: true`.
+            Expr::Lit(syn::ExprLit {
+                attrs: Vec::new(),
+                lit: syn::Lit::Bool(syn::LitBool::new(true, key.span())),
+            })
+        } else {
+            content.parse::<Token![:]>()?;
+            content.parse()?
+        };
         out.push(Entry { key, value });
         if content.is_empty() {
             break;
@@ -145,6 +159,16 @@ impl Parse for Input {
                         body: entries(input)?,
                     }
                 }
+                "loop" => {
+                    let name: Ident = input.call(syn::ext::IdentExt::parse_any)?;
+                    input.parse::<Token![:]>()?;
+                    let kind: Ident = input.parse()?;
+                    Item::Loop {
+                        name,
+                        kind,
+                        body: entries(input)?,
+                    }
+                }
                 "lock" => {
                     input.parse::<Token![:]>()?;
                     let content;
@@ -173,7 +197,7 @@ impl Parse for Input {
                     return Err(syn::Error::new(
                         key.span(),
                         format!(
-                            "unknown item `{other}` in a spatial mechanism (expected `spatial`, `param`, `gravity`, `link`, `joint`, `frame`, `urdf`, `root`, `tip`, `tips`, `actuated`, `lock` or `frames`)"
+                            "unknown item `{other}` in a spatial mechanism (expected `spatial`, `param`, `gravity`, `link`, `joint`, `frame`, `loop`, `urdf`, `root`, `tip`, `tips`, `actuated`, `lock` or `frames`)"
                         ),
                     ));
                 }

@@ -148,6 +148,8 @@ fn mass_matrix_forms_agree() {
         coordinates,
         source_file: None,
         provenance: Vec::new(),
+        loops: Vec::new(),
+        active: Vec::new(),
     };
     let mut s = super::kin::Symbolic::build(&m);
     let a = s.mass_matrix_upper();
@@ -167,5 +169,116 @@ fn mass_matrix_forms_agree() {
             (x - y).abs() < 1e-12 * y.abs().max(1.0),
             "H{ka}{la}: {x} vs {y}"
         );
+    }
+}
+
+#[test]
+fn loop_axis_perpendiculars_are_orthonormal() {
+    for a in [
+        [0.0, 0.0, 1.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.6, 0.8],
+        [0.48, -0.6, 0.64],
+    ] {
+        let [e1, e2] = super::kin::perpendiculars(a);
+        let dot = |u: [f64; 3], v: [f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+        for (u, v, want) in [
+            (e1, e1, 1.0),
+            (e2, e2, 1.0),
+            (e1, e2, 0.0),
+            (e1, a, 0.0),
+            (e2, a, 0.0),
+        ] {
+            assert!((dot(u, v) - want).abs() < 1e-15, "{a:?}");
+        }
+    }
+    // Coordinate axes give exact coordinate axes (short generated code).
+    let [e1, e2] = super::kin::perpendiculars([0.0, 0.0, 1.0]);
+    assert!(e1.iter().chain(&e2).all(|x| [0.0, 1.0, -1.0].contains(x)));
+}
+
+/// A parallel-axis loop keeps only the in-plane point rows; a skew one keeps all five.
+#[test]
+fn identically_vanishing_loop_rows_are_dropped() {
+    let def = |axis_b: f64| {
+        let ax = [0.0, axis_b, 1.0];
+        let out = super::expand(quote! {
+            pub struct L;
+            spatial;
+            link a { mass: 1.0, inertia: [0.01, 0.01, 0.01], cog: [0.1, 0.0, 0.0] }
+            link b { mass: 1.0, inertia: [0.01, 0.01, 0.01], cog: [0.1, 0.0, 0.0] }
+            link c { mass: 1.0, inertia: [0.01, 0.01, 0.01], cog: [0.1, 0.0, 0.0] }
+            joint ja: revolute { parent: ground, child: a, axis: [0.0, 0.0, 1.0], active }
+            joint jb: revolute { parent: a, child: b, xyz: [0.2, 0.0, 0.0], axis: [#(#ax),*] }
+            joint jc: revolute { parent: ground, child: c, xyz: [0.2, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+            loop close: revolute { parent: b, child: c, xyz: [0.2, 0.0, 0.0], child_xyz: [0.2, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+        });
+        out.to_string()
+    };
+    let planar = def(0.0);
+    assert!(!planar.contains("compile_error"));
+    assert!(
+        planar.contains(
+            "LOOP_ROWS : [& 'static str ; 2usize] = [\"close: x gap\" , \"close: y gap\"]"
+        )
+    );
+    let skew = def(0.5);
+    assert!(skew.contains("compile_error"));
+    assert!(skew.contains("3 tree coordinates − 5 loop constraint rows"));
+}
+
+/// The structured `Φ_θ` and `(d/dt Φ_θ) θ̇` of the loop rows equal scalar differentiation of
+/// the rows, for a revolute and a spherical closure of a skew spatial loop.
+#[test]
+fn loop_derivatives_match_scalar_differentiation() {
+    for kind in ["revolute", "spherical"] {
+        let kind: proc_macro2::TokenStream = kind.parse().unwrap();
+        let axis = if kind.to_string() == "revolute" {
+            quote!(rpy: [0.3, -0.2, 0.5], axis: [0.0, 0.6, 0.8], child_axis: [0.48, 0.6, 0.64])
+        } else {
+            quote!(rpy: [0.3, -0.2, 0.5])
+        };
+        let input = quote! {
+            pub struct L;
+            spatial;
+            link crank { mass: 0.8, inertia: [0.001, 0.002, 0.0025], cog: [0.075, 0.0, 0.0] }
+            link bx { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
+            link coupler { mass: 1.1, inertia: [0.0005, 0.008, 0.0082], cog: [0.15, 0.0, 0.0] }
+            link rocker { mass: 0.6, inertia: [0.002, 0.0021, 0.0003], cog: [0.0, 0.0, 0.05] }
+            link fork { mass: 0.3, inertia: [0.0009, 0.001, 0.0001], cog: [0.0, 0.0, 0.15] }
+            joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0], active }
+            joint Bx: revolute { parent: crank, child: bx, xyz: [0.15, 0.0, 0.0], rpy: [0.1, 0.2, 0.3], axis: [1.0, 0.0, 0.0], active }
+            joint By: prismatic { parent: bx, child: coupler, axis: [0.0, 1.0, 0.2], active }
+            joint D: revolute { parent: ground, child: rocker, xyz: [0.45, 0.0, -0.2], axis: [0.0, 1.0, 0.3], active }
+            joint E: revolute { parent: rocker, child: fork, axis: [0.0, 0.0, 1.0], active }
+            loop C: #kind { parent: coupler, child: fork, xyz: [0.3, 0.0, 0.0], child_xyz: [0.0, 0.1, 0.2], #axis }
+        };
+        let parsed: super::parse::Input = syn::parse2(input).unwrap();
+        let m = super::build::build(&parsed).unwrap_or_else(|e| panic!("{e}"));
+        let mut s = super::kin::Symbolic::build(&m);
+        let ls = s.loops(&m.loops, &[]);
+        assert_eq!(
+            ls.rows.len(),
+            if kind.to_string() == "revolute" { 5 } else { 3 }
+        );
+        let chain: Vec<_> = s.coords.iter().map(|c| (c.q, c.qd)).collect();
+        let mut values = Vec::new();
+        for (k, c) in s.coords.iter().enumerate() {
+            values.push((c.q, 0.3 + 0.41 * k as f64));
+            values.push((c.qd, -0.7 + 0.53 * k as f64));
+        }
+        for (r, (label, row)) in ls.rows.iter().enumerate() {
+            let mut terms = Vec::new();
+            for (k, c) in s.coords.clone().iter().enumerate() {
+                let d = s.g.diff(*row, c.q);
+                let (x, y) = (s.g.eval(d, &values), s.g.eval(ls.jac[r][k], &values));
+                assert!((x - y).abs() < 1e-12, "{label}, ∂/∂θ{}: {x} vs {y}", k + 1);
+                terms.push(s.g.mul(d, c.qd));
+            }
+            let v = s.g.sum(&terms);
+            let b = s.g.time_derivative(v, &chain);
+            let (x, y) = (s.g.eval(b, &values), s.g.eval(ls.bias[r], &values));
+            assert!((x - y).abs() < 1e-12, "{label}, bias: {x} vs {y}");
+        }
     }
 }

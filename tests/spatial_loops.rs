@@ -1,0 +1,456 @@
+//! Spatial closed loops (`loop NAME: revolute | spherical { … }` in the `spatial;` language),
+//! through the same closed-loop machinery as the planar implicit closure (`cogdyn::closed`).
+//!
+//! - A spatial four-bar whose joint axes are all parallel (z) reproduces the planar four-bar of
+//!   `examples/four_bar.rs` (defined here in the planar language): its revolute closure's
+//!   out-of-plane rows vanish identically and are dropped, leaving 2 rows and 1 DOF; actuator
+//!   torques along the example's quintic to 1e-9 (relative to the peak), `H`, `B` and energies
+//!   to 1e-10.
+//! - A genuinely spatial single loop (7 revolute axes in general position: a crank about z, a
+//!   spherical joint made of three revolute joints, a revolute closure about a skew axis, a
+//!   rocker about a tilted axis with a roll joint): loop residual after assembly ≤ 1e-12; power
+//!   balance τ·θ̇ = dE/dt along a smooth motion (4th-order central difference, h = 1e-3 s) to
+//!   1e-7 of the peak power; forward(inverse) round trip to 1e-9; the loop reactions satisfy
+//!   every row of the cut tree's equations `τ_tree = τ_applied + Φ_θᵀ λ` to 1e-9.
+//! - The planar four-bar driven at A and its spatial chain cut at the ground pivot D (a loop
+//!   with `parent: ground` and a joint frame turned by `rpy`): torques to 1e-9 of the peak.
+//! - A free 2 s swing of the spatial loop (RK4, 1 ms, through `Mechanism`): loop residual
+//!   ≤ 1e-12, energy drift ≤ 1e-8 J; the spatial four-bar in `f32` matches `f64` to 1e-4.
+//! - The four-bar's cut tree read from a URDF file with the `loop` item next to `urdf:` gives
+//!   the DSL four-bar's torques (1e-12).
+//! - A spherical closure (3 rows) of the same linkage, 3 DOF (the crank and two idle spins)
+//!   with three actuators: the same checks.
+
+use cogdyn::cog_mechanism;
+use cogdyn::nalgebra::{SVector, Vector1, Vector2, Vector3};
+
+cog_mechanism! {
+    /// Fig. 4(b), as `examples/four_bar.rs` writes it.
+    pub struct FourBar;
+    param g = 9.81;
+    gravity: [0.0, -g];
+    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
+    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
+    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], active }
+    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
+cog_mechanism! {
+    /// The same four-bar in the spatial language, every axis along z.
+    pub struct SpatialFourBar;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, -g, 0.0];
+    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0] }
+    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    joint D: revolute { parent: ground, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
+    loop C: revolute {
+        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
+        axis: [0.0, 0.0, 1.0]
+    }
+}
+
+cog_mechanism! {
+    /// The planar four-bar driven at A instead.
+    pub struct FourBarA;
+    param g = 9.81;
+    gravity: [0.0, -g];
+    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0], active }
+    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
+    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0] }
+    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
+cog_mechanism! {
+    /// The spatial four-bar as a chain A → B → C cut at the ground pivot D (a loop whose parent
+    /// is the ground), its joint frame turned by `rpy` so that the axis `x` of the joint frame is
+    /// the ground's −z.
+    pub struct SpatialFourBarCutAtD;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, -g, 0.0];
+    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0], active }
+    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    joint C: revolute { parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    loop D: revolute {
+        parent: ground, child: rocker, xyz: [0.20, 0.0, 0.0], rpy: [0.0, PI / 2.0, 0.0],
+        child_xyz: [0.20, 0.0, 0.0], axis: [1.0, 0.0, 0.0]
+    }
+}
+
+cog_mechanism! {
+    /// The four-bar's cut tree read from a URDF file, closed by a `loop` item next to it.
+    pub struct UrdfFourBar;
+    urdf: "tests/fixtures/urdf/four_bar_tree.urdf";
+    param g = 9.81;
+    gravity: [0.0, -g, 0.0];
+    // With loops, `actuated` names the actuators; the other joints stay passive coordinates.
+    actuated: [D];
+    loop C: revolute {
+        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
+        axis: [0.0, 0.0, 1.0]
+    }
+}
+
+cog_mechanism! {
+    /// A single spatial loop of seven revolute axes in general position, closed at `q = 0`:
+    /// crank A (z) → spherical B (x, y, z) → coupler, rocker D (tilted axis) → roll E (along
+    /// the rocker), closed by a revolute C between coupler and fork about a skew axis.
+    pub struct SpatialLoop;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, 0.0, -g];
+    link crank   { mass: 0.8, inertia: [0.001, 0.0001, 0.0, 0.002, 0.0, 0.0025], cog: [0.075, 0.01, 0.0] }
+    link bx      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
+    link by      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
+    link coupler { mass: 1.1, inertia: [0.0005, 0.0, 0.0001, 0.008, 0.0, 0.0082], cog: [0.15, 0.0, 0.01] }
+    link rocker  { mass: 0.6, inertia: [0.002, 0.0021, 0.0003], cog: [0.0, 0.0, 0.05] }
+    link fork    { mass: 0.3, inertia: [0.0009, 0.0002, 0.0, 0.001, 0.0, 0.0001], cog: [0.01, 0.0, 0.15] }
+    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0], active }
+    joint Bx: revolute { parent: crank, child: bx, xyz: [0.15, 0.0, 0.0], axis: [1.0, 0.0, 0.0] }
+    joint By: revolute { parent: bx, child: by, axis: [0.0, 1.0, 0.0] }
+    joint Bz: revolute { parent: by, child: coupler, axis: [0.0, 0.0, 1.0] }
+    joint D: revolute { parent: ground, child: rocker, xyz: [0.45, 0.0, -0.2], axis: [0.0, 1.0, 0.3] }
+    joint E: revolute { parent: rocker, child: fork, axis: [0.0, 0.0, 1.0] }
+    loop C: revolute {
+        parent: coupler, child: fork, xyz: [0.3, 0.0, 0.0], child_xyz: [0.0, 0.0, 0.2],
+        axis: [0.0, 0.6, 0.8]
+    }
+}
+
+cog_mechanism! {
+    /// The same linkage closed by a spherical joint at C (3 rows): 3 degrees of freedom, the
+    /// crank, the coupler's spin about BC and the fork's roll (both idle motions) actuated.
+    pub struct SpatialLoopSpherical;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, 0.0, -g];
+    link crank   { mass: 0.8, inertia: [0.001, 0.0001, 0.0, 0.002, 0.0, 0.0025], cog: [0.075, 0.01, 0.0] }
+    link bx      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
+    link by      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
+    link coupler { mass: 1.1, inertia: [0.0005, 0.0, 0.0001, 0.008, 0.0, 0.0082], cog: [0.15, 0.0, 0.01] }
+    link rocker  { mass: 0.6, inertia: [0.002, 0.0021, 0.0003], cog: [0.0, 0.0, 0.05] }
+    link fork    { mass: 0.3, inertia: [0.0009, 0.0002, 0.0, 0.001, 0.0, 0.0001], cog: [0.01, 0.0, 0.15] }
+    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0], active }
+    joint Bx: revolute { parent: crank, child: bx, xyz: [0.15, 0.0, 0.0], axis: [1.0, 0.0, 0.0], active }
+    joint By: revolute { parent: bx, child: by, axis: [0.0, 1.0, 0.0] }
+    joint Bz: revolute { parent: by, child: coupler, axis: [0.0, 0.0, 1.0] }
+    joint D: revolute { parent: ground, child: rocker, xyz: [0.45, 0.0, -0.2], axis: [0.0, 1.0, 0.3] }
+    joint E: revolute { parent: rocker, child: fork, axis: [0.0, 0.0, 1.0], active }
+    loop C: spherical { parent: coupler, child: fork, xyz: [0.3, 0.0, 0.0], child_xyz: [0.0, 0.0, 0.2] }
+}
+
+/// Quintic rest-to-rest `a → b` in `T`: position, rate, acceleration at `t`.
+fn quintic(a: f64, b: f64, t_end: f64, t: f64) -> (f64, f64, f64) {
+    let s = t / t_end;
+    let d = b - a;
+    (
+        a + d * (10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5)),
+        d * (30.0 * s.powi(2) - 60.0 * s.powi(3) + 30.0 * s.powi(4)) / t_end,
+        d * (60.0 * s - 180.0 * s.powi(2) + 120.0 * s.powi(3)) / (t_end * t_end),
+    )
+}
+
+#[test]
+fn parallel_axes_reproduce_the_planar_four_bar() {
+    assert_eq!(SpatialFourBar::<f64>::DOF, 1);
+    assert_eq!(SpatialFourBar::<f64>::NUM_JOINTS, 3);
+    // The z gap and both axis tilts vanish identically for parallel axes.
+    assert_eq!(SpatialFourBar::<f64>::LOOP_ROWS, ["C: x gap", "C: y gap"]);
+    assert_eq!(SpatialFourBar::<f64>::COORDINATE_NAMES, ["D"]);
+    let planar = FourBar::new();
+    let spatial = SpatialFourBar::new();
+    let (start, end) = (60f64.to_radians(), 120f64.to_radians());
+    planar.set_configuration(Vector3::new(start, -start, start));
+    spatial.set_configuration(Vector3::new(start, -start, start));
+    let mut rows = Vec::new();
+    for i in 0..=100 {
+        let t = i as f64 * 0.01;
+        let (th, dth, ddth) = quintic(start, end, 1.0, t);
+        let (qa, qda, qdda) = (Vector1::new(th), Vector1::new(dth), Vector1::new(ddth));
+        let qp = planar.solve(&qa).unwrap().q;
+        let asm = spatial.solve(&qa).unwrap();
+        assert!(asm.residual <= 1e-13, "residual {}", asm.residual);
+        assert!((asm.q - qp).amax() < 1e-11, "t = {t}: {} vs {}", asm.q, qp);
+        let tp = planar.inverse_dynamics_at(&qp, &qda, &qdda).unwrap()[0];
+        let ts = spatial.inverse_dynamics_at(&asm.q, &qda, &qdda).unwrap()[0];
+        rows.push((t, tp, ts));
+        let (hp, hs) = (
+            planar.mass_matrix_at(&qp).unwrap()[0],
+            spatial.mass_matrix_at(&asm.q).unwrap()[0],
+        );
+        assert!((hp - hs).abs() <= 1e-10 * hp.abs(), "H: {hp} vs {hs}");
+        let (bp, bs) = (
+            planar.bias_at(&qp, &qda).unwrap()[0],
+            spatial.bias_at(&asm.q, &qda).unwrap()[0],
+        );
+        assert!(
+            (bp - bs).abs() <= 1e-10 * (1.0 + bp.abs()),
+            "B: {bp} vs {bs}"
+        );
+        let (ep, es) = (
+            planar.kinetic_energy_at(&qp, &qda).unwrap() + planar.tree_potential_energy(&qp),
+            spatial.kinetic_energy_at(&asm.q, &qda).unwrap()
+                + spatial.tree_potential_energy(&asm.q),
+        );
+        assert!(
+            (ep - es).abs() <= 1e-12 * (1.0 + ep.abs()),
+            "E: {ep} vs {es}"
+        );
+        // The loop reactions are the planar ones (x, y), the z-row dropped.
+        let tau = Vector1::new(ts);
+        let lp = planar
+            .constraint_forces_at(&qp, &qda, &qdda, &Vector1::new(tp))
+            .unwrap();
+        let ls = spatial
+            .constraint_forces_at(&asm.q, &qda, &qdda, &tau)
+            .unwrap();
+        assert!(
+            (lp - ls).amax() <= 1e-9 * (1.0 + lp.amax()),
+            "λ: {lp} vs {ls}"
+        );
+    }
+    let peak = rows.iter().map(|r| r.1.abs()).fold(0.0, f64::max);
+    let worst = rows.iter().map(|r| (r.1 - r.2).abs()).fold(0.0, f64::max);
+    eprintln!("four-bar: peak |τ_D| = {peak:.6} N m, max |τ_planar − τ_spatial| = {worst:.3e}");
+    assert!(worst <= 1e-9 * peak, "{worst} > 1e-9 · {peak}");
+}
+
+/// The checks of a spatial closed mechanism along `θa(t) = qa0 + amp · sin(ω t)`:
+/// residual after assembly, power balance, forward(inverse), loop reactions in the tree's
+/// equations. `$n`, `$d`, `$a`: tree coordinates, DOF, actuators (= DOF here).
+macro_rules! closed_checks {
+    ($mech:ident, $n:literal, $d:literal, $amp:expr, $omega:expr) => {{
+        let m = $mech::new();
+        let amp: SVector<f64, $d> = $amp;
+        let omega: SVector<f64, $d> = $omega;
+        let motion = |t: f64| {
+            let qa = SVector::<f64, $d>::from_fn(|k, _| amp[k] * (omega[k] * t).sin());
+            let qda = SVector::<f64, $d>::from_fn(|k, _| amp[k] * omega[k] * (omega[k] * t).cos());
+            let qdda = SVector::<f64, $d>::from_fn(|k, _| {
+                -amp[k] * omega[k] * omega[k] * (omega[k] * t).sin()
+            });
+            (qa, qda, qdda)
+        };
+        m.set_configuration(SVector::<f64, $n>::zeros());
+        let energy = |t: f64| {
+            let (qa, qda, _) = motion(t);
+            let q = m.solve(&qa).unwrap().q;
+            m.kinetic_energy_at(&q, &qda).unwrap() + m.tree_potential_energy(&q)
+        };
+        let h = 1e-3;
+        let (mut peak_power, mut worst_power) = (0.0f64, 0.0f64);
+        let (mut worst_residual, mut worst_round_trip, mut worst_reaction) = (0.0f64, 0.0f64, 0.0f64);
+        let mut iterations = 0;
+        let samples = 60;
+        for i in 0..=samples {
+            let t = 0.05 + i as f64 * 1.5 / samples as f64;
+            let (qa, qda, qdda) = motion(t);
+            let asm = m.solve(&qa).unwrap();
+            iterations += asm.iterations;
+            let q = asm.q;
+            let residual = m.loop_residual(&q).amax();
+            worst_residual = worst_residual.max(residual);
+            let tau = m.inverse_dynamics_at(&q, &qda, &qdda).unwrap();
+            // Power balance: actuator power = dE/dt.
+            let power = (m.actuator_map(&q).unwrap().transpose() * tau).dot(&qda);
+            let de = (-energy(t + 2.0 * h) + 8.0 * energy(t + h) - 8.0 * energy(t - h)
+                + energy(t - 2.0 * h))
+                / (12.0 * h);
+            m.solve(&qa).unwrap();
+            peak_power = peak_power.max(power.abs());
+            worst_power = worst_power.max((power - de).abs());
+            // Forward(inverse).
+            let back = m.forward_dynamics_at(&q, &qda, &tau).unwrap();
+            worst_round_trip = worst_round_trip.max((back - qdda).amax() / (1.0 + qdda.amax()));
+            // The reactions close the tree's equations in every row.
+            let lambda = m.constraint_forces_at(&q, &qda, &qdda, &tau).unwrap();
+            let (qd, qdd) = m.joint_motion(&q, &qda, &qdda).unwrap();
+            let mut applied = SVector::<f64, $n>::zeros();
+            for (k, &j) in $mech::<f64>::ACTUATED.iter().enumerate() {
+                applied[j] = tau[k];
+            }
+            let tree = m.tree_inverse_dynamics(&q, &qd, &qdd);
+            let rhs = applied + m.loop_jacobian(&q).transpose() * lambda;
+            worst_reaction = worst_reaction.max((tree - rhs).amax() / (1.0 + tree.amax()));
+        }
+        eprintln!(
+            "{}: residual ≤ {worst_residual:.2e}, power {worst_power:.2e} of peak {peak_power:.4}, round trip {worst_round_trip:.2e}, reactions {worst_reaction:.2e}, {:.2} Newton iterations per call",
+            stringify!($mech),
+            iterations as f64 / (samples + 1) as f64
+        );
+        assert!(worst_residual <= 1e-12, "residual {worst_residual}");
+        assert!(worst_power <= 1e-7 * peak_power, "power {worst_power} vs {peak_power}");
+        assert!(worst_round_trip <= 1e-9, "round trip {worst_round_trip}");
+        assert!(worst_reaction <= 1e-9, "reactions {worst_reaction}");
+    }};
+}
+
+#[test]
+fn a_loop_on_the_ground_with_a_turned_joint_frame() {
+    assert_eq!(
+        SpatialFourBarCutAtD::<f64>::LOOP_ROWS,
+        ["D: x gap", "D: y gap"]
+    );
+    let planar = FourBarA::new();
+    let spatial = SpatialFourBarCutAtD::new();
+    let (start, end) = (60f64.to_radians(), 120f64.to_radians());
+    planar.set_configuration(Vector3::new(start, -start, start));
+    // Crank at φ, coupler level, rocker pointing from C down to D.
+    spatial.set_configuration(Vector3::new(start, -start, start + std::f64::consts::PI));
+    let mut worst = 0.0f64;
+    let mut peak = 0.0f64;
+    for i in 0..=100 {
+        let (th, dth, ddth) = quintic(start, end, 1.0, i as f64 * 0.01);
+        let (qa, qda, qdda) = (Vector1::new(th), Vector1::new(dth), Vector1::new(ddth));
+        let a = planar.inverse_dynamics(&qa, &qda, &qdda).unwrap()[0];
+        let b = spatial.inverse_dynamics(&qa, &qda, &qdda).unwrap()[0];
+        peak = peak.max(a.abs());
+        worst = worst.max((a - b).abs());
+        let q = spatial.configuration();
+        // Still the parallelogram: the coupler stays level.
+        assert!((q[0] + q[1]).abs() < 1e-11, "{q}");
+    }
+    eprintln!("four-bar driven at A, cut at D: peak |τ_A| = {peak:.6}, max diff {worst:.3e}");
+    assert!(worst <= 1e-9 * peak, "{worst} vs {peak}");
+}
+
+#[test]
+fn loop_next_to_a_urdf() {
+    assert_eq!(UrdfFourBar::<f64>::JOINT_NAMES, ["A", "B", "D"]);
+    assert_eq!(UrdfFourBar::<f64>::COORDINATE_NAMES, ["D"]);
+    assert_eq!(UrdfFourBar::<f64>::LOOP_ROWS.len(), 2);
+    let urdf = UrdfFourBar::new();
+    let dsl = SpatialFourBar::new();
+    let start = 60f64.to_radians();
+    urdf.set_configuration(Vector3::new(start, -start, start));
+    dsl.set_configuration(Vector3::new(start, -start, start));
+    for i in 0..=20 {
+        let (th, dth, ddth) = quintic(start, 120f64.to_radians(), 1.0, i as f64 * 0.05);
+        let (qa, qda, qdda) = (Vector1::new(th), Vector1::new(dth), Vector1::new(ddth));
+        let a = urdf.inverse_dynamics(&qa, &qda, &qdda).unwrap()[0];
+        let b = dsl.inverse_dynamics(&qa, &qda, &qdda).unwrap()[0];
+        assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "{a} vs {b}");
+    }
+}
+
+#[test]
+fn spatial_revolute_closure() {
+    assert_eq!(SpatialLoop::<f64>::DOF, 1);
+    assert_eq!(SpatialLoop::<f64>::NUM_JOINTS, 6);
+    assert_eq!(SpatialLoop::<f64>::LOOP_ROWS.len(), 5);
+    assert_eq!(SpatialLoop::<f64>::COORDINATE_NAMES, ["A"]);
+    for c in SpatialLoop::<f64>::OPERATION_COUNTS
+        .iter()
+        .filter(|c| c.function.starts_with("loop_"))
+    {
+        eprintln!(
+            "SpatialLoop {}: {} add, {} mul, {} trig",
+            c.function, c.add, c.mul, c.trig
+        );
+    }
+    // Closed at q = 0 by construction.
+    let m = SpatialLoop::new();
+    assert!(m.loop_residual(&SVector::zeros()).amax() < 1e-15);
+    closed_checks!(SpatialLoop, 6, 1, Vector1::new(0.6), Vector1::new(2.0));
+}
+
+#[test]
+fn spatial_spherical_closure() {
+    assert_eq!(SpatialLoopSpherical::<f64>::DOF, 3);
+    assert_eq!(SpatialLoopSpherical::<f64>::LOOP_ROWS.len(), 3);
+    assert_eq!(
+        SpatialLoopSpherical::<f64>::COORDINATE_NAMES,
+        ["A", "Bx", "E"]
+    );
+    closed_checks!(
+        SpatialLoopSpherical,
+        6,
+        3,
+        Vector3::new(0.5, 0.3, 0.4),
+        Vector3::new(2.0, 1.3, 3.1)
+    );
+}
+
+#[test]
+fn spatial_loop_through_the_mechanism_trait() {
+    use cogdyn::Mechanism;
+    let m = SpatialLoop::new();
+    let q = Vector1::new(0.3);
+    let qd = Vector1::new(-0.7);
+    let qdd = Vector1::new(1.1);
+    let tau = m.inverse_dynamics_checked(&q, &qd, &qdd).unwrap();
+    let back = Mechanism::forward_dynamics(&m, &q, &qd, &tau).unwrap();
+    assert!((back - qdd).amax() < 1e-9);
+    // Out of reach: a typed error, not NaN.
+    let far = m.inverse_dynamics_checked(&Vector1::new(f64::NAN), &qd, &qdd);
+    assert!(far.is_err());
+    let _ = Vector2::<f64>::zeros();
+}
+
+/// A free swing of the genuinely spatial loop under gravity (RK4, 1 ms, 2 s, through the
+/// `Mechanism` impl in the independent coordinate): the loops stay closed and the energy is
+/// conserved. (The crank reaches |θ_A| ≈ 1.08 rad only; with gravity reversed the swing from
+/// 0.8 rad stays inside.)
+#[test]
+fn free_spatial_loop_conserves_energy() {
+    use cogdyn::Mechanism;
+    use cogdyn::integrate::{State, rk4};
+    let mut m = SpatialLoop::new();
+    m.g = -9.81;
+    let free = |_t: f64, _q: &Vector1<f64>, _qd: &Vector1<f64>| Vector1::new(0.0);
+    let energy = |s: &State<f64, 1>| m.kinetic_energy(&s.q, &s.qd) + m.potential_energy(&s.q);
+    let mut s = State::new(0.0, Vector1::new(0.8), Vector1::new(0.0));
+    let e0 = energy(&s);
+    let (mut drift, mut residual, mut range) = (0.0f64, 0.0f64, (f64::MAX, f64::MIN));
+    for _ in 0..20 {
+        s = rk4(&m, free, s, 1e-3, 100).expect("integration");
+        drift = drift.max((energy(&s) - e0).abs());
+        residual = residual.max(m.loop_residual(&m.configuration()).amax());
+        range = (range.0.min(s.q[0]), range.1.max(s.q[0]));
+    }
+    eprintln!(
+        "free spatial loop, 2 s: |ΔE| ≤ {drift:.2e} J (E0 = {e0:.4} J), residual ≤ {residual:.2e}, crank in [{:.3}, {:.3}] rad",
+        range.0, range.1
+    );
+    assert!(range.1 - range.0 > 0.5, "it swings");
+    assert!(residual <= 1e-12, "residual {residual}");
+    assert!(drift <= 1e-8, "energy drift {drift}");
+}
+
+/// The generated code is generic: the spatial four-bar in `f32` gives the `f64` torques to
+/// single precision.
+#[test]
+fn spatial_four_bar_in_f32() {
+    let m64 = SpatialFourBar::new();
+    let m32 = SpatialFourBar::<f32>::default();
+    let start = 60f64.to_radians();
+    m64.set_configuration(Vector3::new(start, -start, start));
+    m32.set_configuration(Vector3::new(start as f32, -start as f32, start as f32));
+    for i in 0..=10 {
+        let (th, dth, ddth) = quintic(start, 120f64.to_radians(), 1.0, i as f64 * 0.1);
+        let a = m64
+            .inverse_dynamics(&Vector1::new(th), &Vector1::new(dth), &Vector1::new(ddth))
+            .unwrap()[0];
+        let b = m32
+            .inverse_dynamics(
+                &Vector1::new(th as f32),
+                &Vector1::new(dth as f32),
+                &Vector1::new(ddth as f32),
+            )
+            .unwrap()[0];
+        assert!((a - b as f64).abs() <= 1e-4 * (1.0 + a.abs()), "{a} vs {b}");
+    }
+}
