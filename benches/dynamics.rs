@@ -1,11 +1,12 @@
 //! Criterion benchmarks of the generated dynamics: inverse dynamics, mass matrix, bias, forward
 //! dynamics and, for the closed loops, the configuration solve (warm-started and cold), over
 //! the seeded random states of `benches/common/mod.rs` (the models are defined there with
-//! `cog_mechanism!`, number for number as in the examples).
+//! `cog_mechanism!`: two_link, four_bar and five_bar number for number as in the examples, and
+//! the 7-DOF Panda from `models/panda.urdf` with its fingers locked).
 //!
 //! ```text
 //! cargo bench --bench dynamics                 # everything
-//! cargo bench --bench dynamics -- two_link/    # one model
+//! cargo bench --bench dynamics -- two_link/    # one model (two_link, panda, four_bar, five_bar)
 //! ```
 //!
 //! Each iteration is one call on the next state (cycling through all of them), so criterion's
@@ -30,17 +31,32 @@ fn cycle<S, R>(c: &mut Criterion, id: &str, states: &[S], f: impl Fn(&S) -> R) {
     });
 }
 
-fn open_chain(c: &mut Criterion) {
-    let m = common::two_link();
-    let st = common::two_link_states(&m);
-    cycle(c, "two_link/inverse_dynamics", &st, |s| {
+/// The `Mechanism` kernels of an open chain: inverse dynamics, mass matrix, bias, forward
+/// dynamics.
+fn tree<const N: usize>(
+    c: &mut Criterion,
+    name: &str,
+    m: &impl Mechanism<f64, N>,
+    st: &[common::TreeState<N>],
+) {
+    cycle(c, &format!("{name}/inverse_dynamics"), st, |s| {
         m.inverse_dynamics(&s.q, &s.qd, &s.qdd)
     });
-    cycle(c, "two_link/mass_matrix", &st, |s| m.mass_matrix(&s.q));
-    cycle(c, "two_link/bias", &st, |s| m.bias(&s.q, &s.qd));
-    cycle(c, "two_link/forward_dynamics", &st, |s| {
-        Mechanism::forward_dynamics(&m, &s.q, &s.qd, &s.tau)
+    cycle(c, &format!("{name}/mass_matrix"), st, |s| {
+        m.mass_matrix(&s.q)
     });
+    cycle(c, &format!("{name}/bias"), st, |s| m.bias(&s.q, &s.qd));
+    cycle(c, &format!("{name}/forward_dynamics"), st, |s| {
+        m.forward_dynamics(&s.q, &s.qd, &s.tau)
+    });
+}
+
+fn open_chains(c: &mut Criterion) {
+    let m = common::two_link();
+    tree(c, "two_link", &m, &common::two_link_states(&m));
+    // The 7-DOF Panda from models/panda.urdf, fingers locked.
+    let m = common::panda();
+    tree(c, "panda", &m, &common::panda_states(&m));
 }
 
 /// The closed-loop functions of one model: at a closed configuration (`*_at`), the cut tree's
@@ -99,5 +115,5 @@ fn closed_loops(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, open_chain, closed_loops);
+criterion_group!(benches, open_chains, closed_loops);
 criterion_main!(benches);

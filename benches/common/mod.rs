@@ -2,10 +2,12 @@
 //! (criterion) and `examples/bench_timing.rs` (the Rust side of
 //! `scripts/bench_vs_pinocchio.sh`, which writes the same states for the C++ side).
 //!
-//! two_link and four_bar are the examples' models, number for number; five_bar is a symmetric
-//! five-bar with two actuators at the ground. Gravity: 9.81 m/s² along −y for every model
-//! (two_link's example default is the paper's horizontal plane, `g = 0`; the bench sets
-//! `g = 9.81` at run time so that the gravity terms are exercised on both sides).
+//! two_link, four_bar and five_bar are the examples' models, number for number and with the
+//! same names; panda is the 7-DOF Franka Panda read from `models/panda.urdf` with its fingers
+//! locked at 0, as in `examples/panda_tracking.rs` and `tests/spatial_pinocchio.rs`. Gravity:
+//! 9.81 m/s², along −y for the planar models and −z for the Panda (two_link's example default
+//! is the paper's horizontal plane, `g = 0`; the bench sets `g = 9.81` at run time so that the
+//! gravity terms are exercised on both sides).
 #![allow(dead_code)]
 
 use cogdyn::cog_mechanism;
@@ -46,30 +48,72 @@ cog_mechanism! {
 }
 
 cog_mechanism! {
-    /// A five-bar: ground pivots (0, 0) and (0.10, 0), proximal links 0.15 m driven at the
-    /// ground, distal links 0.20 m meeting above the base; each link 0.2 kg, `I = mL²/12` about
-    /// the COG at its midpoint.
+    /// The five-bar of `examples/five_bar.rs`: ground pivots (0, 0) and (0.10, 0), proximal
+    /// links 0.15 m driven at the ground, distal links 0.20 m meeting above the base; each link
+    /// 0.2 kg, `I = mL²/12` about the COG at its midpoint.
     pub struct FiveBar;
 
     /// Gravity along −y in m/s².
     param g = 9.81;
     gravity: [0.0, -g];
 
-    link left_proximal  { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
-    link left_distal    { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
-    link right_proximal { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
-    link right_distal   { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
+    link lprox { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
+    link ldist { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
+    link rprox { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
+    link rdist { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
 
-    joint L1: revolute { parent: ground, child: left_proximal, at: [0.0, 0.0], active }
-    joint L2: revolute { parent: left_proximal, child: left_distal, at: [0.15, 0.0] }
-    joint R1: revolute { parent: ground, child: right_proximal, at: [0.10, 0.0], active }
-    joint R2: revolute { parent: right_proximal, child: right_distal, at: [0.15, 0.0] }
+    joint left: revolute { parent: ground, child: lprox, at: [0.0, 0.0], active }
+    joint lelbow: revolute { parent: lprox, child: ldist, at: [0.15, 0.0] }
+    joint right: revolute { parent: ground, child: rprox, at: [0.10, 0.0], active }
+    joint relbow: revolute { parent: rprox, child: rdist, at: [0.15, 0.0] }
 
-    loop P: revolute { parent: left_distal, child: right_distal, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+    loop tip: revolute { parent: ldist, child: rdist, at: [0.20, 0.0], child_at: [0.20, 0.0] }
 }
 
-/// Gravity used by every benchmark model (m/s², along −y).
+cog_mechanism! {
+    /// Franka Emika Panda (example-robot-data's `panda.urdf`, copied to `models/`), fingers
+    /// locked at 0: Pinocchio's `buildReducedModel` of the same file. Coordinates
+    /// `panda_joint1` … `panda_joint7`, Pinocchio's order.
+    pub struct Panda;
+    urdf: "models/panda.urdf";
+    root: "panda_link0";
+    lock: { panda_finger_joint1: 0.0, panda_finger_joint2: 0.0 };
+    frames: [panda_hand_tcp];
+    /// Gravity along −z in m/s².
+    param g = 9.81;
+    gravity: [0.0, 0.0, -g];
+}
+
+/// Gravity used by every benchmark model (m/s²).
 pub const GRAVITY: f64 = 9.81;
+
+/// The gravity vector of the planar models (along −y), as the C++ side sets it.
+pub const PLANAR_GRAVITY: [f64; 3] = [0.0, -GRAVITY, 0.0];
+
+/// The gravity vector of the Panda (along −z, the URDF's world frame).
+pub const SPATIAL_GRAVITY: [f64; 3] = [0.0, 0.0, -GRAVITY];
+
+/// Pinocchio's joint order for the Panda (the URDF's depth-first order after the lock).
+pub const PANDA_JOINTS: [&str; 7] = [
+    "panda_joint1",
+    "panda_joint2",
+    "panda_joint3",
+    "panda_joint4",
+    "panda_joint5",
+    "panda_joint6",
+    "panda_joint7",
+];
+
+/// The Panda's joint limits (rad) from the URDF, `panda_joint1` … `panda_joint7`.
+pub const PANDA_LIMITS: [(f64, f64); 7] = [
+    (-2.8973, 2.8973),
+    (-1.7628, 1.7628),
+    (-2.8973, 2.8973),
+    (-3.0718, -0.0698),
+    (-2.8973, 2.8973),
+    (-0.0175, 3.7525),
+    (-2.8973, 2.8973),
+];
 
 /// Number of benchmark states per model.
 pub const NUM_STATES: usize = 256;
@@ -134,6 +178,11 @@ pub struct LoopState<const N: usize, const D: usize, const A: usize> {
     pub warm: SVector<f64, N>,
 }
 
+/// The Panda under gravity (9.81 m/s² along −z).
+pub fn panda() -> Panda {
+    Panda { g: GRAVITY }
+}
+
 /// The two-link arm under gravity.
 pub fn two_link() -> TwoLink {
     TwoLink { g: GRAVITY }
@@ -157,7 +206,8 @@ pub fn four_bar_nominal() -> Vector3<f64> {
     Vector3::new(a, -a, a)
 }
 
-/// The five-bar's "elbows out" assembly at θL1 = 120°, θR1 = 60°: the cold-start guess.
+/// The five-bar's assembly at θleft = 120°, θright = 60° (tip above the base): the cold-start
+/// guess.
 pub fn five_bar_nominal() -> Vector4<f64> {
     // Elbows at (−0.075, 0.1299) and (0.175, 0.1299), tip at (0.05, 0.2860): the distal links
     // point at 51.3° and 128.7° from the ground x axis.
@@ -176,6 +226,29 @@ pub fn two_link_states(arm: &TwoLink) -> Vec<TreeState<2>> {
     (0..NUM_STATES)
         .map(|_| {
             let q: Vector2<f64> = rng.vector(-std::f64::consts::PI, std::f64::consts::PI);
+            let qd = rng.vector(-2.0, 2.0);
+            let qdd = rng.vector(-5.0, 5.0);
+            let tau = arm.inverse_dynamics(&q, &qd, &qdd);
+            TreeState { q, qd, qdd, tau }
+        })
+        .collect()
+}
+
+/// Panda states: angles uniform within the URDF's joint limits, rates in ±2 rad/s,
+/// accelerations ±5 rad/s²; coordinates in Pinocchio's order (checked here, and by the C++
+/// side against its model's joint names).
+pub fn panda_states(arm: &Panda) -> Vec<TreeState<7>> {
+    assert_eq!(
+        Panda::<f64>::JOINT_NAMES,
+        PANDA_JOINTS,
+        "the Panda's coordinates are not in Pinocchio's order"
+    );
+    let mut rng = Rng::new(SEED ^ 7);
+    (0..NUM_STATES)
+        .map(|_| {
+            let q = SVector::<f64, 7>::from_fn(|k, _| {
+                rng.uniform(PANDA_LIMITS[k].0, PANDA_LIMITS[k].1)
+            });
             let qd = rng.vector(-2.0, 2.0);
             let qdd = rng.vector(-5.0, 5.0);
             let tau = arm.inverse_dynamics(&q, &qd, &qdd);
@@ -226,7 +299,7 @@ pub fn four_bar_states(m: &FourBar) -> Vec<LoopState<3, 1, 1>> {
         .collect()
 }
 
-/// Five-bar states: θL1 in 120° ± 15°, θR1 in 60° ± 15°, rates ±2 rad/s, ±5 rad/s².
+/// Five-bar states: θleft in 120° ± 15°, θright in 60° ± 15°, rates ±2 rad/s, ±5 rad/s².
 pub fn five_bar_states(m: &FiveBar) -> Vec<LoopState<4, 2, 2>> {
     let mut rng = Rng::new(SEED ^ 5);
     (0..NUM_STATES)

@@ -8,9 +8,9 @@ use core::fmt;
 #[non_exhaustive]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DynamicsError {
-    /// The mass matrix is not positive definite (Cholesky failed at this pivot).
+    /// The mass matrix is not positive definite (its `L D Lᵀ` factorisation failed at this pivot).
     ///
-    /// `pivot` is the 0-based row `j` at which `H_jj − Σ_{k<j} L_jk²` was `≤ 0` or not finite.
+    /// `pivot` is the 0-based row `j` at which the `L D Lᵀ` pivot `d_j` was `≤ 0` or not finite.
     NotPositiveDefinite {
         /// 0-based index of the failing Cholesky pivot.
         pivot: usize,
@@ -51,7 +51,7 @@ impl fmt::Display for DynamicsError {
         match *self {
             Self::NotPositiveDefinite { pivot } => write!(
                 f,
-                "mass matrix is not positive definite (Cholesky failed at pivot {pivot})"
+                "mass matrix is not positive definite (factorisation failed at pivot {pivot})"
             ),
             Self::NonFinite { argument, index } => {
                 write!(f, "`{argument}[{index}]` is NaN or infinite")

@@ -4,63 +4,75 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::{DynamicsError, Real};
 
-/// Solves `H x = rhs` for symmetric positive definite `H` by an in-place Cholesky (`L Lᵀ`) on
-/// the stack; no allocation, no panic.
+/// Solves `H x = rhs` for symmetric positive definite `H` by an in-place square-root-free
+/// Cholesky factorisation (`L D Lᵀ`) on the stack; no allocation, no panic.
 ///
 /// Only the lower triangle of `h` is read (`H_ij` for `i ≥ j`); the upper triangle is assumed to
-/// mirror it. The factor is computed column by column,
+/// mirror it. The factor is computed column by column, with `w_k = L_jk d_k`,
 ///
 /// ```text
-/// L_jj = √(H_jj − Σ_{k<j} L_jk²),      L_ij = (H_ij − Σ_{k<j} L_ik L_jk) / L_jj   (i > j),
+/// d_j = H_jj − Σ_{k<j} L_jk w_k,      L_ij = (H_ij − Σ_{k<j} L_ik w_k) / d_j   (i > j),
 /// ```
 ///
-/// then `L y = rhs` is solved forwards and `Lᵀ x = y` backwards. Cost `N³/6 + N²` multiply-adds.
+/// then `L z = rhs` is solved forwards, `y = D⁻¹ z`, and `Lᵀ x = y` backwards. Cost about
+/// `N³/6 + N²` multiply-adds and `N` divisions (one reciprocal per pivot), no square root.
 ///
 /// # Errors
-/// [`DynamicsError::NotPositiveDefinite`] with the 0-based pivot `j` when the radicand
-/// `H_jj − Σ L_jk²` is `≤ 0`, NaN or infinite. A non-finite `rhs` is not checked; it yields a
+/// [`DynamicsError::NotPositiveDefinite`] with the 0-based pivot `j` when the pivot
+/// `d_j = H_jj − Σ L_jk w_k` is `≤ 0`, NaN or infinite. A non-finite `rhs` is not checked; it yields a
 /// non-finite `x`.
 pub fn solve_spd<T: Real, const N: usize>(
     h: &SMatrix<T, N, N>,
     rhs: &SVector<T, N>,
 ) -> Result<SVector<T, N>, DynamicsError> {
-    // The factor overwrites the lower triangle of a copy; the upper triangle is never touched.
+    // H = L D Lᵀ with unit lower-triangular L (overwriting the strict lower triangle of a copy)
+    // and D kept as reciprocals: one division per pivot and no square root, which is what a
+    // control loop pays for on every call. Positive pivots d_j ⇔ H positive definite.
     let mut l = *h;
+    let mut d_all = SVector::<T, N>::zeros();
+    let mut inv_d = SVector::<T, N>::zeros();
+    let mut w = SVector::<T, N>::zeros();
     for j in 0..N {
+        // w_k = L_jk d_k for k < j.
         let mut d = l[(j, j)];
         for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
+            w[k] = l[(j, k)] * d_all[k];
+            d -= l[(j, k)] * w[k];
         }
         // `!(d > 0)` also catches NaN; an infinite pivot would make the factor meaningless.
         if !(d > T::zero() && d.is_finite()) {
             return Err(DynamicsError::NotPositiveDefinite { pivot: j });
         }
-        let ljj = d.sqrt();
-        l[(j, j)] = ljj;
+        let r = T::one() / d;
+        d_all[j] = d;
+        inv_d[j] = r;
         for i in (j + 1)..N {
             let mut s = l[(i, j)];
             for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
+                s -= l[(i, k)] * w[k];
             }
-            l[(i, j)] = s / ljj;
+            l[(i, j)] = s * r;
         }
     }
     let mut x = *rhs;
-    // Forward substitution L y = rhs.
+    // L z = rhs (unit diagonal), then y = D⁻¹ z.
     for i in 0..N {
         let mut s = x[i];
         for k in 0..i {
             s -= l[(i, k)] * x[k];
         }
-        x[i] = s / l[(i, i)];
+        x[i] = s;
     }
-    // Back substitution Lᵀ x = y.
+    for i in 0..N {
+        x[i] *= inv_d[i];
+    }
+    // Lᵀ x = y (unit diagonal).
     for i in (0..N).rev() {
         let mut s = x[i];
         for k in (i + 1)..N {
             s -= l[(k, i)] * x[k];
         }
-        x[i] = s / l[(i, i)];
+        x[i] = s;
     }
     Ok(x)
 }

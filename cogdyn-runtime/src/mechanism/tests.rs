@@ -196,7 +196,7 @@ fn error_messages() {
     let show = |e: DynamicsError| format!("{e}");
     assert_eq!(
         show(DynamicsError::NotPositiveDefinite { pivot: 3 }),
-        "mass matrix is not positive definite (Cholesky failed at pivot 3)"
+        "mass matrix is not positive definite (factorisation failed at pivot 3)"
     );
     assert_eq!(
         show(DynamicsError::NonFinite {

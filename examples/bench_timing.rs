@@ -1,0 +1,340 @@
+//! The Rust side of `scripts/bench_vs_pinocchio.sh` (see `docs/performance.md`).
+//!
+//! ```text
+//! cargo run --release --example bench_timing -- states DIR
+//!     writes DIR/<model>.csv: the seeded benchmark states and cogdyn's results for them
+//!     (the C++ side reads them, checks Pinocchio against them and times the same calls)
+//! cargo run --release --example bench_timing -- time SAMPLES OUT.csv [MODEL...]
+//!     appends `model,function,algorithm,ns` rows: SAMPLES samples of ns per call
+//! ```
+//!
+//! A sample is `reps` passes over all states (`reps` calibrated to about 2 ms per sample), the
+//! same loop as `scripts/pinocchio_bench.cpp`; `std::hint::black_box` on every input and result.
+//! The models and states are `benches/common/mod.rs` (the criterion benchmarks use them too).
+//!
+//! Models: two_link and panda (open chains: any `cogdyn::Mechanism`), four_bar and five_bar
+//! (closed loops). Adding an open chain is one `tree_model!` line in `models()` below (with its
+//! gravity vector, as the C++ side must set it) plus a row in the script's `MODELS` table; its
+//! states file names the coordinates (`joints=`), which the C++ side checks against its model.
+
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use std::fmt::Write as _;
+use std::hint::black_box;
+use std::io::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use cogdyn::Mechanism;
+use cogdyn::nalgebra::{SMatrix, SVector};
+use common::TreeState;
+
+/// Target length of one sample in ns (same constant as the C++ side).
+const SAMPLE_NS: f64 = 2e6;
+
+/// ns per call over `reps` passes over `states`.
+fn sample<S, R>(states: &[S], reps: usize, f: &impl Fn(&S) -> R) -> f64 {
+    let t0 = Instant::now();
+    for _ in 0..reps {
+        for s in states {
+            black_box(f(black_box(s)));
+        }
+    }
+    t0.elapsed().as_nanos() as f64 / (reps * states.len()) as f64
+}
+
+struct Timer {
+    samples: usize,
+    out: String,
+}
+
+impl Timer {
+    fn time<S, R>(&mut self, model: &str, function: &str, states: &[S], f: impl Fn(&S) -> R) {
+        sample(states, 1, &f); // warm-up
+        let per = sample(states, 1, &f);
+        let reps = ((SAMPLE_NS / (per * states.len() as f64)) as usize).max(1);
+        for _ in 0..self.samples {
+            let ns = sample(states, reps, &f);
+            writeln!(self.out, "{model},{function},cogdyn,{ns:.3}").unwrap();
+        }
+    }
+}
+
+fn join(v: impl IntoIterator<Item = f64>) -> String {
+    v.into_iter()
+        .map(|x| format!("{x:e}"))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+fn names(prefix: &str, n: usize) -> String {
+    (0..n)
+        .map(|i| format!("{prefix}{i}"))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// The states file of a model; `rows` are (q, qd, qdd, tau, H, bias, tau_act). `joints`: the
+/// coordinate names, for the C++ side to check its joint order (open chains).
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
+fn write_states<const N: usize, const A: usize>(
+    dir: &Path,
+    model: &str,
+    closed: bool,
+    gravity: [f64; 3],
+    joints: Option<&[&str; N]>,
+    actuated: &[usize; A],
+    rows: &[(
+        SVector<f64, N>,
+        SVector<f64, N>,
+        SVector<f64, N>,
+        SVector<f64, N>,
+        SMatrix<f64, N, N>,
+        SVector<f64, N>,
+        SVector<f64, A>,
+    )],
+) {
+    let mut s = String::new();
+    let act: Vec<String> = actuated.iter().map(|i| i.to_string()).collect();
+    write!(
+        s,
+        "# nv={N} nact={A} closed={} gravity={} actuated={}",
+        closed as u8,
+        join(gravity),
+        act.join(",")
+    )
+    .unwrap();
+    if let Some(j) = joints {
+        write!(s, " joints={}", j.join(",")).unwrap();
+    }
+    writeln!(s).unwrap();
+    let header = [
+        names("q", N),
+        names("qd", N),
+        names("qdd", N),
+        names("tau", N),
+        names("h", N * N),
+        names("bias", N),
+        names("tau_act", A),
+    ];
+    writeln!(s, "{}", header.join(",")).unwrap();
+    for (q, qd, qdd, tau, h, b, ta) in rows {
+        let fields = [
+            join(q.iter().copied()),
+            join(qd.iter().copied()),
+            join(qdd.iter().copied()),
+            join(tau.iter().copied()),
+            join(common::row_major(h)),
+            join(b.iter().copied()),
+            join(ta.iter().copied()),
+        ];
+        writeln!(s, "{}", fields.join(",")).unwrap();
+    }
+    let path = dir.join(format!("{model}.csv"));
+    std::fs::write(&path, s).unwrap_or_else(|e| panic!("cannot write {}: {e}", path.display()));
+}
+
+/// An open chain: the `Mechanism` trait's kernels (inverse dynamics, H, bias, forward dynamics).
+fn tree_states<const N: usize, M: Mechanism<f64, N>>(
+    dir: &Path,
+    model: &str,
+    gravity: [f64; 3],
+    m: &M,
+    states: &[TreeState<N>],
+) {
+    let actuated: [usize; N] = std::array::from_fn(|i| i);
+    let rows: Vec<_> = states
+        .iter()
+        .map(|s| {
+            let tau = m.inverse_dynamics(&s.q, &s.qd, &s.qdd);
+            let (h, b) = (m.mass_matrix(&s.q), m.bias(&s.q, &s.qd));
+            (s.q, s.qd, s.qdd, tau, h, b, tau)
+        })
+        .collect();
+    write_states(
+        dir,
+        model,
+        false,
+        gravity,
+        Some(&M::JOINT_NAMES),
+        &actuated,
+        &rows,
+    );
+}
+
+fn tree_time<const N: usize>(
+    t: &mut Timer,
+    model: &str,
+    m: &impl Mechanism<f64, N>,
+    states: &[TreeState<N>],
+) {
+    t.time(model, "inverse_dynamics", states, |s| {
+        m.inverse_dynamics(&s.q, &s.qd, &s.qdd)
+    });
+    t.time(model, "mass_matrix", states, |s| m.mass_matrix(&s.q));
+    t.time(model, "bias", states, |s| m.bias(&s.q, &s.qd));
+    t.time(model, "forward_dynamics", states, |s| {
+        m.forward_dynamics(&s.q, &s.qd, &s.tau)
+    });
+}
+
+/// Every benchmark model: (name, write its states, time it).
+fn models() -> Vec<(&'static str, Writer, Runner)> {
+    let mut v: Vec<(&'static str, Writer, Runner)> = Vec::new();
+
+    // An open chain: the `Mechanism` trait's kernels (inverse dynamics, H, bias, forward
+    // dynamics); `$gravity` is the gravity vector the C++ side sets.
+    macro_rules! tree_model {
+        ($name:expr, $m:expr, $states:expr, $gravity:expr) => {{
+            let m = $m;
+            let states = $states(&m);
+            let (m2, s2) = (m.clone(), states.clone());
+            v.push((
+                $name,
+                Box::new(move |dir: &Path| tree_states(dir, $name, $gravity, &m, &states)),
+                Box::new(move |t: &mut Timer| tree_time(t, $name, &m2, &s2)),
+            ));
+        }};
+    }
+
+    // A closed loop: the cut tree's kernels (`tree_*`, compared with Pinocchio's algorithms on
+    // the same tree), the closed mechanism's (`forward_dynamics` is compared with Pinocchio's
+    // constraintDynamics) and the configuration solve, warm-started and cold.
+    macro_rules! loop_model {
+        ($name:expr, $m:expr, $states:expr, $nominal:expr, $actuated:expr) => {{
+            let m = $m;
+            let states = $states(&m);
+            let (m2, s2, nominal) = (m.clone(), states.clone(), $nominal);
+            v.push((
+                $name,
+                Box::new(move |dir: &Path| {
+                    let rows: Vec<_> = states
+                        .iter()
+                        .map(|s| {
+                            let h = m.tree_mass_matrix(&s.q);
+                            let b = m.tree_bias(&s.q, &s.qd);
+                            (s.q, s.qd, s.qdd, s.tau_tree, h, b, s.tau_act)
+                        })
+                        .collect();
+                    write_states(
+                        dir,
+                        $name,
+                        true,
+                        common::PLANAR_GRAVITY,
+                        None,
+                        &$actuated,
+                        &rows,
+                    );
+                    let iterations = |guess: &dyn Fn(&common::LoopState<_, _, _>) -> _| {
+                        let n: usize = states
+                            .iter()
+                            .map(|s| m.assemble(&s.qa, &guess(s)).expect("assembles").iterations)
+                            .sum();
+                        n as f64 / states.len() as f64
+                    };
+                    println!(
+                        "{}: Newton iterations per solve: warm {:.2}, cold {:.2}",
+                        $name,
+                        iterations(&|s| s.warm),
+                        iterations(&|_| nominal)
+                    );
+                }),
+                Box::new(move |t: &mut Timer| {
+                    let (m, st, name) = (&m2, &s2[..], $name);
+                    t.time(name, "tree_inverse_dynamics", st, |s| {
+                        m.tree_inverse_dynamics(&s.q, &s.qd, &s.qdd)
+                    });
+                    t.time(name, "tree_mass_matrix", st, |s| m.tree_mass_matrix(&s.q));
+                    t.time(name, "tree_bias", st, |s| m.tree_bias(&s.q, &s.qd));
+                    t.time(name, "tree_forward_dynamics", st, |s| {
+                        m.tree_forward_dynamics(&s.q, &s.qd, &s.tau_tree)
+                    });
+                    t.time(name, "inverse_dynamics", st, |s| {
+                        m.inverse_dynamics_at(&s.q, &s.qda, &s.qdda)
+                    });
+                    t.time(name, "mass_matrix", st, |s| m.mass_matrix_at(&s.q));
+                    t.time(name, "bias", st, |s| m.bias_at(&s.q, &s.qda));
+                    t.time(name, "forward_dynamics", st, |s| {
+                        m.forward_dynamics_at(&s.q, &s.qda, &s.tau_act)
+                    });
+                    t.time(name, "solve_warm", st, |s| m.assemble(&s.qa, &s.warm));
+                    t.time(name, "solve_cold", st, |s| m.assemble(&s.qa, &nominal));
+                }),
+            ));
+        }};
+    }
+
+    tree_model!(
+        "two_link",
+        common::two_link(),
+        common::two_link_states,
+        common::PLANAR_GRAVITY
+    );
+    tree_model!(
+        "panda",
+        common::panda(),
+        common::panda_states,
+        common::SPATIAL_GRAVITY
+    );
+    loop_model!(
+        "four_bar",
+        common::four_bar(),
+        common::four_bar_states,
+        common::four_bar_nominal(),
+        common::FourBar::<f64>::ACTUATED
+    );
+    loop_model!(
+        "five_bar",
+        common::five_bar(),
+        common::five_bar_states,
+        common::five_bar_nominal(),
+        common::FiveBar::<f64>::ACTUATED
+    );
+    v
+}
+
+type Writer = Box<dyn Fn(&Path)>;
+type Runner = Box<dyn Fn(&mut Timer)>;
+
+fn usage() -> ! {
+    eprintln!(
+        "usage: bench_timing states DIR | bench_timing time SAMPLES OUT.csv [MODEL...]\n\
+         models: two_link four_bar five_bar panda"
+    );
+    std::process::exit(2);
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        Some("states") if args.len() == 2 => {
+            let dir = std::path::Path::new(&args[1]);
+            std::fs::create_dir_all(dir).expect("states directory");
+            for (name, write, _) in models() {
+                write(dir);
+                println!("{name}: {} states -> {}", common::NUM_STATES, dir.display());
+            }
+        }
+        Some("time") if args.len() >= 3 => {
+            let samples: usize = args[1].parse().unwrap_or_else(|_| usage());
+            let wanted = &args[3..];
+            let mut t = Timer {
+                samples,
+                out: String::new(),
+            };
+            for (name, _, run) in models() {
+                if wanted.is_empty() || wanted.iter().any(|w| w == name) {
+                    run(&mut t);
+                }
+            }
+            let mut f = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&args[2])
+                .unwrap_or_else(|e| panic!("cannot open {}: {e}", args[2]));
+            f.write_all(t.out.as_bytes()).expect("write timings");
+        }
+        _ => usage(),
+    }
+}
