@@ -291,7 +291,7 @@ pub fn generate(m: &Mechanism) -> TokenStream {
     let mechanism_impl = if implicit {
         closed_mechanism_impl(&planar_spec(&gen_))
     } else {
-        tree_mechanism_impl(&gen_)
+        tree_mechanism_impl(&ident(&m.name), m.dof, quote!(Self::COORDINATE_NAMES))
     };
     let helpers = &gen_.helpers;
     let cost_entries = gen_.costs.iter().map(|(f, o)| {
@@ -383,14 +383,13 @@ fn unsuffix(tt: proc_macro2::TokenTree) -> proc_macro2::TokenTree {
     }
 }
 
-/// `impl Mechanism` of a tree or explicitly closed mechanism: the kernels themselves.
-fn tree_mechanism_impl(g: &Gen) -> TokenStream {
-    let name = ident(&g.m.name);
-    let n = g.m.dof;
+/// `impl Mechanism` of a tree or explicitly closed mechanism (planar or spatial): the kernels
+/// themselves. `names` is the path of the coordinate-name constant.
+pub(crate) fn tree_mechanism_impl(name: &Ident, n: usize, names: TokenStream) -> TokenStream {
     let v = quote!(::cogdyn::nalgebra::SVector<T, #n>);
     quote! {
         impl<T: ::cogdyn::Real> ::cogdyn::Mechanism<T, #n> for #name<T> {
-            const JOINT_NAMES: [&'static str; #n] = Self::COORDINATE_NAMES;
+            const JOINT_NAMES: [&'static str; #n] = #names;
             #[inline]
             fn mass_matrix(&self, q: &#v) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> {
                 #name::mass_matrix(self, q)

@@ -776,7 +776,7 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
                 /// mimic joint, `JOINT_NAMES` order).
                 pub const DOF: usize = #n;
             },
-            tree_mechanism_impl(&name, n),
+            crate::codegen::tree_mechanism_impl(&name, n, quote!(Self::JOINT_NAMES)),
         ),
         Some(c) => {
             let spec = crate::codegen::ClosedSpec {
@@ -878,43 +878,5 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
         }
 
         #mechanism_impl
-    }
-}
-
-/// `impl Mechanism` of a tree: the kernels themselves.
-fn tree_mechanism_impl(name: &Ident, n: usize) -> TokenStream {
-    let v = quote!(::cogdyn::nalgebra::SVector<T, #n>);
-    quote! {
-        impl<T: ::cogdyn::Real> ::cogdyn::Mechanism<T, #n> for #name<T> {
-        const JOINT_NAMES: [&'static str; #n] = Self::JOINT_NAMES;
-        #[inline]
-        fn mass_matrix(&self, q: &#v) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> {
-            #name::mass_matrix(self, q)
-        }
-        #[inline]
-        fn bias(&self, q: &#v, qd: &#v) -> #v {
-            #name::bias(self, q, qd)
-        }
-        #[inline]
-        fn gravity_torques(&self, q: &#v) -> #v {
-            #name::gravity_torques(self, q)
-        }
-        #[inline]
-        fn inverse_dynamics(&self, q: &#v, qd: &#v, qdd: &#v) -> #v {
-            #name::inverse_dynamics(self, q, qd, qdd)
-        }
-        #[inline]
-        fn forward_dynamics(&self, q: &#v, qd: &#v, tau: &#v) -> ::core::result::Result<#v, ::cogdyn::DynamicsError> {
-            #name::forward_dynamics(self, q, qd, tau)
-        }
-        #[inline]
-        fn kinetic_energy(&self, q: &#v, qd: &#v) -> T {
-            #name::kinetic_energy(self, q, qd)
-        }
-        #[inline]
-        fn potential_energy(&self, q: &#v) -> T {
-            #name::potential_energy(self, q)
-        }
-    }
     }
 }
