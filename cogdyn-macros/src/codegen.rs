@@ -190,12 +190,12 @@ impl Gen<'_> {
     }
 }
 
-fn doc_lines(lines: &[String]) -> TokenStream {
+pub(crate) fn doc_lines(lines: &[String]) -> TokenStream {
     let lines = lines.iter().map(|l| format!(" {l}"));
     quote!(#(#[doc = #lines])*)
 }
 
-fn cost_line(ops: &OpCount) -> String {
+pub(crate) fn cost_line(ops: &OpCount) -> String {
     format!(
         "Cost: {} additions, {} multiplications, {} divisions, {} trigonometric and {} square-root calls.",
         ops.add, ops.mul, ops.div, ops.trig, ops.sqrt
@@ -203,7 +203,7 @@ fn cost_line(ops: &OpCount) -> String {
 }
 
 /// `SMatrix<T, R, C>` built from row-major outputs.
-fn matrix(rows: usize, cols: usize, outs: &[TokenStream]) -> TokenStream {
+pub(crate) fn matrix(rows: usize, cols: usize, outs: &[TokenStream]) -> TokenStream {
     let columns = (0..cols).map(|c| {
         let col = (0..rows).map(|r| &outs[r * cols + c]);
         quote!([#(#col),*])
@@ -213,7 +213,7 @@ fn matrix(rows: usize, cols: usize, outs: &[TokenStream]) -> TokenStream {
     ))
 }
 
-fn vector(outs: &[TokenStream]) -> TokenStream {
+pub(crate) fn vector(outs: &[TokenStream]) -> TokenStream {
     matrix(outs.len(), 1, outs)
 }
 

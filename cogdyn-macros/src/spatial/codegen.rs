@@ -9,6 +9,7 @@ use quote::quote;
 
 use super::kin::{self, Symbolic, V3};
 use super::model::{JointKind, Mechanism};
+use crate::codegen::{cost_line, doc_lines, matrix, vector};
 use crate::sym::{self, EmitOptions, NodeId, OpCount};
 
 /// Statements per generated function before the emitter splits it into helpers.
@@ -105,33 +106,6 @@ impl Gen<'_> {
             .display_bounded(e, MAX_DOC_FORMULA)
             .unwrap_or_else(|| "(long expression)".to_string())
     }
-}
-
-fn doc_lines(lines: &[String]) -> TokenStream {
-    let lines = lines.iter().map(|l| format!(" {l}"));
-    quote!(#(#[doc = #lines])*)
-}
-
-fn cost_line(ops: &OpCount) -> String {
-    format!(
-        "Cost: {} additions, {} multiplications, {} divisions, {} trigonometric and {} square-root calls.",
-        ops.add, ops.mul, ops.div, ops.trig, ops.sqrt
-    )
-}
-
-/// `SMatrix<T, R, C>` from row-major outputs.
-fn matrix(rows: usize, cols: usize, outs: &[TokenStream]) -> TokenStream {
-    let columns = (0..cols).map(|c| {
-        let col = (0..rows).map(|r| &outs[r * cols + c]);
-        quote!([#(#col),*])
-    });
-    quote!(::cogdyn::nalgebra::SMatrix::<T, #rows, #cols>::from_array_storage(
-        ::cogdyn::nalgebra::ArrayStorage([#(#columns),*])
-    ))
-}
-
-fn vector(outs: &[TokenStream]) -> TokenStream {
-    matrix(outs.len(), 1, outs)
 }
 
 /// Row-major 6 × N outputs of a Jacobian given as columns.
