@@ -24,6 +24,10 @@ use cogdyn::integrate::{State, rk4};
 use cogdyn::nalgebra::{SVector, Vector1, Vector2, Vector3};
 use cogdyn::{Mechanism, Real};
 
+#[path = "shared/mechanisms.rs"]
+mod mechanisms;
+use mechanisms::FourBar;
+
 cog_mechanism! {
     /// The paper's two-link arm (Fig. 4(a)).
     pub struct TwoLink;
@@ -33,20 +37,6 @@ cog_mechanism! {
     link link2 { mass: 1.54e-2, inertia: 1.29e-5, cog: [0.05, 0.0], points { tip: [0.10, 0.0] } }
     joint th1: revolute { parent: ground, child: link1, at: [0.0, 0.0], active }
     joint th2: revolute { parent: link1, child: link2, at: [0.10, 0.0], active }
-}
-
-cog_mechanism! {
-    /// The paper's four-bar (Fig. 4(b)), closed at run time, driven at D.
-    pub struct FourBar;
-    param g = 9.81;
-    gravity: [0.0, -g];
-    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
-    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
-    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
-    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
-    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
-    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], active }
-    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
 }
 
 /// Quintic rest-to-rest `(θ, θ̇, θ̈)` from `a` to `b` in 1 s, the examples' motion.

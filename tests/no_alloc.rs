@@ -22,6 +22,10 @@ use cogdyn::integrate::{
 use cogdyn::nalgebra::{SVector, Vector1, Vector2, Vector3, Vector4};
 use cogdyn::{DynamicsError, Mechanism};
 
+#[path = "shared/mechanisms.rs"]
+mod mechanisms;
+use mechanisms::{FiveBar, FourBar};
+
 /// The system allocator, counting the allocations (and reallocations) of the current thread
 /// while [`COUNTING`] is set.
 struct Counting;
@@ -78,36 +82,6 @@ cog_mechanism! {
     link link2 { mass: 1.54e-2, inertia: 1.29e-5, cog: [0.05, 0.0], points { tip: [0.10, 0.0] } }
     joint th1: revolute { parent: ground, child: link1, at: [0.0, 0.0], active }
     joint th2: revolute { parent: link1, child: link2, at: [0.10, 0.0], active }
-}
-
-cog_mechanism! {
-    /// The paper's four-bar (Fig. 4(b)), closed at run time, driven at D.
-    pub struct FourBar;
-    param g = 9.81;
-    gravity: [0.0, -g];
-    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
-    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
-    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
-    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
-    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
-    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], active }
-    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
-}
-
-cog_mechanism! {
-    /// A five-bar with both ground joints driven (closed at run time, two degrees of freedom).
-    pub struct FiveBar;
-    param g = 9.81;
-    gravity: [0.0, -g];
-    link proximal_l { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
-    link distal_l   { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
-    link proximal_r { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
-    link distal_r   { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
-    joint a_l: revolute { parent: ground, child: proximal_l, at: [0.0, 0.0], active }
-    joint b_l: revolute { parent: proximal_l, child: distal_l, at: [0.15, 0.0] }
-    joint a_r: revolute { parent: ground, child: proximal_r, at: [0.10, 0.0], active }
-    joint b_r: revolute { parent: proximal_r, child: distal_r, at: [0.15, 0.0] }
-    loop e: revolute { parent: distal_l, child: distal_r, at: [0.20, 0.0], child_at: [0.20, 0.0] }
 }
 
 fn four_bar() -> FourBar {

@@ -13,6 +13,10 @@
 use cogdyn::cog_mechanism;
 use cogdyn::nalgebra::{SMatrix, SVector, Vector1, Vector2, Vector3, Vector4};
 
+#[path = "../../tests/shared/mechanisms.rs"]
+mod mechanisms;
+pub use mechanisms::{FiveBar, FourBar};
+
 cog_mechanism! {
     /// The paper's two-link arm (Fig. 4(a)), as in `examples/two_link.rs`.
     pub struct TwoLink;
@@ -26,48 +30,6 @@ cog_mechanism! {
 
     joint th1: revolute { parent: ground, child: link1, at: [0.0, 0.0], active }
     joint th2: revolute { parent: link1, child: link2, at: [0.10, 0.0], active }
-}
-
-cog_mechanism! {
-    /// The paper's four-bar (Fig. 4(b)), as in `examples/four_bar.rs`.
-    pub struct FourBar;
-
-    /// Gravity along −y in m/s².
-    param g = 9.81;
-    gravity: [0.0, -g];
-
-    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
-    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
-    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
-
-    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
-    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
-    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], active }
-
-    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
-}
-
-cog_mechanism! {
-    /// The five-bar of `examples/five_bar.rs`: ground pivots (0, 0) and (0.10, 0), proximal
-    /// links 0.15 m driven at the ground, distal links 0.20 m meeting above the base; each link
-    /// 0.2 kg, `I = mL²/12` about the COG at its midpoint.
-    pub struct FiveBar;
-
-    /// Gravity along −y in m/s².
-    param g = 9.81;
-    gravity: [0.0, -g];
-
-    link lprox { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
-    link ldist { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
-    link rprox { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
-    link rdist { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
-
-    joint left: revolute { parent: ground, child: lprox, at: [0.0, 0.0], active }
-    joint lelbow: revolute { parent: lprox, child: ldist, at: [0.15, 0.0] }
-    joint right: revolute { parent: ground, child: rprox, at: [0.10, 0.0], active }
-    joint relbow: revolute { parent: rprox, child: rdist, at: [0.15, 0.0] }
-
-    loop tip: revolute { parent: ldist, child: rdist, at: [0.20, 0.0], child_at: [0.20, 0.0] }
 }
 
 cog_mechanism! {
