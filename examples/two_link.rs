@@ -73,9 +73,11 @@ fn main() {
         peak(8)
     );
     let last = rows.last().expect("samples");
+    // `+ 0.0` turns a −0 (a torque that cancels exactly) into 0 for the reader.
     println!(
         "τ at t = 1 s: [{:.4e}, {:.4e}] N m (gravity only)",
-        last[7], last[8]
+        last[7] + 0.0,
+        last[8] + 0.0
     );
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
     let series = [
