@@ -27,15 +27,15 @@ const TWO_LINK: &[Pinned] = &[
     ("mass_matrix", 5, 7, 0, 1, 0),
     ("bias", 11, 26, 0, 2, 0),
     ("gravity_torques", 2, 4, 0, 2, 0),
-    ("inverse_dynamics", 20, 39, 0, 2, 0),
-    ("kinetic_energy", 9, 19, 0, 2, 0),
+    ("inverse_dynamics", 20, 33, 0, 2, 0),
+    ("kinetic_energy", 9, 18, 0, 2, 0),
     ("potential_energy", 3, 6, 0, 2, 0),
     ("point_elbow", 0, 2, 0, 1, 0),
     ("point_jacobian_elbow", 0, 2, 0, 1, 0),
     ("point_acceleration_bias_elbow", 0, 5, 0, 1, 0),
-    ("point_tip", 3, 4, 0, 2, 0),
+    ("point_tip", 3, 2, 0, 2, 0),
     ("point_jacobian_tip", 3, 4, 0, 2, 0),
-    ("point_acceleration_bias_tip", 6, 16, 0, 2, 0),
+    ("point_acceleration_bias_tip", 6, 14, 0, 2, 0),
 ];
 
 /// `FourBar::OPERATION_COUNTS`: (function, add, mul, div, trig, sqrt).
@@ -53,12 +53,12 @@ const FOUR_BAR: &[Pinned] = &[
     ("tree_mass_matrix", 5, 7, 0, 1, 0),
     ("tree_bias", 13, 34, 0, 3, 0),
     ("tree_gravity_torques", 2, 6, 0, 3, 0),
-    ("tree_inverse_dynamics", 25, 54, 0, 3, 0),
-    ("tree_kinetic_energy", 10, 21, 0, 2, 0),
-    ("tree_potential_energy", 4, 8, 0, 3, 0),
-    ("tree_loop_residual", 6, 6, 0, 3, 0),
+    ("tree_inverse_dynamics", 25, 46, 0, 3, 0),
+    ("tree_kinetic_energy", 10, 19, 0, 2, 0),
+    ("tree_potential_energy", 4, 7, 0, 3, 0),
+    ("tree_loop_residual", 6, 4, 0, 3, 0),
     ("tree_loop_jacobian", 3, 6, 0, 3, 0),
-    ("tree_loop_bias", 8, 21, 0, 3, 0),
+    ("tree_loop_bias", 8, 17, 0, 3, 0),
 ];
 
 /// `FiveBar::OPERATION_COUNTS`: (function, add, mul, div, trig, sqrt).
@@ -79,12 +79,12 @@ const FIVE_BAR: &[Pinned] = &[
     ("tree_mass_matrix", 10, 14, 0, 2, 0),
     ("tree_bias", 22, 51, 0, 4, 0),
     ("tree_gravity_torques", 4, 8, 0, 4, 0),
-    ("tree_inverse_dynamics", 40, 77, 0, 4, 0),
-    ("tree_kinetic_energy", 19, 37, 0, 4, 0),
-    ("tree_potential_energy", 7, 12, 0, 4, 0),
+    ("tree_inverse_dynamics", 40, 65, 0, 4, 0),
+    ("tree_kinetic_energy", 19, 32, 0, 4, 0),
+    ("tree_potential_energy", 7, 10, 0, 4, 0),
     ("tree_loop_residual", 9, 8, 0, 4, 0),
     ("tree_loop_jacobian", 6, 10, 0, 4, 0),
-    ("tree_loop_bias", 14, 32, 0, 4, 0),
+    ("tree_loop_bias", 14, 30, 0, 4, 0),
 ];
 
 /// `Panda::OPERATION_COUNTS` (fingers locked): (function, add, mul, div, trig, sqrt).
@@ -93,18 +93,18 @@ const PANDA: &[Pinned] = &[
     ("link_rotations", 28, 74, 0, 7, 0),
     ("link_origins", 44, 61, 0, 6, 0),
     ("cog_jacobians", 287, 294, 0, 7, 0),
-    ("cog_acceleration_biases", 410, 473, 0, 7, 0),
-    ("mass_matrix", 973, 846, 0, 7, 0),
-    ("inverse_dynamics", 1078, 973, 0, 7, 0),
-    ("bias", 979, 939, 0, 7, 0),
-    ("gravity_torques", 104, 152, 0, 7, 0),
-    ("kinetic_energy", 308, 401, 0, 7, 0),
+    ("cog_acceleration_biases", 410, 462, 0, 7, 0),
+    ("mass_matrix", 973, 830, 0, 7, 0),
+    ("inverse_dynamics", 1078, 955, 0, 7, 0),
+    ("bias", 979, 922, 0, 7, 0),
+    ("gravity_torques", 104, 151, 0, 7, 0),
+    ("kinetic_energy", 308, 398, 0, 7, 0),
     ("potential_energy", 45, 57, 0, 6, 0),
-    ("frame_position_panda_hand_tcp", 35, 70, 0, 6, 0),
+    ("frame_position_panda_hand_tcp", 35, 67, 0, 6, 0),
     ("frame_rotation_panda_hand_tcp", 34, 80, 0, 7, 0),
     ("frame_jacobian_panda_hand_tcp", 74, 112, 0, 6, 0),
-    ("frame_acceleration_bias_panda_hand_tcp", 201, 299, 0, 6, 0),
-    ("inverse_dynamics_with_wrenches", 1144, 985, 0, 7, 0),
+    ("frame_acceleration_bias_panda_hand_tcp", 201, 277, 0, 6, 0),
+    ("inverse_dynamics_with_wrenches", 1144, 967, 0, 7, 0),
 ];
 
 fn print(model: &str, counts: &[OpCount]) {

@@ -142,7 +142,7 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
         ::cogdyn::OpCount {
             function: "inverse_dynamics",
             add: 20,
-            mul: 39,
+            mul: 33,
             div: 0,
             trig: 2,
             sqrt: 0,
@@ -150,7 +150,7 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
         ::cogdyn::OpCount {
             function: "kinetic_energy",
             add: 9,
-            mul: 19,
+            mul: 18,
             div: 0,
             trig: 2,
             sqrt: 0,
@@ -474,7 +474,7 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
     #[doc = " force (prismatic) the joint's actuator applies to its child link; passive joints of a tree"]
     #[doc = " are coordinates too, and their entry is the generalized force they would need."]
     #[doc = " "]
-    #[doc = " Cost: 20 additions, 39 multiplications, 0 divisions, 2 trigonometric and 0 square-root calls."]
+    #[doc = " Cost: 20 additions, 33 multiplications, 0 divisions, 2 trigonometric and 0 square-root calls."]
     #[inline]
     #[allow(unused_variables)]
     pub fn inverse_dynamics(
@@ -501,26 +501,18 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
         let t7 = ddth1 * c1;
         let t8 = ddth1 + ddth2;
         let t9 = t4 * t4;
-        let t10 = -T::lit(0.1) * t6
-            - T::lit(0.1) * t2
-            - T::lit(0.05) * c12 * t9
-            - T::lit(0.05) * s12 * t8;
-        let t11 = t5
-            + T::lit(0.0154)
-                * (T::lit(0.1) * t7 + T::lit(0.05) * c12 * t8
-                    - T::lit(0.1) * t3
-                    - T::lit(0.05) * s12 * t9);
+        let t10 = -T::lit(0.1) * (t6 + t2) - T::lit(0.05) * (c12 * t9 + s12 * t8);
+        let t11 =
+            t5 + T::lit(0.0154) * (T::lit(0.1) * (t7 - t3) + T::lit(0.05) * (c12 * t8 - s12 * t9));
         let t12 = T::lit(1.29e-5) * t8 + T::lit(0.05) * c12 * t11
             - T::lit(0.0007700000000000001) * s12 * t10;
         ::cogdyn::nalgebra::SMatrix::<T, 2, 1>::from_array_storage(
             ::cogdyn::nalgebra::ArrayStorage([[
                 T::lit(1.29e-5) * ddth1
                     + t12
-                    + T::lit(0.05)
-                        * c1
-                        * (t5 + T::lit(0.0154) * (T::lit(0.05) * t7 - T::lit(0.05) * t3))
+                    + T::lit(0.05) * c1 * (t5 + T::lit(0.0154) * (T::lit(0.05) * (t7 - t3)))
                     + T::lit(0.1) * c1 * t11
-                    - T::lit(0.0007700000000000001) * s1 * (-T::lit(0.05) * t2 - T::lit(0.05) * t6)
+                    - T::lit(0.0007700000000000001) * s1 * (-T::lit(0.05) * (t2 + t6))
                     - T::lit(0.0015400000000000001) * s1 * t10,
                 t12,
             ]]),
@@ -544,7 +536,7 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
     }
     #[doc = " Kinetic energy `T = ½ θ\u{307}ᵀ H θ\u{307} = ½ Σ_i (m_i |ṗ_i|² + I_i φ\u{307}_i²)`."]
     #[doc = " "]
-    #[doc = " Cost: 9 additions, 19 multiplications, 0 divisions, 2 trigonometric and 0 square-root calls."]
+    #[doc = " Cost: 9 additions, 18 multiplications, 0 divisions, 2 trigonometric and 0 square-root calls."]
     #[inline]
     #[allow(unused_variables)]
     pub fn kinetic_energy(
@@ -562,10 +554,9 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
         let t2 = dth1 * (-T::lit(0.1) * s1 - T::lit(0.05) * s12) - T::lit(0.05) * dth2 * s12;
         let t3 = dth1 * (T::lit(0.1) * c1 + T::lit(0.05) * c12) + T::lit(0.05) * dth2 * c12;
         T::lit(0.5)
-            * (T::lit(0.0154) * t2 * t2
-                + T::lit(0.0154) * t3 * t3
-                + T::lit(1.29e-5) * t1 * t1
-                + T::lit(5.140000000000001e-5) * dth1 * dth1)
+            * (T::lit(1.29e-5) * t1 * t1
+                + T::lit(5.140000000000001e-5) * dth1 * dth1
+                + T::lit(0.0154) * (t2 * t2 + t3 * t3))
     }
     #[doc = " Potential energy `V = −Σ_i m_i g·p_i = 0.0007700000000000001·g·sin(θ1) + 0.0154·g·(0.1·sin(θ1) + 0.05·sin(θ1 + θ2))`."]
     #[doc = " "]

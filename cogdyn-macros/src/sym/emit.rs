@@ -508,10 +508,33 @@ impl<'a> Emitter<'a> {
     }
 
     fn render_add(&mut self, c: f64, ts: &[NodeId]) -> Expr {
-        // Positive terms first, then subtractions, then the constant.
+        // Positive terms first, then subtractions, then the constant. Inline products that
+        // share a coefficient magnitude are written once as `|k| · (a ± b …)`: one
+        // multiplication per group instead of one per term.
         let mut pos = Vec::new();
         let mut neg = Vec::new();
+        let mut groups: Vec<(u64, Vec<NodeId>)> = Vec::new();
         for &t in ts {
+            if let Node::Mul(k, _) = self.g.node(t)
+                && val(*k).abs() != 1.0
+                && !self.names.contains_key(&t)
+            {
+                let key = val(*k).abs().to_bits();
+                match groups.iter_mut().find(|(g, _)| *g == key) {
+                    Some((_, members)) => members.push(t),
+                    None => groups.push((key, vec![t])),
+                }
+            }
+        }
+        let grouped: Vec<NodeId> = groups
+            .iter()
+            .filter(|(_, m)| m.len() > 1)
+            .flat_map(|(_, m)| m.iter().copied())
+            .collect();
+        for &t in ts {
+            if grouped.contains(&t) {
+                continue;
+            }
             match self.g.node(t) {
                 Node::Mul(k, fs) if val(*k) < 0.0 && !self.names.contains_key(&t) => {
                     let fs = fs.clone();
@@ -520,17 +543,62 @@ impl<'a> Emitter<'a> {
                 _ => pos.push(self.render(t).at(Prec::Mul)),
             }
         }
+        for (key, members) in groups.into_iter().filter(|(_, m)| m.len() > 1) {
+            let (mut plus, mut minus) = (Vec::new(), Vec::new());
+            for t in members {
+                let Node::Mul(k, fs) = self.g.node(t).clone() else {
+                    unreachable!("grouped terms are products")
+                };
+                let unit = self.render_unit(val(k), &fs).at(Prec::Mul);
+                if val(k) < 0.0 {
+                    minus.push(unit);
+                } else {
+                    plus.push(unit);
+                }
+            }
+            let all_negative = plus.is_empty();
+            let inner = if all_negative {
+                self.join_sum(minus, Vec::new())
+            } else {
+                self.join_sum(plus, minus)
+            };
+            let l = self.lit(f64::from_bits(key));
+            self.ops.mul += 1;
+            let term = quote!(#l * (#inner));
+            if all_negative {
+                neg.push(term);
+            } else {
+                pos.push(term);
+            }
+        }
         if c > 0.0 {
             pos.push(self.lit(c));
         } else if c < 0.0 {
             neg.push(self.lit(-c));
         }
-        let items: Vec<(bool, TokenStream)> = pos
+        let out = self.join_sum(pos, neg);
+        Expr::new(out, Prec::Add)
+    }
+
+    /// `Π fs` of a product `k · Π fs` (its magnitude-one part), through its bound monomial if
+    /// there is one.
+    fn render_unit(&mut self, k: f64, fs: &[NodeId]) -> Expr {
+        if let Some(m) = self.monomial(k, fs)
+            && self.names.contains_key(&m)
+        {
+            return self.render(m);
+        }
+        self.render_mul(1.0, fs, true)
+    }
+
+    /// `a + b … − c − d …`, counting its additions.
+    fn join_sum(&mut self, plus: Vec<TokenStream>, minus: Vec<TokenStream>) -> TokenStream {
+        let items: Vec<(bool, TokenStream)> = plus
             .into_iter()
             .map(|t| (false, t))
-            .chain(neg.into_iter().map(|t| (true, t)))
+            .chain(minus.into_iter().map(|t| (true, t)))
             .collect();
-        self.ops.add += items.len() - 1;
+        self.ops.add += items.len().saturating_sub(1);
         let mut out = TokenStream::new();
         for (i, (minus, t)) in items.into_iter().enumerate() {
             out = match (i, minus) {
@@ -540,7 +608,7 @@ impl<'a> Emitter<'a> {
                 (_, true) => quote!(#out - #t),
             };
         }
-        Expr::new(out, Prec::Add)
+        out
     }
 
     /// `k · Π fs`, or `|k| · Π fs` when `!signed` (for a subtraction).
