@@ -258,18 +258,11 @@ fn main() {
             run.rows.iter().map(|r| r[6] * 1e3).collect(),
         ),
     ];
-    if let Err(e) = support::plot_torques(
+    support::write_plot(
         &opts.plot,
         "Five-bar computed-torque control: tracking error (controller masses +10 %)",
         &t,
         &series,
         "tracking error (mrad)",
-    ) {
-        eprintln!(
-            "error: could not write the plot {}: {e}",
-            opts.plot.display()
-        );
-        std::process::exit(1);
-    }
-    println!("plot: {}", opts.plot.display());
+    );
 }

@@ -107,18 +107,11 @@ fn main() {
             rows.iter().map(|r| r[8]).collect(),
         ),
     ];
-    if let Err(e) = support::plot_torques(
+    support::write_plot(
         &opts.plot,
         "Five-bar: actuator torques",
         &t,
         &series,
         "torque (N m)",
-    ) {
-        eprintln!(
-            "error: could not write the plot {}: {e}",
-            opts.plot.display()
-        );
-        std::process::exit(1);
-    }
-    println!("plot: {}", opts.plot.display());
+    );
 }

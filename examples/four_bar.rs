@@ -89,18 +89,11 @@ fn main() {
     println!("peak |τD| = {peak:.4} N m");
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
     let series = [("τD (actuator at D)", rows.iter().map(|r| r[4]).collect())];
-    if let Err(e) = support::plot_torques(
+    support::write_plot(
         &opts.plot,
         "Four-bar: actuator torque",
         &t,
         &series,
         "torque (N m)",
-    ) {
-        eprintln!(
-            "error: could not write the plot {}: {e}",
-            opts.plot.display()
-        );
-        std::process::exit(1);
-    }
-    println!("plot: {}", opts.plot.display());
+    );
 }

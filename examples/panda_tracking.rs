@@ -133,20 +133,11 @@ fn main() {
         .enumerate()
         .map(|(k, n)| (*n, rows.iter().map(|r| r[2 + k]).collect()))
         .collect();
-    match support::plot_torques(
+    support::write_plot(
         &opts.plot,
         "Franka Panda: computed-torque tracking",
         &t,
         &series,
         "torque (N m)",
-    ) {
-        Ok(()) => println!("plot: {}", opts.plot.display()),
-        Err(e) => {
-            eprintln!(
-                "error: could not write the plot {}: {e}",
-                opts.plot.display()
-            );
-            std::process::exit(1);
-        }
-    }
+    );
 }

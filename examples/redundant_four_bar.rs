@@ -117,18 +117,11 @@ fn main() {
         ("τA (actuator at A)", rows.iter().map(|r| r[7]).collect()),
         ("τD (actuator at D)", rows.iter().map(|r| r[8]).collect()),
     ];
-    if let Err(e) = support::plot_torques(
+    support::write_plot(
         &opts.plot,
         "Redundant four-bar: minimum-norm actuator torques",
         &t,
         &series,
         "torque (N m)",
-    ) {
-        eprintln!(
-            "error: could not write the plot {}: {e}",
-            opts.plot.display()
-        );
-        std::process::exit(1);
-    }
-    println!("plot: {}", opts.plot.display());
+    );
 }

@@ -90,18 +90,11 @@ fn main() {
     println!("peak |τcrank| = {peak:.4} N m");
     let t: Vec<f64> = rows.iter().map(|r| r[0]).collect();
     let series = [("τ (crank)", rows.iter().map(|r| r[4]).collect())];
-    if let Err(e) = support::plot_torques(
+    support::write_plot(
         &opts.plot,
         "Slider-crank: crank torque",
         &t,
         &series,
         "torque (N m)",
-    ) {
-        eprintln!(
-            "error: could not write the plot {}: {e}",
-            opts.plot.display()
-        );
-        std::process::exit(1);
-    }
-    println!("plot: {}", opts.plot.display());
+    );
 }

@@ -84,20 +84,11 @@ fn main() {
         ("τ1 (joint 1)", rows.iter().map(|r| r[7]).collect()),
         ("τ2 (joint 2)", rows.iter().map(|r| r[8]).collect()),
     ];
-    match support::plot_torques(
+    support::write_plot(
         &opts.plot,
         "Two-link arm: joint torques",
         &t,
         &series,
         "torque (N m)",
-    ) {
-        Ok(()) => println!("plot: {}", opts.plot.display()),
-        Err(e) => {
-            eprintln!(
-                "error: could not write the plot {}: {e}",
-                opts.plot.display()
-            );
-            std::process::exit(1);
-        }
-    }
+    );
 }

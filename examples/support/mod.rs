@@ -80,6 +80,18 @@ pub fn csv_row(values: &[f64]) -> String {
         .join(",")
 }
 
+/// Writes the plot of [`plot_torques`] and says where; on failure, says why and exits with
+/// status 1 (the examples' shared ending).
+pub fn write_plot(path: &Path, title: &str, t: &[f64], series: &[(&str, Vec<f64>)], y_label: &str) {
+    match plot_torques(path, title, t, series, y_label) {
+        Ok(()) => println!("plot: {}", path.display()),
+        Err(e) => {
+            eprintln!("error: could not write the plot {}: {e}", path.display());
+            std::process::exit(1);
+        }
+    }
+}
+
 /// Plots torque curves (one series per joint) against time as an SVG file.
 pub fn plot_torques(
     path: &Path,
