@@ -23,7 +23,8 @@ use quote::{ToTokens, quote};
 use syn::{BinOp, Expr, Ident, Lit, UnOp};
 
 use crate::ast::{self, EntryValue, Item};
-use crate::ctxt::Ctxt;
+use crate::frontend::Ctxt;
+use crate::frontend::suggest::{closest, edit_distance};
 use crate::model::{self, Closure, Func, JointKind, Mechanism, Scalar, Vec2};
 
 /// The fixed base: a valid parent, never a child, never a link name.
@@ -138,7 +139,7 @@ pub fn check(def: &ast::Definition) -> syn::Result<Mechanism> {
 }
 
 fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
-    let max_statements = check_header_attrs(cx, &def.attrs);
+    let max_statements = crate::frontend::options::header_options(cx, &def.attrs).max_statements;
     let decls = Decls::collect(def);
     let params = ParamTable::evaluate(&decls);
     let values = Values {
@@ -264,17 +265,18 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
     }
     // Pass 4: mobility. It needs only the declarations, so it runs even after other errors.
     let mobility = check_mobility(cx, &decls);
+    check_generated_names(cx, &decls);
     if cx.error_count() > 0 {
         return None;
     }
     let (topo, parent_joint) = tree?;
     let (closure, dof, independent) = mobility?;
-    let attrs = def.attrs.iter().filter(|a| !a.path().is_ident(COGDYN_ATTR));
+    let attrs = crate::frontend::options::forwarded(&def.attrs);
     Some(Mechanism {
-        attrs: quote!(#(#attrs)*),
+        attrs,
         max_statements,
         vis: def.vis.to_token_stream(),
-        name: def.name.to_string(),
+        name: crate::frontend::naming::name(&def.name),
         params: params.params,
         gravity: gravity.unwrap_or_else(zero2),
         links: links.into_iter().collect::<Option<_>>()?,
@@ -292,6 +294,46 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
         dof,
         independent,
     })
+}
+
+/// The generated items named after links and points must not collide (links `link1` and
+/// `dot_link1` would both give `cog_jacobian_dot_link1`), and parameters must not take a field
+/// the generated struct defines itself.
+fn check_generated_names(cx: &Ctxt, decls: &Decls) {
+    use crate::frontend::naming::{Kind, RESERVED_FIELDS, collisions};
+    let mut names: Vec<(Kind, String, &Ident)> = Vec::new();
+    for link in &decls.links {
+        names.push((Kind::PlanarLink, crate::frontend::naming::name(&link.name), &link.name));
+        for entry in &link.body.entries {
+            if entry.key == POINTS
+                && let EntryValue::Block(points) = &entry.value
+            {
+                for p in &points.entries {
+                    names.push((Kind::PlanarPoint, crate::frontend::naming::name(&p.key), &p.key));
+                }
+            }
+        }
+    }
+    let keyed: Vec<(Kind, &str)> = names.iter().map(|(k, n, _)| (*k, n.as_str())).collect();
+    for (i, item, first) in collisions(&keyed) {
+        let (kind, name, ident) = &names[i];
+        let what = if *kind == Kind::PlanarLink { "link" } else { "point" };
+        cx.error_spanned_by(
+            ident,
+            format!(
+                "{what} `{name}` generates the method `{item}`, which {first} already generates; rename one of them"
+            ),
+        );
+    }
+    for p in &decls.params {
+        let name = crate::frontend::naming::name(&p.name);
+        if RESERVED_FIELDS.contains(&name.as_str()) {
+            cx.error_spanned_by(
+                &p.name,
+                format!("`{name}` is a field of every generated struct and cannot name a parameter"),
+            );
+        }
+    }
 }
 
 /// Pass 1: the declared names. The first declaration of a name is the one referred to.
@@ -404,28 +446,28 @@ impl<'a> Decls<'a> {
 
     /// The index of `p` if it is the registered declaration of its name.
     fn param(&self, p: &ast::Param) -> Option<usize> {
-        let i = *self.param_index.get(&p.name.to_string())?;
+        let i = *self.param_index.get(&crate::frontend::naming::name(&p.name))?;
         std::ptr::eq(self.params[i], p).then_some(i)
     }
 
     fn link(&self, l: &ast::Link) -> Option<usize> {
-        let i = *self.link_index.get(&l.name.to_string())?;
+        let i = *self.link_index.get(&crate::frontend::naming::name(&l.name))?;
         std::ptr::eq(self.links[i], l).then_some(i)
     }
 
     fn joint(&self, j: &ast::Joint) -> Option<usize> {
-        let i = *self.joint_index.get(&j.name.to_string())?;
+        let i = *self.joint_index.get(&crate::frontend::naming::name(&j.name))?;
         std::ptr::eq(self.joints[i], j).then_some(i)
     }
 
     fn loop_joint(&self, l: &ast::Joint) -> Option<usize> {
-        let i = *self.loop_index.get(&l.name.to_string())?;
+        let i = *self.loop_index.get(&crate::frontend::naming::name(&l.name))?;
         std::ptr::eq(self.loops[i], l).then_some(i)
     }
 
     /// The keyword of the registered joint or loop of this name.
     fn joint_decl(&self, name: &Ident) -> Option<&'static str> {
-        let name = name.to_string();
+        let name = crate::frontend::naming::name(&name);
         if self.joint_index.contains_key(&name) {
             Some("joint")
         } else if self.loop_index.contains_key(&name) {
@@ -454,7 +496,7 @@ impl<'a> Decls<'a> {
 
     /// Link names in declaration order.
     fn link_names(&self) -> impl Iterator<Item = String> + '_ {
-        self.links.iter().map(|l| l.name.to_string())
+        self.links.iter().map(|l| crate::frontend::naming::name(&l.name))
     }
 }
 
@@ -469,7 +511,7 @@ fn register<'a, T>(
     name: &Ident,
     item: &'a T,
 ) {
-    index.entry(name.to_string()).or_insert_with(|| {
+    index.entry(crate::frontend::naming::name(&name)).or_insert_with(|| {
         list.push(item);
         list.len() - 1
     });
@@ -505,7 +547,7 @@ impl ParamTable {
                 .scalar(&p.value, p.eq_token.span, "the default")
                 .and_then(|s| values.eval(&s));
             table.params.push(model::Param {
-                name: p.name.to_string(),
+                name: crate::frontend::naming::name(&p.name),
                 default: default.unwrap_or(f64::NAN),
                 docs,
             });
@@ -755,7 +797,7 @@ impl Values<'_> {
         if ident == PI {
             return Some(Scalar::Lit(std::f64::consts::PI));
         }
-        let name = ident.to_string();
+        let name = crate::frontend::naming::name(&ident);
         let param = self.decls.param_index.get(&name).copied();
         let joint = self.decls.joint_index.get(&name).copied();
         let is_loop = self.decls.loop_index.contains_key(&name);
@@ -866,7 +908,7 @@ impl Values<'_> {
             }
             (None, Some(j)) => Some(Scalar::Coord(j)),
             (None, None) => {
-                if self.decls.loop_index.contains_key(&ident.to_string()) {
+                if self.decls.loop_index.contains_key(&crate::frontend::naming::name(&ident)) {
                     cx.error_spanned_by(
                         ident,
                         format!(
@@ -880,12 +922,12 @@ impl Values<'_> {
                 let mut names: Vec<String> = (self.decls.joints.iter())
                     .zip(&self.decls.follows)
                     .filter(|(_, follows)| !**follows)
-                    .map(|(j, _)| j.name.to_string())
+                    .map(|(j, _)| crate::frontend::naming::name(&j.name))
                     .collect();
                 let mut params: Vec<(&String, &usize)> = self.decls.param_index.iter().collect();
                 params.sort_by_key(|&(_, i)| *i);
                 names.extend(params.into_iter().map(|(n, _)| n.clone()));
-                let msg = match closest(&ident.to_string(), names.iter().cloned()) {
+                let msg = match closest(&crate::frontend::naming::name(&ident), names.iter().cloned()) {
                     Some(guess) => format!("unknown name `{ident}`; did you mean `{guess}`?"),
                     None if names.is_empty() => format!(
                         "unknown name `{ident}`; there are no independent joints or parameters"
@@ -922,7 +964,7 @@ impl Values<'_> {
             cx.error_spanned_by(func, msg);
             return None;
         };
-        let name = ident.to_string();
+        let name = crate::frontend::naming::name(&ident);
         let Some(&(_, f, params)) = FUNCS.iter().find(|(n, ..)| *n == name) else {
             // Only a near miss (`sine`, `atan`): `tan` or `exp` are real functions, and
             // "did you mean `sin`?" would mislead.
@@ -1006,51 +1048,6 @@ fn op_str(op: &impl ToTokens) -> String {
 
 fn zero2() -> Vec2 {
     [Scalar::Lit(0.0), Scalar::Lit(0.0)]
-}
-
-/// The generator's own attribute on the header: `#[cogdyn(max_statements = N)]`.
-const COGDYN_ATTR: &str = "cogdyn";
-
-/// Statements per generated function when the definition does not say (the brief's ~1,000
-/// limit with margin: rustc's stack and compile time grow badly beyond it).
-pub const DEFAULT_MAX_STATEMENTS: usize = 800;
-
-/// Checks the header's attributes and returns the statement limit of generated functions.
-///
-/// The derives of the generated struct are fixed by the code generator; a user derive would
-/// collide with them ("conflicting implementations"), so say so at the attribute instead.
-fn check_header_attrs(cx: &Ctxt, attrs: &[syn::Attribute]) -> usize {
-    let mut max_statements = DEFAULT_MAX_STATEMENTS;
-    for attr in attrs {
-        if attr.path().is_ident("derive") {
-            cx.error_spanned_by(
-                attr,
-                "the derives of a mechanism struct are generated; remove this attribute",
-            );
-        } else if attr.path().is_ident(COGDYN_ATTR) {
-            let parsed = attr.parse_nested_meta(|meta| {
-                if meta.path.is_ident("max_statements") {
-                    let lit: syn::LitInt = meta.value()?.parse()?;
-                    match lit.base10_parse::<usize>() {
-                        Ok(n) if n >= 1 => max_statements = n,
-                        _ => {
-                            return Err(syn::Error::new_spanned(
-                                &lit,
-                                "`max_statements` must be a positive integer",
-                            ));
-                        }
-                    }
-                    Ok(())
-                } else {
-                    Err(meta.error("unknown cogdyn option; expected `max_statements = N`"))
-                }
-            });
-            if let Err(e) = parsed {
-                cx.syn_error(e);
-            }
-        }
-    }
-    max_statements
 }
 
 /// The doc comments among `attrs`; any other attribute is an error.
@@ -1235,7 +1232,7 @@ fn check_link(values: &Values, link: &ast::Link) -> Option<model::Link> {
         Slot::Found(_) => f.block(POINTS).and_then(|b| check_points(values, link, b)),
     };
     Some(model::Link {
-        name: link.name.to_string(),
+        name: crate::frontend::naming::name(&link.name),
         mass: mass?,
         inertia: inertia?,
         cog: cog?,
@@ -1268,7 +1265,7 @@ fn check_points(values: &Values, link: &ast::Link, body: &ast::Body) -> Option<V
         };
         match values.vector(value, colon_token.span, &format!("point `{name}`")) {
             Some(at) => points.push(model::Point {
-                name: name.to_string(),
+                name: crate::frontend::naming::name(&name),
                 at,
             }),
             None => ok = false,
@@ -1430,7 +1427,7 @@ fn check_joint(
     let model = match (c.kind, c.parent, &c.child, c.at, c.angle, follows) {
         (Some(kind), Some(parent), Some((child, _)), Some(at), Some(angle), Some(follows)) => {
             Some(model::Joint {
-                name: joint.name.to_string(),
+                name: crate::frontend::naming::name(&joint.name),
                 kind,
                 parent: parent.link(),
                 child: *child,
@@ -1490,7 +1487,7 @@ fn check_loop(values: &Values, decls: &Decls, joint: &ast::Joint, excused: &mut 
             if parent != End::Link(*child) =>
         {
             Some(model::LoopJoint {
-                name: joint.name.to_string(),
+                name: crate::frontend::naming::name(&joint.name),
                 kind,
                 parent: parent.link(),
                 child: *child,
@@ -1576,13 +1573,13 @@ fn resolve_link(
         cx.error_spanned_by(ident, msg);
         return None;
     }
-    if let Some(&i) = decls.link_index.get(&ident.to_string()) {
+    if let Some(&i) = decls.link_index.get(&crate::frontend::naming::name(&ident)) {
         return Some(End::Link(i));
     }
     if decls.recovered.may_declare(ident) {
         return None;
     }
-    let name = ident.to_string();
+    let name = crate::frontend::naming::name(&ident);
     let msg = match closest(&name, decls.link_names()) {
         Some(guess) => {
             // That link is most likely the intended child: don't also call it unconnected.
@@ -1608,32 +1605,6 @@ fn resolve_link(
     };
     cx.error_spanned_by(ident, msg);
     None
-}
-
-/// The declared name closest to `name`, if within edit distance 2 (and not a total rewrite).
-fn closest(name: &str, candidates: impl Iterator<Item = String>) -> Option<String> {
-    let len = name.chars().count();
-    candidates
-        .map(|c| (edit_distance(name, &c), c))
-        .filter(|(d, _)| *d <= 2 && *d < len)
-        .min_by_key(|(d, _)| *d)
-        .map(|(_, c)| c)
-}
-
-/// Levenshtein distance (insertions, deletions, substitutions).
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut diagonal = row[0];
-        row[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            let substitution = diagonal + usize::from(ca != cb);
-            diagonal = row[j + 1];
-            row[j + 1] = substitution.min(row[j] + 1).min(diagonal + 1);
-        }
-    }
-    row[b.len()]
 }
 
 /// Pass 3: one parent joint per link, no cycles, every link connected to `ground`.
@@ -1676,7 +1647,7 @@ fn check_tree(
             Some(first) => {
                 let first = joints[first]
                     .as_ref()
-                    .map_or(String::new(), |j| j.name.to_string());
+                    .map_or(String::new(), |j| crate::frontend::naming::name(&j.name));
                 cx.error_spanned_by(
                     child_ident,
                     format!(

@@ -68,10 +68,7 @@ fn looks_like_temporary(name: &str) -> bool {
 
 /// Names the kernels use for their own arguments and locals.
 fn is_reserved(name: &str) -> bool {
-    matches!(
-        name,
-        "q" | "qd" | "qdd" | "tau" | "h" | "b" | "T" | "self" | "Self"
-    )
+    matches!(name, "q" | "qd" | "qdd" | "tau" | "h" | "b" | "T") || crate::frontend::naming::is_keyword(name)
 }
 
 fn ident(name: &str) -> Ident {
@@ -135,10 +132,12 @@ impl Gen<'_> {
                 }
             }
         }
-        for (p, name) in self.sym.params.iter().zip(&self.names.params) {
+        for ((p, name), param) in self.sym.params.iter().zip(&self.names.params).zip(&self.m.params) {
             if used.contains(p) {
-                let local = ident(name);
-                prologue.push(quote!(let #local = self.#local;));
+                // The field keeps the declared name; the local may be renamed away from the
+                // emitter's temporaries.
+                let (local, field) = (ident(name), crate::frontend::naming::field_ident(&param.name));
+                prologue.push(quote!(let #local = self.#field;));
             }
         }
         let stmts = emitted.stmts;
@@ -232,7 +231,7 @@ pub fn generate(m: &Mechanism) -> TokenStream {
     };
     let mut methods = methods(&mut gen_);
     methods.extend(loop_kernels(&mut gen_));
-    let name = ident(&m.name);
+    let name = crate::frontend::naming::user_ident(&m.name);
     let vis = &m.vis;
     let attrs = &m.attrs;
     let n_tree = m.joints.len();
@@ -243,9 +242,8 @@ pub fn generate(m: &Mechanism) -> TokenStream {
     let mut fields: Vec<TokenStream> = m
         .params
         .iter()
-        .zip(&gen_.names.params)
-        .map(|(p, rust)| {
-            let f = ident(rust);
+        .map(|p| {
+            let f = crate::frontend::naming::field_ident(&p.name);
             let docs = p.docs.iter().map(|d| d.as_str());
             let default = format!(" Default: `{:?}`.", p.default);
             let gap = (!p.docs.is_empty()).then(|| quote!(#[doc = ""]));
@@ -255,9 +253,8 @@ pub fn generate(m: &Mechanism) -> TokenStream {
     let mut field_defaults: Vec<TokenStream> = m
         .params
         .iter()
-        .zip(&gen_.names.params)
-        .map(|(p, rust)| {
-            let f = ident(rust);
+        .map(|p| {
+            let f = crate::frontend::naming::field_ident(&p.name);
             let v = p.default;
             quote!(#f: T::lit(#v),)
         })
@@ -291,7 +288,7 @@ pub fn generate(m: &Mechanism) -> TokenStream {
     let mechanism_impl = if implicit {
         closed_mechanism_impl(&planar_spec(&gen_))
     } else {
-        tree_mechanism_impl(&ident(&m.name), m.dof, quote!(Self::COORDINATE_NAMES))
+        tree_mechanism_impl(&crate::frontend::naming::user_ident(&m.name), m.dof, quote!(Self::COORDINATE_NAMES))
     };
     let helpers = &gen_.helpers;
     let cost_entries = gen_.costs.iter().map(|(f, o)| {

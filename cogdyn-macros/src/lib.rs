@@ -8,8 +8,8 @@
 mod ast;
 mod check;
 mod codegen;
-mod ctxt;
 mod dynamics;
+mod frontend;
 mod model;
 mod spatial;
 mod sym;

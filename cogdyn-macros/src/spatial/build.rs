@@ -42,7 +42,7 @@ impl Cx {
                 }
             },
             Expr::Path(p) if p.path.get_ident().is_some() => {
-                let name = p.path.get_ident().expect("checked").to_string();
+                let name = crate::frontend::naming::name(p.path.get_ident().expect("checked"));
                 if name == "PI" {
                     return Some(Value::Lit(std::f64::consts::PI));
                 }
@@ -152,7 +152,7 @@ impl Cx {
                     });
                 }
                 Expr::Path(p) if p.path.get_ident().is_some() => out.push(Name {
-                    text: p.path.get_ident().expect("checked").to_string(),
+                    text: crate::frontend::naming::name(p.path.get_ident().expect("checked")),
                     span: p.span(),
                 }),
                 _ => self.error_on(x, "expected a name (an identifier or a string)"),
@@ -174,7 +174,7 @@ impl Cx {
                 }
             },
             Expr::Path(p) if p.path.get_ident().is_some() => Some(Name {
-                text: p.path.get_ident().expect("checked").to_string(),
+                text: crate::frontend::naming::name(p.path.get_ident().expect("checked")),
                 span: p.span(),
             }),
             _ => {
@@ -231,7 +231,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         match item {
             Item::Spatial => {}
             Item::Param { attrs, name, value } => {
-                let n = name.to_string();
+                let n = crate::frontend::naming::name(name);
                 if cx.params.iter().any(|p| p.name == n) {
                     cx.error(name.span(), format!("parameter `{n}` is declared twice"));
                     continue;
@@ -416,7 +416,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
     Ok(Mechanism {
         attrs: input.attrs.iter().map(ToTokens::to_token_stream).collect(),
         vis: input.vis.to_token_stream(),
-        name: input.name.to_string(),
+        name: crate::frontend::naming::name(&input.name),
         params: cx.params,
         gravity: gravity.unwrap_or(default_gravity),
         bodies,
@@ -759,7 +759,7 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
         let Item::Link { name, body } = item else {
             continue;
         };
-        let n = name.to_string();
+        let n = crate::frontend::naming::name(name);
         if n == "ground" {
             cx.error(
                 name.span(),
@@ -845,7 +845,7 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
         let Item::Joint { name, kind, body } = item else {
             continue;
         };
-        let n = name.to_string();
+        let n = crate::frontend::naming::name(name);
         if tree.joints.iter().any(|j| j.name == n) {
             cx.error(name.span(), format!("joint `{n}` is declared twice"));
             continue;
@@ -1001,7 +1001,7 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
         let Item::Frame { name, body } = item else {
             continue;
         };
-        let n = name.to_string();
+        let n = crate::frontend::naming::name(name);
         if tree.frames.iter().any(|f| f.name == n) {
             cx.error(name.span(), format!("frame `{n}` is declared twice"));
             continue;
@@ -1039,7 +1039,7 @@ fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
         let Item::Loop { name, kind, body } = item else {
             continue;
         };
-        let n = name.to_string();
+        let n = crate::frontend::naming::name(name);
         if out.iter().any(|l| l.name == n) || tree.joints.iter().any(|j| j.name == n) {
             cx.error(name.span(), format!("joint `{n}` is declared twice"));
             continue;

@@ -78,7 +78,7 @@ impl Gen<'_> {
         for (p, param) in self.s.params.iter().zip(&self.m.params) {
             if used.contains(p) {
                 let local = ident(&kin::param_local(&param.name));
-                let field = ident(&param.name);
+                let field = crate::frontend::naming::field_ident(&param.name);
                 prologue.push(quote!(let #local = self.#field;));
             }
         }
@@ -683,7 +683,7 @@ fn struct_docs(g: &Gen) -> Vec<String> {
 
 fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStream {
     let m = g.m;
-    let name = ident(&m.name);
+    let name = crate::frontend::naming::user_ident(&m.name);
     let vis = &m.vis;
     let attrs = &m.attrs;
     let n = m.coordinates.len();
@@ -693,7 +693,7 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
     let mut fields: Vec<TokenStream> = Vec::new();
     let mut defaults: Vec<TokenStream> = Vec::new();
     for p in &m.params {
-        let f = ident(&p.name);
+        let f = crate::frontend::naming::field_ident(&p.name);
         let docs = p.docs.iter().map(|d| d.as_str());
         let default = format!(" Default: `{:?}`.", p.default);
         let v = p.default;

@@ -82,7 +82,7 @@ impl Parse for Name {
         } else {
             let i: Ident = input.parse()?;
             Ok(Name {
-                text: i.to_string(),
+                text: crate::frontend::naming::name(&i),
                 span: i.span(),
             })
         }

@@ -1,0 +1,73 @@
+//! The `#[cogdyn(…)]` options attribute on the struct header, the same for both languages.
+
+use super::Ctxt;
+
+/// The attribute's name.
+pub const COGDYN_ATTR: &str = "cogdyn";
+
+/// Statements per generated function when the definition does not say (the brief's ~1,000
+/// limit with margin: rustc's stack and compile time grow badly beyond it).
+pub const DEFAULT_MAX_STATEMENTS: usize = 800;
+
+/// Options read from `#[cogdyn(…)]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Options {
+    /// `max_statements = N`: longest generated function before it is split into helpers.
+    pub max_statements: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            max_statements: DEFAULT_MAX_STATEMENTS,
+        }
+    }
+}
+
+/// Reads the header attributes: `#[cogdyn(…)]` options, doc comments (kept by the caller) and
+/// anything else allowed on a struct; `#[derive]` is refused (the derives are generated).
+/// Each option may be given once.
+pub fn header_options(cx: &Ctxt, attrs: &[syn::Attribute]) -> Options {
+    let mut options = Options::default();
+    let mut seen_max = false;
+    for attr in attrs {
+        if attr.path().is_ident("derive") {
+            cx.error_spanned_by(
+                attr,
+                "the derives of a mechanism struct are generated; remove this attribute",
+            );
+        } else if attr.path().is_ident(COGDYN_ATTR) {
+            let parsed = attr.parse_nested_meta(|meta| {
+                if meta.path.is_ident("max_statements") {
+                    if seen_max {
+                        return Err(meta.error("duplicate cogdyn option `max_statements`"));
+                    }
+                    seen_max = true;
+                    let lit: syn::LitInt = meta.value()?.parse()?;
+                    match lit.base10_parse::<usize>() {
+                        Ok(n) if n >= 1 => options.max_statements = n,
+                        _ => {
+                            return Err(syn::Error::new_spanned(
+                                &lit,
+                                "`max_statements` must be a positive integer",
+                            ));
+                        }
+                    }
+                    Ok(())
+                } else {
+                    Err(meta.error("unknown cogdyn option; expected `max_statements = N`"))
+                }
+            });
+            if let Err(e) = parsed {
+                cx.syn_error(e);
+            }
+        }
+    }
+    options
+}
+
+/// The header attributes forwarded to the generated struct: all but `#[cogdyn(…)]`.
+pub fn forwarded(attrs: &[syn::Attribute]) -> proc_macro2::TokenStream {
+    let kept = attrs.iter().filter(|a| !a.path().is_ident(COGDYN_ATTR));
+    quote::quote!(#(#kept)*)
+}
