@@ -20,12 +20,13 @@ use std::collections::HashMap;
 
 use proc_macro2::Span;
 use quote::{ToTokens, quote};
-use syn::{BinOp, Expr, Ident, Lit, UnOp};
+use syn::{Expr, Ident, Lit};
 
 use crate::ast::{self, EntryValue, Item};
 use crate::frontend::Ctxt;
-use crate::frontend::suggest::{closest, edit_distance};
-use crate::model::{self, Closure, Func, JointKind, Mechanism, Scalar, Vec2};
+use crate::frontend::suggest::closest;
+use crate::frontend::values::{Converter, VALUE_HELP, ungroup};
+use crate::model::{self, Closure, JointKind, Mechanism, Scalar, Vec2};
 
 /// The fixed base: a valid parent, never a child, never a link name.
 const GROUND: &str = "ground";
@@ -50,13 +51,6 @@ const FOLLOWS: &str = "follows";
 const CHILD_AT: &str = "child_at";
 
 /// The functions of values: name, model function, parameter list (for messages).
-const FUNCS: &[(&str, Func, &[&str])] = &[
-    ("sin", Func::Sin, &["x"]),
-    ("cos", Func::Cos, &["x"]),
-    ("sqrt", Func::Sqrt, &["x"]),
-    ("atan2", Func::Atan2, &["y", "x"]),
-];
-
 /// What a field's entry must look like.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Shape {
@@ -303,13 +297,21 @@ fn check_generated_names(cx: &Ctxt, decls: &Decls) {
     use crate::frontend::naming::{Kind, RESERVED_FIELDS, collisions};
     let mut names: Vec<(Kind, String, &Ident)> = Vec::new();
     for link in &decls.links {
-        names.push((Kind::PlanarLink, crate::frontend::naming::name(&link.name), &link.name));
+        names.push((
+            Kind::PlanarLink,
+            crate::frontend::naming::name(&link.name),
+            &link.name,
+        ));
         for entry in &link.body.entries {
             if entry.key == POINTS
                 && let EntryValue::Block(points) = &entry.value
             {
                 for p in &points.entries {
-                    names.push((Kind::PlanarPoint, crate::frontend::naming::name(&p.key), &p.key));
+                    names.push((
+                        Kind::PlanarPoint,
+                        crate::frontend::naming::name(&p.key),
+                        &p.key,
+                    ));
                 }
             }
         }
@@ -317,7 +319,11 @@ fn check_generated_names(cx: &Ctxt, decls: &Decls) {
     let keyed: Vec<(Kind, &str)> = names.iter().map(|(k, n, _)| (*k, n.as_str())).collect();
     for (i, item, first) in collisions(&keyed) {
         let (kind, name, ident) = &names[i];
-        let what = if *kind == Kind::PlanarLink { "link" } else { "point" };
+        let what = if *kind == Kind::PlanarLink {
+            "link"
+        } else {
+            "point"
+        };
         cx.error_spanned_by(
             ident,
             format!(
@@ -330,7 +336,9 @@ fn check_generated_names(cx: &Ctxt, decls: &Decls) {
         if RESERVED_FIELDS.contains(&name.as_str()) {
             cx.error_spanned_by(
                 &p.name,
-                format!("`{name}` is a field of every generated struct and cannot name a parameter"),
+                format!(
+                    "`{name}` is a field of every generated struct and cannot name a parameter"
+                ),
             );
         }
     }
@@ -446,22 +454,30 @@ impl<'a> Decls<'a> {
 
     /// The index of `p` if it is the registered declaration of its name.
     fn param(&self, p: &ast::Param) -> Option<usize> {
-        let i = *self.param_index.get(&crate::frontend::naming::name(&p.name))?;
+        let i = *self
+            .param_index
+            .get(&crate::frontend::naming::name(&p.name))?;
         std::ptr::eq(self.params[i], p).then_some(i)
     }
 
     fn link(&self, l: &ast::Link) -> Option<usize> {
-        let i = *self.link_index.get(&crate::frontend::naming::name(&l.name))?;
+        let i = *self
+            .link_index
+            .get(&crate::frontend::naming::name(&l.name))?;
         std::ptr::eq(self.links[i], l).then_some(i)
     }
 
     fn joint(&self, j: &ast::Joint) -> Option<usize> {
-        let i = *self.joint_index.get(&crate::frontend::naming::name(&j.name))?;
+        let i = *self
+            .joint_index
+            .get(&crate::frontend::naming::name(&j.name))?;
         std::ptr::eq(self.joints[i], j).then_some(i)
     }
 
     fn loop_joint(&self, l: &ast::Joint) -> Option<usize> {
-        let i = *self.loop_index.get(&crate::frontend::naming::name(&l.name))?;
+        let i = *self
+            .loop_index
+            .get(&crate::frontend::naming::name(&l.name))?;
         std::ptr::eq(self.loops[i], l).then_some(i)
     }
 
@@ -496,7 +512,9 @@ impl<'a> Decls<'a> {
 
     /// Link names in declaration order.
     fn link_names(&self) -> impl Iterator<Item = String> + '_ {
-        self.links.iter().map(|l| crate::frontend::naming::name(&l.name))
+        self.links
+            .iter()
+            .map(|l| crate::frontend::naming::name(&l.name))
     }
 }
 
@@ -511,10 +529,12 @@ fn register<'a, T>(
     name: &Ident,
     item: &'a T,
 ) {
-    index.entry(crate::frontend::naming::name(&name)).or_insert_with(|| {
-        list.push(item);
-        list.len() - 1
-    });
+    index
+        .entry(crate::frontend::naming::name(&name))
+        .or_insert_with(|| {
+            list.push(item);
+            list.len() - 1
+        });
 }
 
 /// The parameters with their defaults, evaluated before the items that use them.
@@ -584,10 +604,18 @@ struct Values<'a> {
     table: &'a ParamTable,
 }
 
-const VALUE_HELP: &str = "a value is made of numbers, parameters, `PI`, `+`, `-`, `*`, `/`, \
-                          parentheses and the functions sin, cos, sqrt, atan2";
-
 impl Values<'_> {
+    /// Converts an expression, reporting every unsupported part of it; names are this
+    /// language's (parameters, and joint coordinates in `follows`).
+    fn scalar_expr(&self, expr: &Expr) -> Option<Scalar> {
+        let names = |path: &syn::ExprPath| self.name(path);
+        Converter {
+            cx: self.cx,
+            names: &names,
+        }
+        .scalar(expr)
+    }
+
     fn with_scope(self, scope: Scope) -> Self {
         Values { scope, ..self }
     }
@@ -680,107 +708,6 @@ impl Values<'_> {
             return None;
         }
         Some(scalar)
-    }
-
-    /// Converts an expression, reporting every unsupported part of it.
-    fn scalar_expr(&self, expr: &Expr) -> Option<Scalar> {
-        match expr {
-            Expr::Lit(lit) => self.literal(&lit.lit),
-            Expr::Path(path) => self.name(path),
-            Expr::Paren(paren) => self.scalar_expr(&paren.expr),
-            Expr::Group(group) => self.scalar_expr(&group.expr),
-            Expr::Unary(unary) => {
-                let operand = self.scalar_expr(&unary.expr);
-                match unary.op {
-                    UnOp::Neg(_) => Some(Scalar::Neg(Box::new(operand?))),
-                    _ => {
-                        self.cx.error_spanned_by(
-                            unary.op,
-                            format!(
-                                "operator `{}` is not supported; {VALUE_HELP}",
-                                op_str(&unary.op)
-                            ),
-                        );
-                        None
-                    }
-                }
-            }
-            Expr::Binary(binary) => {
-                let left = self.scalar_expr(&binary.left);
-                let right = self.scalar_expr(&binary.right);
-                let make = match binary.op {
-                    BinOp::Add(_) => Scalar::Add,
-                    BinOp::Sub(_) => Scalar::Sub,
-                    BinOp::Mul(_) => Scalar::Mul,
-                    BinOp::Div(_) => Scalar::Div,
-                    _ => {
-                        self.cx.error_spanned_by(
-                            binary.op,
-                            format!(
-                                "operator `{}` is not supported; {VALUE_HELP}",
-                                op_str(&binary.op)
-                            ),
-                        );
-                        return None;
-                    }
-                };
-                Some(make(Box::new(left?), Box::new(right?)))
-            }
-            Expr::Array(array) => {
-                self.cx.error_at(
-                    array.bracket_token.span.join(),
-                    "expected a scalar, found a vector",
-                );
-                None
-            }
-            Expr::Call(call) => self.call(call),
-            Expr::MethodCall(_) => {
-                self.cx.error_spanned_by(
-                    expr,
-                    format!("method calls are not supported; {VALUE_HELP}"),
-                );
-                None
-            }
-            Expr::Macro(_) => {
-                self.cx
-                    .error_spanned_by(expr, format!("macros are not supported; {VALUE_HELP}"));
-                None
-            }
-            _ => {
-                self.cx
-                    .error_spanned_by(expr, format!("unsupported value; {VALUE_HELP}"));
-                None
-            }
-        }
-    }
-
-    fn literal(&self, lit: &Lit) -> Option<Scalar> {
-        let parsed = match lit {
-            Lit::Int(int) if int.suffix().is_empty() => int.base10_parse::<f64>(),
-            Lit::Float(float) if float.suffix().is_empty() => float.base10_parse::<f64>(),
-            Lit::Int(_) | Lit::Float(_) => {
-                self.cx
-                    .error_spanned_by(lit, "remove the type suffix: values are plain numbers");
-                return None;
-            }
-            _ => {
-                self.cx.error_spanned_by(
-                    lit,
-                    format!(
-                        "expected a number, found `{}`; {VALUE_HELP}",
-                        lit.to_token_stream()
-                    ),
-                );
-                return None;
-            }
-        };
-        match parsed {
-            Ok(x) => Some(Scalar::Lit(x)),
-            Err(err) => {
-                self.cx.syn_error(err);
-                None
-            }
-        }
     }
 
     fn name(&self, path: &syn::ExprPath) -> Option<Scalar> {
@@ -908,7 +835,11 @@ impl Values<'_> {
             }
             (None, Some(j)) => Some(Scalar::Coord(j)),
             (None, None) => {
-                if self.decls.loop_index.contains_key(&crate::frontend::naming::name(&ident)) {
+                if self
+                    .decls
+                    .loop_index
+                    .contains_key(&crate::frontend::naming::name(&ident))
+                {
                     cx.error_spanned_by(
                         ident,
                         format!(
@@ -927,7 +858,10 @@ impl Values<'_> {
                 let mut params: Vec<(&String, &usize)> = self.decls.param_index.iter().collect();
                 params.sort_by_key(|&(_, i)| *i);
                 names.extend(params.into_iter().map(|(n, _)| n.clone()));
-                let msg = match closest(&crate::frontend::naming::name(&ident), names.iter().cloned()) {
+                let msg = match closest(
+                    &crate::frontend::naming::name(&ident),
+                    names.iter().cloned(),
+                ) {
                     Some(guess) => format!("unknown name `{ident}`; did you mean `{guess}`?"),
                     None if names.is_empty() => format!(
                         "unknown name `{ident}`; there are no independent joints or parameters"
@@ -941,60 +875,6 @@ impl Values<'_> {
                 None
             }
         }
-    }
-
-    /// `sin(x)`, `cos(x)`, `sqrt(x)` or `atan2(y, x)`.
-    fn call(&self, call: &syn::ExprCall) -> Option<Scalar> {
-        let cx = self.cx;
-        let func = match ungroup(&call.func) {
-            Expr::Path(path) if path.qself.is_none() => path,
-            other => {
-                cx.error_spanned_by(other, format!("unsupported function; {VALUE_HELP}"));
-                return None;
-            }
-        };
-        let Some(ident) = func.path.get_ident() else {
-            let last = func.path.segments.last().map(|s| s.ident.to_string());
-            let msg = match last {
-                Some(name) if FUNCS.iter().any(|(f, ..)| *f == name) => {
-                    format!("write `{name}` without a path")
-                }
-                _ => format!("paths are not supported; {VALUE_HELP}"),
-            };
-            cx.error_spanned_by(func, msg);
-            return None;
-        };
-        let name = crate::frontend::naming::name(&ident);
-        let Some(&(_, f, params)) = FUNCS.iter().find(|(n, ..)| *n == name) else {
-            // Only a near miss (`sine`, `atan`): `tan` or `exp` are real functions, and
-            // "did you mean `sin`?" would mislead.
-            let guess = FUNCS
-                .iter()
-                .map(|(f, ..)| *f)
-                .find(|f| edit_distance(&name, f) == 1);
-            let msg = match guess {
-                Some(guess) => format!("unknown function `{name}`; did you mean `{guess}`?"),
-                None => {
-                    format!("unknown function `{name}`; the functions are sin, cos, sqrt and atan2")
-                }
-            };
-            cx.error_spanned_by(ident, msg);
-            return None;
-        };
-        let (n, arity) = (call.args.len(), params.len());
-        if n != arity {
-            let plural = if arity == 1 { "" } else { "s" };
-            cx.error_spanned_by(
-                call,
-                format!(
-                    "`{name}` takes {arity} argument{plural}, `{name}({})`, found {n}",
-                    params.join(", ")
-                ),
-            );
-            return None;
-        }
-        let args: Vec<Option<Scalar>> = call.args.iter().map(|a| self.scalar_expr(a)).collect();
-        Some(Scalar::Call(f, args.into_iter().collect::<Option<_>>()?))
     }
 
     /// Evaluates with the parameter defaults; `None` if it uses a parameter whose default is
@@ -1015,35 +895,12 @@ impl Values<'_> {
     }
 }
 
-/// Whether some leaf (literal, parameter, coordinate) of `scalar` satisfies `pred`.
-fn any_leaf(scalar: &Scalar, pred: &dyn Fn(&Scalar) -> bool) -> bool {
-    match scalar {
-        Scalar::Lit(_) | Scalar::Param(_) | Scalar::Coord(_) => pred(scalar),
-        Scalar::Neg(a) => any_leaf(a, pred),
-        Scalar::Add(a, b) | Scalar::Sub(a, b) | Scalar::Mul(a, b) | Scalar::Div(a, b) => {
-            any_leaf(a, pred) || any_leaf(b, pred)
-        }
-        Scalar::Call(_, args) => args.iter().any(|a| any_leaf(a, pred)),
-    }
-}
-
 fn uses_param(scalar: &Scalar, pred: &dyn Fn(usize) -> bool) -> bool {
-    any_leaf(scalar, &|leaf| matches!(leaf, Scalar::Param(i) if pred(*i)))
+    scalar.any_leaf(&|leaf| matches!(leaf, Scalar::Param(i) if pred(*i)))
 }
 
 fn uses_coord(scalar: &Scalar) -> bool {
-    any_leaf(scalar, &|leaf| matches!(leaf, Scalar::Coord(_)))
-}
-
-fn ungroup(expr: &Expr) -> &Expr {
-    match expr {
-        Expr::Group(group) => ungroup(&group.expr),
-        _ => expr,
-    }
-}
-
-fn op_str(op: &impl ToTokens) -> String {
-    op.to_token_stream().to_string()
+    scalar.any_leaf(&|leaf| matches!(leaf, Scalar::Coord(_)))
 }
 
 fn zero2() -> Vec2 {
@@ -1939,6 +1796,8 @@ fn check_mobility(cx: &Ctxt, decls: &Decls) -> Option<(Closure, usize, Vec<usize
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::frontend::suggest::edit_distance;
+    use crate::value::Func;
     use proc_macro2::TokenStream;
 
     fn mechanism(tokens: TokenStream) -> Mechanism {

@@ -8,7 +8,6 @@
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::quote;
 
-use crate::ast::Definition;
 use crate::dynamics::Symbolic;
 use crate::model::{Closure, JointKind, Mechanism};
 use crate::sym::{self, EmitOptions, NodeId, OpCount};
@@ -68,7 +67,8 @@ fn looks_like_temporary(name: &str) -> bool {
 
 /// Names the kernels use for their own arguments and locals.
 fn is_reserved(name: &str) -> bool {
-    matches!(name, "q" | "qd" | "qdd" | "tau" | "h" | "b" | "T") || crate::frontend::naming::is_keyword(name)
+    matches!(name, "q" | "qd" | "qdd" | "tau" | "h" | "b" | "T")
+        || crate::frontend::naming::is_keyword(name)
 }
 
 fn ident(name: &str) -> Ident {
@@ -132,11 +132,20 @@ impl Gen<'_> {
                 }
             }
         }
-        for ((p, name), param) in self.sym.params.iter().zip(&self.names.params).zip(&self.m.params) {
+        for ((p, name), param) in self
+            .sym
+            .params
+            .iter()
+            .zip(&self.names.params)
+            .zip(&self.m.params)
+        {
             if used.contains(p) {
                 // The field keeps the declared name; the local may be renamed away from the
                 // emitter's temporaries.
-                let (local, field) = (ident(name), crate::frontend::naming::field_ident(&param.name));
+                let (local, field) = (
+                    ident(name),
+                    crate::frontend::naming::field_ident(&param.name),
+                );
                 prologue.push(quote!(let #local = self.#field;));
             }
         }
@@ -288,7 +297,11 @@ pub fn generate(m: &Mechanism) -> TokenStream {
     let mechanism_impl = if implicit {
         closed_mechanism_impl(&planar_spec(&gen_))
     } else {
-        tree_mechanism_impl(&crate::frontend::naming::user_ident(&m.name), m.dof, quote!(Self::COORDINATE_NAMES))
+        tree_mechanism_impl(
+            &crate::frontend::naming::user_ident(&m.name),
+            m.dof,
+            quote!(Self::COORDINATE_NAMES),
+        )
     };
     let helpers = &gen_.helpers;
     let cost_entries = gen_.costs.iter().map(|(f, o)| {
@@ -1351,11 +1364,27 @@ fn methods(g: &mut Gen) -> TokenStream {
     out
 }
 
-/// After an error: the struct alone, so that uses of it do not add a cascade of errors.
-pub fn fallback(def: &Definition) -> TokenStream {
-    let (vis, name) = (&def.vis, &def.name);
+/// After a definition error: the struct with its constructors (`new`, `Default`) and derives,
+/// so that the user's `Name::new()` and field-free uses compile and only the real errors are
+/// reported (as thiserror's fallback does). The kernels are not emitted: their signatures
+/// depend on what failed to check.
+pub fn fallback(vis: &TokenStream, name: &Ident) -> TokenStream {
     quote! {
+        #[derive(Clone, Copy, Debug, PartialEq)]
         #vis struct #name<T = f64>(::core::marker::PhantomData<T>);
+
+        impl<T> ::core::default::Default for #name<T> {
+            fn default() -> Self {
+                Self(::core::marker::PhantomData)
+            }
+        }
+
+        impl #name<f64> {
+            /// The definition has errors; see them above.
+            pub fn new() -> Self {
+                Self(::core::marker::PhantomData)
+            }
+        }
     }
 }
 

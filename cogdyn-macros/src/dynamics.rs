@@ -11,7 +11,7 @@
 //! - Inverse dynamics takes the matrix–vector path `τ = Σ_i G_iᵀ (M_i (G_i θ̈ + Ġ_i θ̇) + b_i)`;
 //!   `H` is formed only for the mass-matrix and forward-dynamics functions.
 
-use crate::model::{Closure, Func, JointKind, Mechanism, Scalar, Vec2};
+use crate::model::{Closure, JointKind, Mechanism, Scalar, Vec2};
 use crate::sym::{Graph, NodeId};
 
 /// A planar pose: origin and absolute angle of a frame in the ground frame.
@@ -189,41 +189,7 @@ impl Symbolic {
 
     /// Converts a definition scalar to a node (literals fold, parameters stay symbols).
     pub fn scalar(&mut self, s: &Scalar) -> NodeId {
-        match s {
-            Scalar::Lit(x) => self.g.constant(*x),
-            Scalar::Param(i) => self.params[*i],
-            Scalar::Neg(a) => {
-                let a = self.scalar(a);
-                self.g.neg(a)
-            }
-            Scalar::Add(a, b) => {
-                let (a, b) = (self.scalar(a), self.scalar(b));
-                self.g.add(a, b)
-            }
-            Scalar::Sub(a, b) => {
-                let (a, b) = (self.scalar(a), self.scalar(b));
-                self.g.sub(a, b)
-            }
-            Scalar::Mul(a, b) => {
-                let (a, b) = (self.scalar(a), self.scalar(b));
-                self.g.mul(a, b)
-            }
-            Scalar::Div(a, b) => {
-                let (a, b) = (self.scalar(a), self.scalar(b));
-                self.g.div(a, b)
-            }
-            Scalar::Coord(j) => self.joint_q[*j],
-            Scalar::Call(f, args) => {
-                let args: Vec<NodeId> = args.iter().map(|a| self.scalar(a)).collect();
-                match (f, args.as_slice()) {
-                    (Func::Sin, [x]) => self.g.sin(*x),
-                    (Func::Cos, [x]) => self.g.cos(*x),
-                    (Func::Sqrt, [x]) => self.g.sqrt(*x),
-                    (Func::Atan2, [y, x]) => self.g.atan2(*y, *x),
-                    _ => unreachable!("check enforces the arity of {f:?}"),
-                }
-            }
-        }
+        s.to_node(&mut self.g, &self.params, &self.joint_q)
     }
 
     fn vec2(&mut self, v: &Vec2) -> [NodeId; 2] {

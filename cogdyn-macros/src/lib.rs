@@ -5,6 +5,8 @@
 //! → `model` (resolved mechanism) → `kin`/`dynamics` (symbolic `g_i(θ)`, `G_i`, `Ġ_i θ̇`, …, in
 //! `sym`) → `codegen` (straight-line Rust).
 
+use quote::ToTokens;
+
 mod ast;
 mod check;
 mod codegen;
@@ -13,6 +15,7 @@ mod frontend;
 mod model;
 mod spatial;
 mod sym;
+mod value;
 
 /// Generates closed-form COG-Jacobian dynamics for a planar or spatial link mechanism.
 ///
@@ -38,7 +41,10 @@ fn expand(input: proc_macro2::TokenStream) -> proc_macro2::TokenStream {
         // A placeholder struct keeps one error from cascading into "cannot find type".
         Err(err) => {
             let mut out = err.into_compile_error();
-            out.extend(codegen::fallback(&def));
+            out.extend(codegen::fallback(
+                &def.vis.to_token_stream(),
+                &frontend::naming::user_ident(&frontend::naming::name(&def.name)),
+            ));
             out
         }
     }

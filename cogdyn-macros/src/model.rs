@@ -9,62 +9,7 @@
 
 use proc_macro2::TokenStream;
 
-/// A scalar written in the definition: numeric literals, runtime parameters and arithmetic.
-///
-/// Kept as a tree so that the symbolic layer decides how to fold it.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Scalar {
-    /// A numeric literal (integer literals are accepted and converted).
-    Lit(f64),
-    /// A runtime parameter, by index into [`Mechanism::params`].
-    Param(usize),
-    Neg(Box<Scalar>),
-    Add(Box<Scalar>, Box<Scalar>),
-    Sub(Box<Scalar>, Box<Scalar>),
-    Mul(Box<Scalar>, Box<Scalar>),
-    Div(Box<Scalar>, Box<Scalar>),
-    /// A joint coordinate, by joint index. Only in a joint's `follows` formula, and only of a
-    /// joint that has no `follows` itself.
-    Coord(usize),
-    /// `sin`, `cos`, `sqrt` (one argument) or `atan2(y, x)`.
-    Call(Func, Vec<Scalar>),
-}
-
-/// Functions allowed in scalar expressions.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Func {
-    Sin,
-    Cos,
-    Sqrt,
-    Atan2,
-}
-
-impl Scalar {
-    /// Evaluates with every parameter at its default value.
-    pub fn eval_default(&self, params: &[Param]) -> f64 {
-        match self {
-            Scalar::Lit(x) => *x,
-            Scalar::Param(i) => params[*i].default,
-            Scalar::Neg(a) => -a.eval_default(params),
-            Scalar::Add(a, b) => a.eval_default(params) + b.eval_default(params),
-            Scalar::Sub(a, b) => a.eval_default(params) - b.eval_default(params),
-            Scalar::Mul(a, b) => a.eval_default(params) * b.eval_default(params),
-            Scalar::Div(a, b) => a.eval_default(params) / b.eval_default(params),
-            // Coordinates have no default; `check` only evaluates coordinate-free scalars.
-            Scalar::Coord(_) => f64::NAN,
-            Scalar::Call(f, args) => {
-                let a: Vec<f64> = args.iter().map(|a| a.eval_default(params)).collect();
-                match (f, a.as_slice()) {
-                    (Func::Sin, [x]) => x.sin(),
-                    (Func::Cos, [x]) => x.cos(),
-                    (Func::Sqrt, [x]) => x.sqrt(),
-                    (Func::Atan2, [y, x]) => y.atan2(*x),
-                    _ => f64::NAN,
-                }
-            }
-        }
-    }
-}
+pub use crate::value::Scalar;
 
 /// A planar vector `[x, y]` in some frame.
 pub type Vec2 = [Scalar; 2];

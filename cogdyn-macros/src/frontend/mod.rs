@@ -10,5 +10,6 @@ pub mod ctxt;
 pub mod naming;
 pub mod options;
 pub mod suggest;
+pub mod values;
 
 pub use ctxt::Ctxt;

@@ -19,11 +19,11 @@ pub fn name(ident: &Ident) -> String {
 
 /// Strict and reserved keywords of Rust 2024 (the ones an identifier must write as `r#…`).
 const KEYWORDS: &[&str] = &[
-    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum",
-    "extern", "false", "fn", "for", "gen", "if", "impl", "in", "let", "loop", "match", "mod",
-    "move", "mut", "pub", "ref", "return", "self", "Self", "static", "struct", "super", "trait",
-    "true", "type", "unsafe", "use", "where", "while", "abstract", "become", "box", "do",
-    "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try",
+    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern",
+    "false", "fn", "for", "gen", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut",
+    "pub", "ref", "return", "self", "Self", "static", "struct", "super", "trait", "true", "type",
+    "unsafe", "use", "where", "while", "abstract", "become", "box", "do", "final", "macro",
+    "override", "priv", "typeof", "unsized", "virtual", "yield", "try",
 ];
 
 /// Whether `name` is a Rust keyword (so it needs `r#` to be an identifier).
@@ -81,9 +81,6 @@ pub enum Kind {
     PlanarLink,
     /// A planar named point: `point_<n>`, `point_jacobian_<n>`, `point_acceleration_bias_<n>`.
     PlanarPoint,
-    /// A spatial named frame: `frame_position_<n>`, `frame_rotation_<n>`,
-    /// `frame_jacobian_<n>`, `frame_acceleration_bias_<n>`.
-    SpatialFrame,
 }
 
 /// The generated methods (without the `tree_` prefix of a closed mechanism's cut tree) that
@@ -92,12 +89,6 @@ pub fn generated_items(kind: Kind, name: &str) -> Vec<String> {
     let patterns: &[&str] = match kind {
         Kind::PlanarLink => &["cog_pose_", "cog_jacobian_", "cog_jacobian_dot_"],
         Kind::PlanarPoint => &["point_", "point_jacobian_", "point_acceleration_bias_"],
-        Kind::SpatialFrame => &[
-            "frame_position_",
-            "frame_rotation_",
-            "frame_jacobian_",
-            "frame_acceleration_bias_",
-        ],
     };
     patterns.iter().map(|p| format!("{p}{name}")).collect()
 }

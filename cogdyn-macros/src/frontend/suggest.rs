@@ -11,13 +11,23 @@ pub fn closest(name: &str, candidates: impl Iterator<Item = String>) -> Option<S
         .map(|(_, c)| c)
 }
 
+/// "; did you mean `x`?" when a known name is close to `name`, else nothing.
+pub fn hint(name: &str, known: &[String]) -> String {
+    closest(name, known.iter().cloned())
+        .map(|g| format!("; did you mean `{g}`?"))
+        .unwrap_or_default()
+}
+
 /// `unknown {what} `{name}`` followed by a suggestion or by the list of known names.
 pub fn unknown(what: &str, name: &str, known: &[String]) -> String {
     match closest(name, known.iter().cloned()) {
         Some(guess) => format!("unknown {what} `{name}`; did you mean `{guess}`?"),
         None if known.is_empty() => format!("unknown {what} `{name}`; none is declared"),
         None if known.len() <= 12 => {
-            format!("unknown {what} `{name}`; expected one of: {}", known.join(", "))
+            format!(
+                "unknown {what} `{name}`; expected one of: {}",
+                known.join(", ")
+            )
         }
         None => format!(
             "unknown {what} `{name}`; expected one of: {}, … ({} in all)",
@@ -58,7 +68,10 @@ mod tests {
             unknown("link", "xyz", &known),
             "unknown link `xyz`; expected one of: head, torso, arm"
         );
-        assert_eq!(unknown("link", "a", &[]), "unknown link `a`; none is declared");
+        assert_eq!(
+            unknown("link", "a", &[]),
+            "unknown link `a`; none is declared"
+        );
         assert_eq!(edit_distance("kitten", "sitting"), 3);
     }
 }

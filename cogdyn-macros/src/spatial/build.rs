@@ -7,7 +7,10 @@ use std::collections::HashMap;
 use proc_macro2::Span;
 use quote::ToTokens;
 use syn::spanned::Spanned;
-use syn::{Expr, Lit, UnOp};
+use syn::{Expr, Lit};
+
+use crate::frontend::values::{Converter, VALUE_HELP};
+use crate::frontend::{Ctxt, suggest};
 
 use super::model::{
     self, Inertial, JointKind, Mechanism, Origin, Param, Placement, RawFrame, RawJoint, RawKind,
@@ -17,70 +20,87 @@ use super::parse::{Entry, Input, Item, Name};
 use super::urdf;
 
 struct Cx {
-    errors: Vec<syn::Error>,
+    ctxt: Ctxt,
     params: Vec<Param>,
+    /// Some item had a syntax error: names it may have declared are not reported unknown.
+    recovering: bool,
 }
 
 impl Cx {
     fn error(&mut self, span: Span, msg: impl std::fmt::Display) {
-        self.errors.push(syn::Error::new(span, msg));
+        self.ctxt.error_at(span, msg);
     }
 
     fn error_on(&mut self, tokens: &impl ToTokens, msg: impl std::fmt::Display) {
-        self.errors.push(syn::Error::new_spanned(tokens, msg));
+        self.ctxt.error_spanned_by(tokens, msg);
     }
 
-    /// A scalar: numbers, `PI`, parameters, `+ − * /`, parentheses.
+    /// `unknown {what} `{name}``, with a suggestion among `known`; silent while recovering
+    /// from a syntax error (the broken item may be the one that declares it).
+    fn unknown(&mut self, span: Span, what: &str, name: &str, known: &[String]) {
+        if !self.recovering {
+            self.ctxt
+                .error_at(span, suggest::unknown(what, name, known));
+        } else if self.ok() {
+            // Never succeed without an error: the syntax errors are recorded already.
+            self.ctxt.error_at(span, format!("unknown {what} `{name}`"));
+        }
+    }
+
+    fn ok(&self) -> bool {
+        self.ctxt.error_count() == 0
+    }
+
+    /// Every error recorded so far, combined (the caller returns it).
+    fn fail(self) -> syn::Error {
+        match self.ctxt.check() {
+            Err(e) => e,
+            Ok(()) => syn::Error::new(Span::call_site(), "the definition is invalid"),
+        }
+    }
+
+    /// A scalar in the value language both front ends share ([`Converter`]): numbers, `PI`,
+    /// parameters, `+ − * /`, parentheses, `sin`, `cos`, `sqrt`, `atan2`; finite with the
+    /// parameter defaults.
     fn value(&mut self, e: &Expr) -> Option<Value> {
-        match e {
-            Expr::Lit(l) => match &l.lit {
-                Lit::Float(f) => f.base10_parse::<f64>().ok().map(Value::Lit),
-                Lit::Int(i) => i.base10_parse::<f64>().ok().map(Value::Lit),
-                _ => {
-                    self.error_on(e, "expected a number");
+        let params = &self.params;
+        let ctxt = &self.ctxt;
+        let names = |path: &syn::ExprPath| -> Option<Value> {
+            let Some(ident) = path.path.get_ident().filter(|_| path.qself.is_none()) else {
+                ctxt.error_spanned_by(path, format!("paths are not supported; {VALUE_HELP}"));
+                return None;
+            };
+            if ident == "PI" {
+                return Some(Value::Lit(std::f64::consts::PI));
+            }
+            let name = crate::frontend::naming::name(ident);
+            match params.iter().position(|q| q.name == name) {
+                Some(i) => Some(Value::Param(i)),
+                None => {
+                    let known: Vec<String> = params.iter().map(|p| p.name.clone()).collect();
+                    ctxt.error_spanned_by(ident, suggest::unknown("parameter", &name, &known));
                     None
                 }
-            },
-            Expr::Path(p) if p.path.get_ident().is_some() => {
-                let name = crate::frontend::naming::name(p.path.get_ident().expect("checked"));
-                if name == "PI" {
-                    return Some(Value::Lit(std::f64::consts::PI));
-                }
-                match self.params.iter().position(|q| q.name == name) {
-                    Some(i) => Some(Value::Param(i)),
-                    None => {
-                        self.error_on(e, format!("unknown parameter `{name}`"));
-                        None
-                    }
-                }
             }
-            Expr::Unary(u) if matches!(u.op, UnOp::Neg(_)) => {
-                Some(Value::Neg(Box::new(self.value(&u.expr)?)))
-            }
-            Expr::Paren(p) => self.value(&p.expr),
-            Expr::Group(g) => self.value(&g.expr),
-            Expr::Binary(b) => {
-                let (l, r) = (self.value(&b.left), self.value(&b.right));
-                let (l, r) = (Box::new(l?), Box::new(r?));
-                match b.op {
-                    syn::BinOp::Add(_) => Some(Value::Add(l, r)),
-                    syn::BinOp::Sub(_) => Some(Value::Sub(l, r)),
-                    syn::BinOp::Mul(_) => Some(Value::Mul(l, r)),
-                    syn::BinOp::Div(_) => Some(Value::Div(l, r)),
-                    _ => {
-                        self.error_on(e, "only `+ - * /` are allowed in values");
-                        None
-                    }
-                }
-            }
-            _ => {
-                self.error_on(
-                    e,
-                    "expected a number, `PI`, a parameter or arithmetic of them",
-                );
-                None
-            }
+        };
+        let v = Converter {
+            cx: ctxt,
+            names: &names,
         }
+        .scalar(e)?;
+        let x = v.eval_with(&|i| Some(params[i].default), &|_| None);
+        if let Some(x) = x
+            && !x.is_finite()
+        {
+            let with = if v.any_leaf(&|l| matches!(l, Value::Param(_))) {
+                " with the parameter defaults"
+            } else {
+                ""
+            };
+            ctxt.error_spanned_by(e, format!("value is not finite: it is {x}{with}"));
+            return None;
+        }
+        Some(v)
     }
 
     /// A finite number (no parameters): placements and axes are fixed at compile time.
@@ -192,15 +212,6 @@ fn show_lens(lens: &[usize]) -> String {
         .join(" or ")
 }
 
-fn combine(errors: Vec<syn::Error>) -> syn::Error {
-    let mut it = errors.into_iter();
-    let mut first = it.next().expect("at least one error");
-    for e in it {
-        first.combine(e);
-    }
-    first
-}
-
 /// Settings that only a URDF import takes.
 struct UrdfSettings<'a> {
     path: Option<(Name, &'a Expr)>,
@@ -213,9 +224,14 @@ struct UrdfSettings<'a> {
 
 pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
     let mut cx = Cx {
-        errors: Vec::new(),
+        ctxt: Ctxt::new(),
         params: Vec::new(),
+        recovering: !input.errors.is_empty(),
     };
+    for e in &input.errors {
+        cx.ctxt.syn_error(e.clone());
+    }
+    let options = crate::frontend::options::header_options(&cx.ctxt, &input.attrs);
     let mut gravity_expr: Option<&Expr> = None;
     let mut us = UrdfSettings {
         path: None,
@@ -229,11 +245,22 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
     let mut seen: HashMap<String, Span> = HashMap::new();
     for item in &input.items {
         match item {
-            Item::Spatial => {}
+            Item::Spatial { key } => {
+                if seen.insert("spatial".into(), key.span()).is_some() {
+                    cx.error(key.span(), "`spatial;` is given twice");
+                }
+            }
             Item::Param { attrs, name, value } => {
                 let n = crate::frontend::naming::name(name);
                 if cx.params.iter().any(|p| p.name == n) {
                     cx.error(name.span(), format!("parameter `{n}` is declared twice"));
+                    continue;
+                }
+                if crate::frontend::naming::RESERVED_FIELDS.contains(&n.as_str()) || n == "PI" {
+                    cx.error(
+                        name.span(),
+                        format!("`{n}` is a field or constant of every generated mechanism and cannot name a parameter"),
+                    );
                     continue;
                 }
                 let default = cx.value(value).and_then(|v| v.number());
@@ -303,6 +330,12 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         cx.values(e, &[3])
             .map(|v| [v[0].clone(), v[1].clone(), v[2].clone()])
     });
+    if let (Some(&spatial), Some(_)) = (seen.get("spatial"), seen.get("urdf")) {
+        cx.error(
+            spatial,
+            "a URDF import is spatial already: remove `spatial;` (it starts a definition written in the spatial DSL)",
+        );
+    }
     let has_loops = input.items.iter().any(|i| matches!(i, Item::Loop { .. }));
     // Actuated joints by name (they matter with loops only).
     let mut active_names: Vec<String> = Vec::new();
@@ -323,7 +356,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         }
         match from_urdf(&mut cx, &path, path_expr, &us, has_loops) {
             Some(x) => x,
-            None => return Err(combine(cx.errors)),
+            None => return Err(cx.fail()),
         }
     } else {
         for key in ["root", "tip", "tips", "actuated", "frames", "lock"] {
@@ -339,15 +372,15 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
                 input.name.span(),
                 "a spatial mechanism needs `link` and `joint` items, or `urdf: \"path\";`",
             );
-            return Err(combine(cx.errors));
+            return Err(cx.fail());
         }
         let tree = from_dsl(&mut cx, input, &mut active_names);
         let uses = vec![Use::Coordinate; tree.joints.len()];
         (tree, uses, Vec::new(), None)
     };
     let raw_loops = loops_from(&mut cx, input, &tree);
-    if !cx.errors.is_empty() {
-        return Err(combine(cx.errors));
+    if !cx.ok() {
+        return Err(cx.fail());
     }
     let ((bodies, joints, frames, coordinates), places) =
         match model::resolve_with_links(&tree, &uses) {
@@ -414,7 +447,8 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         [Value::Lit(0.0), Value::Lit(0.0), Value::Lit(0.0)]
     };
     Ok(Mechanism {
-        attrs: input.attrs.iter().map(ToTokens::to_token_stream).collect(),
+        attrs: crate::frontend::options::forwarded(&input.attrs),
+        max_statements: options.max_statements,
         vis: input.vis.to_token_stream(),
         name: crate::frontend::naming::name(&input.name),
         params: cx.params,
@@ -489,7 +523,11 @@ fn from_urdf(
         Some(r) => match find_link(&tree, &r.text) {
             Some(i) => i,
             None => {
-                cx.error(r.span, format!("`{}` has no link `{}`", path.text, r.text));
+                let hint = suggest::hint(&r.text, &link_names(&tree));
+                cx.error(
+                    r.span,
+                    format!("`{}` has no link `{}`{hint}", path.text, r.text),
+                );
                 return None;
             }
         },
@@ -536,7 +574,11 @@ fn from_urdf(
         let mut on_path = vec![false; n_links];
         for t in &us.tips {
             let Some(mut l) = find_link(&tree, &t.text) else {
-                cx.error(t.span, format!("`{}` has no link `{}`", path.text, t.text));
+                let hint = suggest::hint(&t.text, &link_names(&tree));
+                cx.error(
+                    t.span,
+                    format!("`{}` has no link `{}`{hint}", path.text, t.text),
+                );
                 continue;
             };
             if !keep[l] {
@@ -591,10 +633,16 @@ fn from_urdf(
                 n.span,
                 format!("joint `{}` is fixed: nothing to lock", n.text),
             ),
-            None => cx.error(
-                n.span,
-                format!("the kept tree of `{}` has no joint `{}`", path.text, n.text),
-            ),
+            None => {
+                let hint = suggest::hint(&n.text, &joint_names(&tree));
+                cx.error(
+                    n.span,
+                    format!(
+                        "the kept tree of `{}` has no joint `{}`{hint}",
+                        path.text, n.text
+                    ),
+                )
+            }
         }
     }
     let mut chosen = vec![false; tree.joints.len()];
@@ -621,10 +669,16 @@ fn from_urdf(
                     chosen[j] = true;
                 }
                 Some(_) => cx.error(n.span, format!("joint `{}` is fixed", n.text)),
-                None => cx.error(
-                    n.span,
-                    format!("the kept tree of `{}` has no joint `{}`", path.text, n.text),
-                ),
+                None => {
+                    let hint = suggest::hint(&n.text, &joint_names(&tree));
+                    cx.error(
+                        n.span,
+                        format!(
+                            "the kept tree of `{}` has no joint `{}`{hint}",
+                            path.text, n.text
+                        ),
+                    )
+                }
             }
         }
         // With loops, `actuated` names the actuators; the other joints stay passive coordinates
@@ -704,10 +758,20 @@ fn from_urdf(
                 link: l,
                 placement: Placement::IDENTITY,
             }),
-            _ => cx.error(
-                s.unwrap_or(span),
-                format!("the kept tree of `{}` has no link `{name}`", path.text),
-            ),
+            _ => {
+                let kept: Vec<String> = (tree.links.iter().enumerate())
+                    .filter(|&(l, _)| keep[l])
+                    .map(|(_, k)| k.name.clone())
+                    .collect();
+                let hint = suggest::hint(&name, &kept);
+                cx.error(
+                    s.unwrap_or(span),
+                    format!(
+                        "the kept tree of `{}` has no link `{name}`{hint}",
+                        path.text
+                    ),
+                )
+            }
         }
     }
     let provenance = vec![
@@ -896,7 +960,8 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
             match find(&tree, &nm.text) {
                 Some(l) => Some(Some(l)),
                 None => {
-                    cx.error(nm.span, format!("unknown link `{}`", nm.text));
+                    let known = link_names(&tree);
+                    cx.unknown(nm.span, "link", &nm.text, &known);
                     None
                 }
             }
@@ -965,7 +1030,7 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
     }
     // Every link must hang from the ground through parents. Checked only when the joints
     // are all valid: a joint with a mistake would otherwise leave its child "unconnected" too.
-    let valid = cx.errors.is_empty();
+    let valid = cx.ok();
     for (l, link) in tree.links.iter().enumerate().filter(|_| valid) {
         let mut at = l;
         let mut steps = 0;
@@ -1015,7 +1080,8 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
             continue;
         };
         let Some(link) = find(&tree, &ln.text) else {
-            cx.error(ln.span, format!("unknown link `{}`", ln.text));
+            let known = link_names(&tree);
+            cx.unknown(ln.span, "link", &ln.text, &known);
             continue;
         };
         let xyz = f.get("xyz").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
@@ -1081,7 +1147,8 @@ fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
             match find(&nm.text) {
                 Some(l) => Some(Some(l)),
                 None => {
-                    cx.error(nm.span, format!("unknown link `{}`", nm.text));
+                    let known = link_names(tree);
+                    cx.unknown(nm.span, "link", &nm.text, &known);
                     None
                 }
             }
@@ -1172,4 +1239,12 @@ fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
         });
     }
     out
+}
+
+fn link_names(tree: &Tree) -> Vec<String> {
+    tree.links.iter().map(|l| l.name.clone()).collect()
+}
+
+fn joint_names(tree: &Tree) -> Vec<String> {
+    tree.joints.iter().map(|j| j.name.clone()).collect()
 }

@@ -12,9 +12,6 @@ use super::model::{JointKind, Mechanism};
 use crate::codegen::{cost_line, doc_lines, matrix, vector};
 use crate::sym::{self, EmitOptions, NodeId, OpCount};
 
-/// Statements per generated function before the emitter splits it into helpers.
-const MAX_STMTS: usize = 800;
-
 /// Longest formula shown in a doc comment.
 const MAX_DOC_FORMULA: usize = 160;
 
@@ -53,7 +50,7 @@ impl Gen<'_> {
     fn kernel(&mut self, fn_name: &str, outputs: &[NodeId]) -> Kernel {
         let opts = EmitOptions {
             scalar: quote!(T),
-            max_stmts: MAX_STMTS,
+            max_stmts: self.m.max_statements,
             helper_prefix: format!("__{fn_name}"),
             call_prefix: quote!(Self::),
         };

@@ -196,30 +196,7 @@ impl Symbolic {
 
     /// Converts a definition value (literals fold, parameters stay symbols).
     pub fn value(&mut self, v: &Value) -> NodeId {
-        match v {
-            Value::Lit(x) => self.g.constant(*x),
-            Value::Param(i) => self.params[*i],
-            Value::Neg(a) => {
-                let a = self.value(a);
-                self.g.neg(a)
-            }
-            Value::Add(a, b) => {
-                let (a, b) = (self.value(a), self.value(b));
-                self.g.add(a, b)
-            }
-            Value::Sub(a, b) => {
-                let (a, b) = (self.value(a), self.value(b));
-                self.g.sub(a, b)
-            }
-            Value::Mul(a, b) => {
-                let (a, b) = (self.value(a), self.value(b));
-                self.g.mul(a, b)
-            }
-            Value::Div(a, b) => {
-                let (a, b) = (self.value(a), self.value(b));
-                self.g.div(a, b)
-            }
-        }
+        v.to_node(&mut self.g, &self.params, &[])
     }
 
     /// Mass, COG (body frame) and inertia about the COG (body frame) of merged parts:
@@ -255,7 +232,14 @@ impl Symbolic {
             let (_, c, i) = placed.pop().expect("one part");
             return (mass, c, i);
         }
+        // Massless parts merged (a URDF `world` link, tool frames): no COG to average, and
+        // every parallel-axis shift below is zero. A symbolic total mass is a parameter sum,
+        // positive at its defaults (checked by the front end).
+        let massless = self.g.as_const(mass) == Some(0.0);
         let com = [0, 1, 2].map(|r| {
+            if massless {
+                return self.g.zero();
+            }
             let terms: Vec<NodeId> = placed.iter().map(|p| self.g.mul(p.0, p.1[r])).collect();
             let s = self.g.sum(&terms);
             self.g.div(s, mass)

@@ -2,9 +2,8 @@
 //!
 //! # Which front end
 //!
-//! `cog_mechanism!` routes its input here when the first item after the header
-//! (`pub struct Name;`), doc comments and attributes skipped, is `spatial;` or `urdf: …;`.
-//! Everything else is the planar language.
+//! `cog_mechanism!` routes its input here when one of its items (in any position) is
+//! `spatial;` or `urdf: …;`. Everything else is the planar language.
 //!
 //! # The language
 //!
@@ -88,10 +87,12 @@ mod xml;
 mod tests;
 
 use proc_macro2::{TokenStream, TokenTree};
-use quote::quote;
+use quote::ToTokens;
 
-/// Whether `input` is a spatial definition (see the module docs for the rule).
+/// Whether `input` is a spatial definition: some item (in any position, so that
+/// `param g = 9.81;` may come first) is `spatial;` or `urdf: …;`.
 pub fn is_spatial(input: &TokenStream) -> bool {
+    use proc_macro2::Delimiter;
     let tokens: Vec<TokenTree> = input.clone().into_iter().collect();
     // The header ends at the first `;` after `struct Name`.
     let Some(s) = tokens
@@ -100,24 +101,38 @@ pub fn is_spatial(input: &TokenStream) -> bool {
     else {
         return false;
     };
-    let mut i = s + 1;
-    while i < tokens.len() && !matches!(&tokens[i], TokenTree::Punct(p) if p.as_char() == ';') {
+    let Some(end) = tokens[s..]
+        .iter()
+        .position(|t| matches!(t, TokenTree::Punct(p) if p.as_char() == ';'))
+    else {
+        return false;
+    };
+    let mut at_item_start = true;
+    let mut i = s + end + 1;
+    while i < tokens.len() {
+        let t = &tokens[i];
+        if at_item_start {
+            // Outer attributes `# [...]` keep the item start.
+            if matches!(t, TokenTree::Punct(p) if p.as_char() == '#')
+                && matches!(tokens.get(i + 1), Some(TokenTree::Group(_)))
+            {
+                i += 2;
+                continue;
+            }
+            if let (TokenTree::Ident(k), Some(TokenTree::Punct(p))) = (t, tokens.get(i + 1))
+                && ((k == "spatial" && p.as_char() == ';') || (k == "urdf" && p.as_char() == ':'))
+            {
+                return true;
+            }
+        }
+        at_item_start = match t {
+            TokenTree::Punct(p) => p.as_char() == ';',
+            TokenTree::Group(g) => g.delimiter() == Delimiter::Brace,
+            _ => false,
+        };
         i += 1;
     }
-    i += 1;
-    // Skip outer attributes `# [...]`.
-    while i + 1 < tokens.len()
-        && matches!(&tokens[i], TokenTree::Punct(p) if p.as_char() == '#')
-        && matches!(&tokens[i + 1], TokenTree::Group(_))
-    {
-        i += 2;
-    }
-    match (tokens.get(i), tokens.get(i + 1)) {
-        (Some(TokenTree::Ident(k)), Some(TokenTree::Punct(p))) => {
-            (k == "spatial" && p.as_char() == ';') || (k == "urdf" && p.as_char() == ':')
-        }
-        _ => false,
-    }
+    false
 }
 
 /// The spatial macro on `proc_macro2` tokens.
@@ -129,10 +144,12 @@ pub fn expand(input: TokenStream) -> TokenStream {
     match build::build(&parsed).and_then(|m| codegen::generate(&m)) {
         Ok(out) => out,
         Err(e) => {
-            let (vis, name) = (&parsed.vis, &parsed.name);
+            let vis = parsed.vis.to_token_stream();
+            let name =
+                crate::frontend::naming::user_ident(&crate::frontend::naming::name(&parsed.name));
             let mut out = e.into_compile_error();
             // A placeholder keeps one error from cascading into "cannot find type".
-            out.extend(quote!(#vis struct #name<T = f64>(::core::marker::PhantomData<T>);));
+            out.extend(crate::codegen::fallback(&vis, &name));
             out
         }
     }

@@ -7,33 +7,9 @@
 
 use proc_macro2::Span;
 
-/// A scalar of the definition: literals, runtime parameters and arithmetic.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Value {
-    Lit(f64),
-    /// A runtime parameter, by index into [`Tree::params`].
-    Param(usize),
-    Neg(Box<Value>),
-    Add(Box<Value>, Box<Value>),
-    Sub(Box<Value>, Box<Value>),
-    Mul(Box<Value>, Box<Value>),
-    Div(Box<Value>, Box<Value>),
-}
-
-impl Value {
-    /// The number, when the value uses no parameter.
-    pub fn number(&self) -> Option<f64> {
-        Some(match self {
-            Value::Lit(x) => *x,
-            Value::Param(_) => return None,
-            Value::Neg(a) => -a.number()?,
-            Value::Add(a, b) => a.number()? + b.number()?,
-            Value::Sub(a, b) => a.number()? - b.number()?,
-            Value::Mul(a, b) => a.number()? * b.number()?,
-            Value::Div(a, b) => a.number()? / b.number()?,
-        })
-    }
-}
+/// A scalar of the definition: the value language both front ends share
+/// ([`crate::value::Scalar`]; no joint coordinates here).
+pub type Value = crate::value::Scalar;
 
 /// A runtime parameter: a public field of the generated struct.
 #[derive(Clone, Debug)]
@@ -249,6 +225,8 @@ pub struct Frame {
 #[derive(Clone, Debug)]
 pub struct Mechanism {
     pub attrs: proc_macro2::TokenStream,
+    /// `#[cogdyn(max_statements = N)]`: longest generated function before it is split.
+    pub max_statements: usize,
     pub vis: proc_macro2::TokenStream,
     pub name: String,
     pub params: Vec<Param>,

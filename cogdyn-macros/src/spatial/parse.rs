@@ -22,6 +22,9 @@ pub struct Input {
     pub vis: Visibility,
     pub name: Ident,
     pub items: Vec<Item>,
+    /// Syntax errors of items that could not be parsed; parsing goes on with the next item
+    /// (after the item's `;` or its `{ … }` block), so every broken item is reported at once.
+    pub errors: Vec<syn::Error>,
 }
 
 /// `key: value` inside a block.
@@ -37,7 +40,9 @@ pub struct Name {
 }
 
 pub enum Item {
-    Spatial,
+    Spatial {
+        key: Ident,
+    },
     Param {
         attrs: Vec<Attribute>,
         name: Ident,
@@ -122,93 +127,138 @@ impl Parse for Input {
         let name: Ident = input.parse()?;
         input.parse::<Token![;]>()?;
         let mut items = Vec::new();
+        let mut errors = Vec::new();
         while !input.is_empty() {
-            let item_attrs = input.call(Attribute::parse_outer)?;
-            let key: Ident = input.call(syn::ext::IdentExt::parse_any)?;
-            let item = match key.to_string().as_str() {
-                "spatial" => {
-                    input.parse::<Token![;]>()?;
-                    Item::Spatial
-                }
-                "param" => {
-                    let name: Ident = input.parse()?;
-                    input.parse::<Token![=]>()?;
-                    let value: Expr = input.parse()?;
-                    input.parse::<Token![;]>()?;
-                    Item::Param {
-                        attrs: item_attrs,
-                        name,
-                        value,
-                    }
-                }
-                "link" => Item::Link {
-                    name: input.parse()?,
-                    body: entries(input)?,
-                },
-                "frame" => Item::Frame {
-                    name: input.parse()?,
-                    body: entries(input)?,
-                },
-                "joint" => {
-                    let name: Ident = input.parse()?;
-                    input.parse::<Token![:]>()?;
-                    let kind: Ident = input.parse()?;
-                    Item::Joint {
-                        name,
-                        kind,
-                        body: entries(input)?,
-                    }
-                }
-                "loop" => {
-                    let name: Ident = input.call(syn::ext::IdentExt::parse_any)?;
-                    input.parse::<Token![:]>()?;
-                    let kind: Ident = input.parse()?;
-                    Item::Loop {
-                        name,
-                        kind,
-                        body: entries(input)?,
-                    }
-                }
-                "lock" => {
-                    input.parse::<Token![:]>()?;
-                    let content;
-                    braced!(content in input);
-                    let mut list = Vec::new();
-                    while !content.is_empty() {
-                        let n: Name = content.parse()?;
-                        content.parse::<Token![:]>()?;
-                        let v: Expr = content.parse()?;
-                        list.push((n, v));
-                        if content.is_empty() {
-                            break;
-                        }
-                        content.parse::<Token![,]>()?;
-                    }
-                    input.parse::<Token![;]>()?;
-                    Item::Lock { key, entries: list }
-                }
-                "gravity" | "urdf" | "root" | "tip" | "tips" | "actuated" | "frames" => {
-                    input.parse::<Token![:]>()?;
-                    let value: Expr = input.parse()?;
-                    input.parse::<Token![;]>()?;
-                    Item::Setting { key, value }
-                }
-                other => {
-                    return Err(syn::Error::new(
-                        key.span(),
-                        format!(
-                            "unknown item `{other}` in a spatial mechanism (expected `spatial`, `param`, `gravity`, `link`, `joint`, `frame`, `loop`, `urdf`, `root`, `tip`, `tips`, `actuated`, `lock` or `frames`)"
-                        ),
-                    ));
-                }
-            };
-            items.push(item);
+            let tokens = next_item_tokens(input)?;
+            match syn::parse::Parser::parse2(parse_item, tokens) {
+                Ok(item) => items.push(item),
+                Err(e) => errors.push(e),
+            }
         }
         Ok(Input {
             attrs,
             vis,
             name,
             items,
+            errors,
         })
     }
+}
+
+/// The tokens of the next item: up to its first top-level `;`, or its `{ … }` block (and a
+/// `;` right after it, as in `lock: { … };`). Recovery after a syntax error resumes there.
+fn next_item_tokens(input: ParseStream) -> syn::Result<proc_macro2::TokenStream> {
+    use proc_macro2::{Delimiter, TokenTree};
+    input.step(|cursor| {
+        let mut rest = *cursor;
+        let mut out = Vec::new();
+        while let Some((tt, next)) = rest.token_tree() {
+            rest = next;
+            let end = match &tt {
+                TokenTree::Punct(p) => p.as_char() == ';',
+                TokenTree::Group(g) => g.delimiter() == Delimiter::Brace,
+                _ => false,
+            };
+            let brace = matches!(&tt, TokenTree::Group(_));
+            out.push(tt);
+            if end {
+                if brace
+                    && let Some((semi, next)) = rest.token_tree()
+                    && matches!(&semi, TokenTree::Punct(p) if p.as_char() == ';')
+                {
+                    out.push(semi);
+                    rest = next;
+                }
+                break;
+            }
+        }
+        Ok((out.into_iter().collect(), rest))
+    })
+}
+
+/// One item (see the grammar in the module docs).
+fn parse_item(input: ParseStream) -> syn::Result<Item> {
+    let item_attrs = input.call(Attribute::parse_outer)?;
+    let key: Ident = input.call(syn::ext::IdentExt::parse_any)?;
+    let item = match key.to_string().as_str() {
+        "spatial" => {
+            input.parse::<Token![;]>()?;
+            Item::Spatial { key }
+        }
+        "param" => {
+            let name: Ident = input.parse()?;
+            input.parse::<Token![=]>()?;
+            let value: Expr = input.parse()?;
+            input.parse::<Token![;]>()?;
+            Item::Param {
+                attrs: item_attrs,
+                name,
+                value,
+            }
+        }
+        "link" => Item::Link {
+            name: input.parse()?,
+            body: entries(input)?,
+        },
+        "frame" => Item::Frame {
+            name: input.parse()?,
+            body: entries(input)?,
+        },
+        "joint" => {
+            let name: Ident = input.parse()?;
+            input.parse::<Token![:]>()?;
+            let kind: Ident = input.parse()?;
+            Item::Joint {
+                name,
+                kind,
+                body: entries(input)?,
+            }
+        }
+        "loop" => {
+            let name: Ident = input.call(syn::ext::IdentExt::parse_any)?;
+            input.parse::<Token![:]>()?;
+            let kind: Ident = input.parse()?;
+            Item::Loop {
+                name,
+                kind,
+                body: entries(input)?,
+            }
+        }
+        "lock" => {
+            input.parse::<Token![:]>()?;
+            let content;
+            braced!(content in input);
+            let mut list = Vec::new();
+            while !content.is_empty() {
+                let n: Name = content.parse()?;
+                content.parse::<Token![:]>()?;
+                let v: Expr = content.parse()?;
+                list.push((n, v));
+                if content.is_empty() {
+                    break;
+                }
+                content.parse::<Token![,]>()?;
+            }
+            input.parse::<Token![;]>()?;
+            Item::Lock { key, entries: list }
+        }
+        "gravity" | "urdf" | "root" | "tip" | "tips" | "actuated" | "frames" => {
+            input.parse::<Token![:]>()?;
+            let value: Expr = input.parse()?;
+            input.parse::<Token![;]>()?;
+            Item::Setting { key, value }
+        }
+        other => {
+            return Err(syn::Error::new(
+                key.span(),
+                format!(
+                    "unknown item `{other}` in a spatial mechanism (expected `spatial`, `param`, `gravity`, `link`, `joint`, `frame`, `loop`, `urdf`, `root`, `tip`, `tips`, `actuated`, `lock` or `frames`)"
+                ),
+            ));
+        }
+    };
+    if !input.is_empty() {
+        return Err(input.error("unexpected tokens after the item"));
+    }
+    Ok(item)
 }

@@ -14,6 +14,113 @@ fn dispatch_rule() {
     assert!(!super::is_spatial(
         &quote! { pub struct A; link spatial {} }
     ));
+    // Items in any order: `spatial;` need not come first.
+    assert!(super::is_spatial(
+        &quote! { pub struct A; param g = 9.81; #[doc = "x"] spatial; }
+    ));
+    assert!(super::is_spatial(
+        &quote! { pub struct A; link a { mass: 1.0 } urdf: "x.urdf"; }
+    ));
+    // A value that happens to be named `spatial` is not the item.
+    assert!(!super::is_spatial(
+        &quote! { pub struct A; param x = spatial; }
+    ));
+}
+
+fn errors(out: proc_macro2::TokenStream) -> Vec<String> {
+    let text = out.to_string();
+    text.split("compile_error ! {")
+        .skip(1)
+        .map(|s| s[..s.find('}').unwrap_or(s.len())].trim().to_string())
+        .collect()
+}
+
+#[test]
+fn front_end_shares_the_planar_quality() {
+    // Recovery after a syntax error: both broken items are reported, and the unknown link
+    // `b` of the later joint is not (the broken item may have declared it).
+    let e = errors(super::expand(quote! {
+        pub struct A;
+        #[cogdyn(max_statements = 100)]
+        spatial;
+        link a { mass: 1.0, inertia: [1.0, 1.0, 1.0] cog: [0.0, 0.0, 0.0] }
+        link b { mass 1.0 }
+        joint j: revolute { parent: ground, child: a, axis: [0.0, 0.0, 1.0] }
+        joint k: revolute { parent: a, child: b, axis: [0.0, 0.0, 1.0] }
+    }));
+    assert_eq!(e.len(), 2, "{e:?}");
+    // Did you mean, functions in values, finiteness at the token.
+    let e = errors(super::expand(quote! {
+        pub struct A;
+        param g = 9.81;
+        spatial;
+        gravity: [0.0, 0.0, -gg];
+        link head { mass: 1.0 / 0.0, inertia: [sqrt(4.0), 1.0, cos(PI)], cog: [0.0, 0.0, 0.0] }
+        joint j: revolute { parent: ground, child: haed, axis: [0.0, 0.0, 1.0] }
+    }));
+    assert!(
+        e.iter()
+            .any(|m| m.contains("unknown parameter `gg`; did you mean `g`?")),
+        "{e:?}"
+    );
+    assert!(
+        e.iter()
+            .any(|m| m.contains("value is not finite: it is inf")),
+        "{e:?}"
+    );
+    assert!(
+        e.iter()
+            .any(|m| m.contains("unknown link `haed`; did you mean `head`?")),
+        "{e:?}"
+    );
+    assert!(
+        e.iter().any(|m| m.contains("principal moments")),
+        "cos(PI) = -1: {e:?}"
+    );
+    // Reserved field names and a doubled `spatial;`.
+    let e = errors(super::expand(quote! {
+        pub struct A;
+        spatial;
+        spatial;
+        param loop_options = 1.0;
+        link a { mass: 1.0, inertia: [1.0, 1.0, 1.0] }
+        joint j: revolute { parent: ground, child: a, axis: [0.0, 0.0, 1.0] }
+    }));
+    assert!(
+        e.iter().any(|m| m.contains("`spatial;` is given twice")),
+        "{e:?}"
+    );
+    assert!(
+        e.iter().any(|m| m.contains("`loop_options` is a field")),
+        "{e:?}"
+    );
+}
+
+#[test]
+fn options_attribute_splits_spatial_kernels() {
+    let def = |n: usize| {
+        let n = proc_macro2::Literal::usize_unsuffixed(n);
+        super::expand(quote! {
+            #[cogdyn(max_statements = #n)]
+            pub struct A;
+            spatial;
+            link a { mass: 1.0, inertia: [1.0, 1.0, 1.0], cog: [0.1, 0.2, 0.3] }
+            link b { mass: 1.0, inertia: [1.0, 2.0, 3.0], cog: [0.1, 0.2, 0.3] }
+            joint ja: revolute { parent: ground, child: a, axis: [0.0, 0.0, 1.0] }
+            joint jb: revolute { parent: a, child: b, xyz: [0.3, 0.0, 0.0], axis: [0.0, 1.0, 0.0] }
+        })
+        .to_string()
+    };
+    let (small, big) = (def(10), def(10_000));
+    assert!(!small.contains("compile_error") && !big.contains("compile_error"));
+    // Split kernels call generated helpers `__<kernel>_<k>`; unsplit ones have none.
+    assert!(
+        small.contains("fn __inverse_dynamics"),
+        "no helper at 10 statements"
+    );
+    assert!(!big.contains("fn __inverse_dynamics"));
+    // The option is consumed, not forwarded to the struct.
+    assert!(!small.contains("cogdyn ("));
 }
 
 /// A two-link spatial arm, as the tests in `tests/` write it.
@@ -138,6 +245,7 @@ fn mass_matrix_forms_agree() {
     };
     let m = super::model::Mechanism {
         attrs: Default::default(),
+        max_statements: crate::frontend::options::DEFAULT_MAX_STATEMENTS,
         vis: Default::default(),
         name: "P".into(),
         params: Vec::new(),
@@ -201,7 +309,8 @@ fn loop_axis_perpendiculars_are_orthonormal() {
 #[test]
 fn identically_vanishing_loop_rows_are_dropped() {
     let def = |axis_b: f64| {
-        let ax = [0.0, axis_b, 1.0];
+        // Unsuffixed: the value language refuses `0.5f64` (values are plain numbers).
+        let ax = [0.0, axis_b, 1.0].map(proc_macro2::Literal::f64_unsuffixed);
         let out = super::expand(quote! {
             pub struct L;
             spatial;
