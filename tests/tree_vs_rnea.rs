@@ -82,7 +82,7 @@ fn random_state<const N: usize>(
     (q, qd, qdd)
 }
 
-/// τ, H, B, gravity torques and energies against RNEA; H symmetric positive definite;
+/// τ, H (every entry), B, gravity torques and energies against RNEA; H positive definite;
 /// forward/inverse round trips.
 fn check_dynamics<M: Mechanism<f64, N>, const N: usize>(m: &M, tree: &RefTree, seed: u64) {
     assert_eq!(tree.dof(), N);
@@ -118,9 +118,8 @@ fn check_dynamics<M: Mechanism<f64, N>, const N: usize>(m: &M, tree: &RefTree, s
         let v_ref = tree.potential_energy(qs);
         assert_close(&[m.potential_energy(&q)], &[v_ref], 1e-10, 1.0, "V");
 
-        // H symmetric positive definite.
-        let asym = (h - h.transpose()).amax();
-        assert!(asym <= 1e-14 * h.amax(), "H not symmetric: {asym:e}");
+        // H positive definite. (Its symmetry is not tested here: the generated `H` mirrors its
+        // upper triangle by construction, and every entry is compared with the reference above.)
         let eig = DMatrix::from_column_slice(N, N, h.as_slice()).symmetric_eigenvalues();
         assert!(eig.min() > 0.0, "H not positive definite: {eig}");
         assert!(h.cholesky().is_some(), "H has no Cholesky factor");

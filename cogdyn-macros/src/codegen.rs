@@ -1406,14 +1406,6 @@ mod tests {
         }
     }
 
-    #[test]
-    fn dump_two_link() {
-        let out = crate::expand(two_link());
-        if let Ok(path) = std::env::var("COGDYN_DUMP") {
-            std::fs::write(path, out.to_string()).unwrap();
-        }
-    }
-
     /// The generated code of the paper's arm, formatted, is checked in (`golden/two_link.rs`)
     /// so that every change to the generator shows up as a reviewable diff.
     /// Regenerate with `COGDYN_BLESS=1 cargo test -p cogdyn-macros golden`.

@@ -30,16 +30,56 @@ pub struct Converter<'a> {
     pub names: &'a dyn Fn(&syn::ExprPath) -> Option<Scalar>,
 }
 
+/// Deepest value accepted, in nested operations: far beyond any mechanism's numbers, and far
+/// below what the recursive passes over a value (conversion, folding, emission) can take on
+/// the compiler's stack.
+pub const MAX_DEPTH: usize = 200;
+
+/// How deeply `expr` nests (iteratively, so that the measure itself cannot overflow).
+fn depth(expr: &Expr) -> usize {
+    let mut deepest = 0;
+    let mut stack = vec![(expr, 1usize)];
+    while let Some((e, d)) = stack.pop() {
+        deepest = deepest.max(d);
+        match e {
+            Expr::Paren(p) => stack.push((&p.expr, d + 1)),
+            Expr::Group(g) => stack.push((&g.expr, d + 1)),
+            Expr::Unary(u) => stack.push((&u.expr, d + 1)),
+            Expr::Binary(b) => {
+                stack.push((&b.left, d + 1));
+                stack.push((&b.right, d + 1));
+            }
+            Expr::Call(c) => stack.extend(c.args.iter().map(|a| (a, d + 1))),
+            Expr::Array(a) => stack.extend(a.elems.iter().map(|x| (x, d + 1))),
+            _ => {}
+        }
+    }
+    deepest
+}
+
 impl Converter<'_> {
-    /// Converts an expression, reporting every unsupported part of it.
+    /// Converts an expression, reporting every unsupported part of it; values nested deeper
+    /// than [`MAX_DEPTH`] are refused.
     pub fn scalar(&self, expr: &Expr) -> Option<Scalar> {
+        let d = depth(expr);
+        if d > MAX_DEPTH {
+            self.cx.error_spanned_by(
+                expr,
+                format!("this value nests {d} operations deep; at most {MAX_DEPTH} are supported"),
+            );
+            return None;
+        }
+        self.convert(expr)
+    }
+
+    fn convert(&self, expr: &Expr) -> Option<Scalar> {
         match expr {
             Expr::Lit(lit) => self.literal(&lit.lit),
             Expr::Path(path) => (self.names)(path),
-            Expr::Paren(paren) => self.scalar(&paren.expr),
-            Expr::Group(group) => self.scalar(&group.expr),
+            Expr::Paren(paren) => self.convert(&paren.expr),
+            Expr::Group(group) => self.convert(&group.expr),
             Expr::Unary(unary) => {
-                let operand = self.scalar(&unary.expr);
+                let operand = self.convert(&unary.expr);
                 match unary.op {
                     UnOp::Neg(_) => Some(Scalar::Neg(Box::new(operand?))),
                     _ => {
@@ -55,8 +95,8 @@ impl Converter<'_> {
                 }
             }
             Expr::Binary(binary) => {
-                let left = self.scalar(&binary.left);
-                let right = self.scalar(&binary.right);
+                let left = self.convert(&binary.left);
+                let right = self.convert(&binary.right);
                 let make = match binary.op {
                     BinOp::Add(_) => Scalar::Add,
                     BinOp::Sub(_) => Scalar::Sub,
@@ -182,7 +222,7 @@ impl Converter<'_> {
             );
             return None;
         }
-        let args: Vec<Option<Scalar>> = call.args.iter().map(|a| self.scalar(a)).collect();
+        let args: Vec<Option<Scalar>> = call.args.iter().map(|a| self.convert(a)).collect();
         Some(Scalar::Call(f, args.into_iter().collect::<Option<_>>()?))
     }
 }

@@ -874,15 +874,18 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
                 None
             }
         };
-        if let (Some(i), Some(e)) = (&inertia, f.get("inertia"))
-            && [0, 1, 2]
+        if let (Some(i), Some(e)) = (&inertia, f.get("inertia")) {
+            if [0, 1, 2]
                 .iter()
                 .any(|&k| i[k][k].number().is_some_and(|x| x.is_nan() || x <= 0.0))
-        {
-            cx.error_on(
-                &e.value,
-                "the principal moments ixx, iyy, izz must be positive",
-            );
+            {
+                cx.error_on(
+                    &e.value,
+                    "the principal moments ixx, iyy, izz must be positive",
+                );
+            } else if let Some(msg) = physical_inertia(i) {
+                cx.error_on(&e.value, msg);
+            }
         }
         let com = match f.get("cog") {
             Some(e) => cx
@@ -1247,4 +1250,66 @@ fn link_names(tree: &Tree) -> Vec<String> {
 
 fn joint_names(tree: &Tree) -> Vec<String> {
     tree.joints.iter().map(|j| j.name.clone()).collect()
+}
+
+/// Why a numeric inertia (about the COG) cannot belong to a rigid body, if it cannot: its
+/// principal moments must be positive and obey the triangle inequality `I1 + I2 ≥ I3` (a mass
+/// distribution's moments are sums of squared distances to the axes). Inertias with
+/// parameters are not checked.
+fn physical_inertia(i: &[[Value; 3]; 3]) -> Option<String> {
+    let mut m = [[0.0; 3]; 3];
+    for r in 0..3 {
+        for c in 0..3 {
+            m[r][c] = i[r][c].number()?;
+        }
+    }
+    let p = principal_moments(m);
+    let scale = p.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+    if p.iter().any(|&x| x <= 1e-12 * scale) {
+        return Some(format!(
+            "this inertia is not positive definite (principal moments {:?})",
+            p
+        ));
+    }
+    for k in 0..3 {
+        let (a, b, c) = (p[k], p[(k + 1) % 3], p[(k + 2) % 3]);
+        if a + b < c * (1.0 - 1e-9) {
+            return Some(format!(
+                "no rigid body has this inertia: its principal moments {a}, {b}, {c} break the triangle inequality ({a} + {b} < {c})"
+            ));
+        }
+    }
+    None
+}
+
+/// Eigenvalues of a symmetric 3 × 3 matrix by cyclic Jacobi rotations.
+fn principal_moments(mut m: [[f64; 3]; 3]) -> [f64; 3] {
+    for _ in 0..50 {
+        let off = m[0][1].abs() + m[0][2].abs() + m[1][2].abs();
+        if off <= 1e-15 * (m[0][0].abs() + m[1][1].abs() + m[2][2].abs()) {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if m[p][q] == 0.0 {
+                continue;
+            }
+            let theta = (m[q][q] - m[p][p]) / (2.0 * m[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            // m ← Jᵀ m J with the rotation J in the (p, q) plane.
+            for k in 0..3 {
+                let (mkp, mkq) = (m[k][p], m[k][q]);
+                m[k][p] = c * mkp - s * mkq;
+                m[k][q] = s * mkp + c * mkq;
+            }
+            for k in 0..3 {
+                let (mpk, mqk) = (m[p][k], m[q][k]);
+                m[p][k] = c * mpk - s * mqk;
+                m[q][k] = s * mpk + c * mqk;
+            }
+        }
+    }
+    [m[0][0], m[1][1], m[2][2]]
 }

@@ -149,40 +149,6 @@ fn dump_spatial_arm() {
     }
 }
 
-/// Expands every `*.urdf` below `$COGDYN_URDF_DIR` (e.g. example-robot-data's `robots/`
-/// folder, which no test of the repo uses): `cargo test -p cogdyn-macros every_urdf --
-/// --ignored --nocapture`. Reports which files expand and which give which error.
-#[test]
-#[ignore]
-fn every_urdf_in_a_folder() {
-    let Ok(dir) = std::env::var("COGDYN_URDF_DIR") else {
-        return;
-    };
-    let mut stack = vec![std::path::PathBuf::from(dir)];
-    let (mut ok, mut failed) = (0, 0);
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap().flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "urdf") {
-                let path = p.to_string_lossy().into_owned();
-                let start = std::time::Instant::now();
-                let text = super::expand(quote! { pub struct R; urdf: #path; }).to_string();
-                let dt = start.elapsed();
-                if let Some(i) = text.find("compile_error") {
-                    failed += 1;
-                    println!("ERR {path}: {}", &text[i..text.len().min(i + 300)]);
-                } else {
-                    ok += 1;
-                    println!("ok  {path}: {} KiB in {dt:?}", text.len() / 1024);
-                }
-            }
-        }
-    }
-    println!("{ok} expanded, {failed} refused");
-}
-
 /// Expansion time of the Panda import (as `examples/panda_tracking.rs` writes it); with
 /// `COGDYN_SPATIAL_DUMP=path` also writes the expansion. `cargo test --release -p
 /// cogdyn-macros panda_expansion -- --ignored --nocapture`.
@@ -390,4 +356,27 @@ fn loop_derivatives_match_scalar_differentiation() {
             assert!((x - y).abs() < 1e-12, "{label}, bias: {x} vs {y}");
         }
     }
+}
+
+#[test]
+fn inertias_must_be_physical() {
+    let check = |inertia: proc_macro2::TokenStream| {
+        errors(super::expand(quote! {
+            pub struct A;
+            spatial;
+            link a { mass: 1.0, inertia: #inertia }
+            joint j: revolute { parent: ground, child: a, axis: [0.0, 0.0, 1.0] }
+        }))
+    };
+    assert!(check(quote!([1.0, 1.0, 1.0])).is_empty());
+    // A thin rod along z: I1 + I2 = I3 exactly is allowed (a planar lamina), 1, 1, 5 is not.
+    assert!(check(quote!([1.0, 1.0, 2.0])).is_empty());
+    let e = check(quote!([1.0, 1.0, 5.0]));
+    assert!(e.iter().any(|m| m.contains("triangle inequality")), "{e:?}");
+    // Off-diagonal terms: [[2, 1.5, 0], [1.5, 2, 0], [0, 0, 1]] has moments 0.5, 3.5, 1.
+    let e = check(quote!([2.0, 1.5, 0.0, 2.0, 0.0, 1.0]));
+    assert!(e.iter().any(|m| m.contains("triangle inequality")), "{e:?}");
+    // ... and [[2, 2.5, 0], [2.5, 2, 0], [0, 0, 1]] is indefinite.
+    let e = check(quote!([2.0, 2.5, 0.0, 2.0, 0.0, 1.0]));
+    assert!(e.iter().any(|m| m.contains("not positive definite")), "{e:?}");
 }
