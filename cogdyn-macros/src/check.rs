@@ -271,6 +271,7 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
         max_statements,
         vis: def.vis.to_token_stream(),
         name: crate::frontend::naming::name(&def.name),
+        name_span: def.name.span(),
         params: params.params,
         gravity: gravity.unwrap_or_else(zero2),
         links: links.into_iter().collect::<Option<_>>()?,
@@ -705,6 +706,11 @@ impl Values<'_> {
             let with = self.with_defaults(&scalar);
             self.cx
                 .error_spanned_by(expr, format!("value is not finite: it is {x}{with}"));
+            return None;
+        }
+        if let Some(fault) = scalar.fold_fault(self.decls.params.len(), self.decls.joints.len()) {
+            self.cx
+                .error_spanned_by(expr, format!("this value cannot be computed: {fault}"));
             return None;
         }
         Some(scalar)

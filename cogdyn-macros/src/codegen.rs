@@ -226,7 +226,7 @@ pub(crate) fn vector(outs: &[TokenStream]) -> TokenStream {
 }
 
 /// Generates the struct and its impls for a checked mechanism.
-pub fn generate(m: &Mechanism) -> TokenStream {
+pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     let names = Names::new(m);
     let sym = Symbolic::build(m, &names);
     let implicit = m.closure == Closure::Implicit;
@@ -303,6 +303,9 @@ pub fn generate(m: &Mechanism) -> TokenStream {
             quote!(Self::COORDINATE_NAMES),
         )
     };
+    if let Some(fault) = gen_.sym.g.fault() {
+        return Err(fold_error(fault, m.name_span));
+    }
     let helpers = &gen_.helpers;
     let cost_entries = gen_.costs.iter().map(|(f, o)| {
         let (a, mu, d, t, s) = (o.add, o.mul, o.div, o.trig, o.sqrt);
@@ -311,7 +314,7 @@ pub fn generate(m: &Mechanism) -> TokenStream {
     let n_costs = gen_.costs.len();
     let independent_names = m.independent.iter().map(|&j| m.joints[j].name.as_str());
 
-    quote! {
+    Ok(quote! {
         #attrs
         #struct_doc
         #derives
@@ -362,7 +365,20 @@ pub fn generate(m: &Mechanism) -> TokenStream {
     }
     .into_iter()
     .map(unsuffix)
-    .collect()
+    .collect())
+}
+
+/// The error for a fault of the symbolic engine that no value check caught: every value is
+/// checked at its token first, so this is a combination of finite values that is not (a mass of
+/// 1e308 times a COG of 1e308), reported at the struct's name.
+pub fn fold_error(fault: &sym::Fault, span: Span) -> syn::Error {
+    syn::Error::new(
+        span,
+        format!(
+            "the mechanism's numbers cannot be combined: {fault} (values of physical size \
+             avoid this; check masses, inertias, lengths and gravity for extreme magnitudes)"
+        ),
+    )
 }
 
 /// `2usize` → `2`, `0f64` → `0.0`: `quote!` suffixes interpolated numbers; the generated code

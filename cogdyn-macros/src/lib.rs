@@ -12,6 +12,8 @@ mod check;
 mod codegen;
 mod dynamics;
 mod frontend;
+#[cfg(test)]
+mod fuzz_tests;
 mod model;
 mod spatial;
 mod sym;
@@ -36,8 +38,8 @@ fn expand(input: proc_macro2::TokenStream) -> proc_macro2::TokenStream {
         Ok(def) => def,
         Err(err) => return err.into_compile_error(),
     };
-    match check::check(&def) {
-        Ok(mech) => codegen::generate(&mech),
+    match check::check(&def).and_then(|mech| codegen::generate(&mech)) {
+        Ok(out) => out,
         // A placeholder struct keeps one error from cascading into "cannot find type".
         Err(err) => {
             let mut out = err.into_compile_error();

@@ -115,6 +115,8 @@ pub struct Mechanism {
     /// helpers (`#[cogdyn(max_statements = N)]`, default 800).
     pub max_statements: usize,
     pub name: String,
+    /// The struct name's token, where errors about the whole mechanism point.
+    pub name_span: proc_macro2::Span,
     pub params: Vec<Param>,
     /// Gravity acceleration vector in the ground frame (m/s²).
     pub gravity: Vec2,

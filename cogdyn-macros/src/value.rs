@@ -2,7 +2,7 @@
 //! joint coordinates (planar `follows` only) and arithmetic, kept as a tree so that the
 //! symbolic layer decides how to fold them.
 
-use crate::sym::{Graph, NodeId};
+use crate::sym::{Fault, Graph, NodeId};
 
 /// A scalar written in the definition: numeric literals, runtime parameters and arithmetic.
 ///
@@ -147,5 +147,21 @@ impl Scalar {
                 }
             }
         }
+    }
+
+    /// What goes wrong when the symbolic engine folds this value with every parameter and
+    /// coordinate a free symbol (`th1 / (th1 - th1)` divides by the constant zero, `1e308 *
+    /// 10.0` overflows), so that the front end can report it at the value's token before the
+    /// mechanism is built.
+    pub fn fold_fault(&self, n_params: usize, n_coords: usize) -> Option<Fault> {
+        let mut g = Graph::new();
+        let params: Vec<NodeId> = (0..n_params)
+            .map(|i| g.var(&format!("p{i}"), &format!("p{i}"), None))
+            .collect();
+        let coords: Vec<NodeId> = (0..n_coords)
+            .map(|j| g.var(&format!("q{j}"), &format!("q{j}"), None))
+            .collect();
+        self.to_node(&mut g, &params, &coords);
+        g.take_fault()
     }
 }

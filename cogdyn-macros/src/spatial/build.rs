@@ -100,6 +100,10 @@ impl Cx {
             ctxt.error_spanned_by(e, format!("value is not finite: it is {x}{with}"));
             return None;
         }
+        if let Some(fault) = v.fold_fault(params.len(), 0) {
+            ctxt.error_spanned_by(e, format!("this value cannot be computed: {fault}"));
+            return None;
+        }
         Some(v)
     }
 
@@ -451,6 +455,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         max_statements: options.max_statements,
         vis: input.vis.to_token_stream(),
         name: crate::frontend::naming::name(&input.name),
+        name_span: input.name.span(),
         params: cx.params,
         gravity: gravity.unwrap_or(default_gravity),
         bodies,

@@ -611,6 +611,9 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     } else {
         Some(closed(&mut g)?)
     };
+    if let Some(fault) = g.s.g.fault() {
+        return Err(crate::codegen::fold_error(fault, m.name_span));
+    }
     Ok(assemble(&g, methods, closed))
 }
 

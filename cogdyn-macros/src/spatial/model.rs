@@ -229,6 +229,8 @@ pub struct Mechanism {
     pub max_statements: usize,
     pub vis: proc_macro2::TokenStream,
     pub name: String,
+    /// The struct name's token, where errors about the whole mechanism point.
+    pub name_span: proc_macro2::Span,
     pub params: Vec<Param>,
     pub gravity: [Value; 3],
     pub bodies: Vec<Body>,

@@ -214,6 +214,7 @@ fn mass_matrix_forms_agree() {
         max_statements: crate::frontend::options::DEFAULT_MAX_STATEMENTS,
         vis: Default::default(),
         name: "P".into(),
+        name_span: proc_macro2::Span::call_site(),
         params: Vec::new(),
         gravity: [0.0, 0.0, -9.81].map(super::model::Value::Lit),
         bodies,
@@ -378,5 +379,8 @@ fn inertias_must_be_physical() {
     assert!(e.iter().any(|m| m.contains("triangle inequality")), "{e:?}");
     // ... and [[2, 2.5, 0], [2.5, 2, 0], [0, 0, 1]] is indefinite.
     let e = check(quote!([2.0, 2.5, 0.0, 2.0, 0.0, 1.0]));
-    assert!(e.iter().any(|m| m.contains("not positive definite")), "{e:?}");
+    assert!(
+        e.iter().any(|m| m.contains("not positive definite")),
+        "{e:?}"
+    );
 }

@@ -4,16 +4,22 @@
 //! time linear in its size however much sharing it has, and the work is iterative (no
 //! recursion), so deep expressions cannot overflow the stack. A rule that meets only zero
 //! derivatives returns zero without building anything.
+//!
+//! Conditions of the rules (see the table in `expr.rs`): `(√a)' = a'/(2√a)` assumes `a > 0`,
+//! `atan2(y, x)' = (x y' − y x')/(x² + y²)` assumes `(x, y) ≠ (0, 0)`. Nothing here panics:
+//! a derivative with respect to a non-variable records `Fault::NotAVariable`, the derivative
+//! of `x^i32::MIN` records `Fault::ExponentOverflow`, and both give 0.
 
 use super::expr::{Graph, Node, NodeId, val};
+use super::fault::Fault;
 
 impl Graph {
-    /// `∂e/∂v` for a variable node `v`.
+    /// `∂e/∂v` for a variable node `v`; 0 and `Fault::NotAVariable` if `v` is not one.
     pub fn diff(&mut self, e: NodeId, v: NodeId) -> NodeId {
-        assert!(
-            self.is_var(v),
-            "cogdyn symbolic engine: diff with respect to {v:?}, which is not a variable"
-        );
+        if !self.is_var(v) {
+            self.record(Fault::NotAVariable);
+            return self.zero;
+        }
         if let Some(&d) = self.diff_memo.get(&(e, v)) {
             return d;
         }
@@ -23,16 +29,19 @@ impl Graph {
             let d = self.diff_node(id, v);
             self.diff_memo.insert((id, v), d);
         }
-        self.diff_memo[&(e, v)]
+        // `collect` always includes its root, so `(e, v)` was just memoised.
+        self.diff_memo.get(&(e, v)).copied().unwrap_or(self.zero)
     }
 
     /// Pre-seeds the memo with `∂e/∂v = d`: a structured derivative rule (e.g. a rotation's
     /// `dR/dθ = [z]× R`) that later `diff` calls through `e` use instead of the chain rule.
+    ///
+    /// Ignored, recording `Fault::NotAVariable`, if `v` is not a variable.
     pub fn define_derivative(&mut self, e: NodeId, v: NodeId, d: NodeId) {
-        assert!(
-            self.is_var(v),
-            "cogdyn symbolic engine: derivative with respect to {v:?}, which is not a variable"
-        );
+        if !self.is_var(v) {
+            self.record(Fault::NotAVariable);
+            return;
+        }
         self.diff_memo.insert((e, v), d);
     }
 
@@ -48,12 +57,18 @@ impl Graph {
         self.diff(e, t)
     }
 
-    /// The time symbol of one chain, created once with its derivative rules.
+    /// The time symbol of one chain, created once with its derivative rules, under a name no
+    /// variable of the caller has.
     fn time_symbol(&mut self, chain: &[(NodeId, NodeId)]) -> NodeId {
         if let Some(&t) = self.time_vars.get(chain) {
             return t;
         }
-        let name = format!("__time{}", self.time_vars.len());
+        let mut k = self.time_vars.len();
+        let mut name = format!("__time{k}");
+        while self.var_name_taken(&name) {
+            k += 1;
+            name = format!("__time{k}");
+        }
         let t = self.var(&name, "t", None);
         for &(x, xd) in chain {
             self.define_derivative(x, t, xd);
@@ -64,7 +79,9 @@ impl Graph {
 
     /// One differentiation step; the derivatives of the children are already memoised.
     fn diff_node(&mut self, id: NodeId, v: NodeId) -> NodeId {
-        let d = |g: &Graph, c: NodeId| g.diff_memo[&(c, v)];
+        // Children are older than their parents and `diff` visits ascending, so every child's
+        // derivative is memoised (the fallback is never taken).
+        let d = |g: &Graph, c: NodeId| g.diff_memo.get(&(c, v)).copied().unwrap_or(g.zero);
         match self.node(id).clone() {
             Node::Const(_) => self.zero,
             Node::Var(_) => {
@@ -103,7 +120,11 @@ impl Graph {
                 if self.is_zero(db) {
                     return self.zero;
                 }
-                let p = self.powi(b, n - 1);
+                let Some(m) = n.checked_sub(1) else {
+                    self.record(Fault::ExponentOverflow);
+                    return self.zero;
+                };
+                let p = self.powi(b, m);
                 self.mul_n(f64::from(n), &[p, db])
             }
             Node::Sin(a) => {

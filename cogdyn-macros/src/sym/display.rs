@@ -5,8 +5,15 @@
 //! same term order as the emitted code (positive terms, then subtracted ones, then the
 //! constant). Shared subexpressions are written out at every use, so a string can be much
 //! larger than its DAG: use [`Graph::display_bounded`] where that matters.
+//!
+//! The rendering recurses, so it stops at [`MAX_DEPTH`] nested operations (far beyond any
+//! formula worth reading) instead of overflowing the stack: `display` then gives `…` and
+//! `display_bounded` gives `None`.
 
 use super::expr::{Graph, Node, NodeId, val};
+
+/// Nesting depth at which a string is given up.
+pub(super) const MAX_DEPTH: usize = 256;
 
 /// Binding strength, weakest first (as in `emit`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -42,27 +49,36 @@ fn number(x: f64) -> String {
 
 fn superscript(n: u32) -> String {
     const DIGITS: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
+    // `to_digit(10)` of a decimal digit is below 10, so the index is in bounds.
     n.to_string()
         .chars()
-        .map(|c| DIGITS[c as usize - '0' as usize])
+        .filter_map(|c| c.to_digit(10))
+        .map(|d| DIGITS[d as usize])
         .collect()
 }
 
 impl Graph {
-    /// Math-notation string of `e`, e.g. `−0.05·sin(θ1 + θ2) − 0.1·sin(θ1)`.
+    /// Math-notation string of `e`, e.g. `−0.05·sin(θ1 + θ2) − 0.1·sin(θ1)`; `…` for an
+    /// expression nested deeper than [`MAX_DEPTH`].
     pub fn display(&self, e: NodeId) -> String {
-        self.text(e, usize::MAX).expect("no limit").s
+        self.text(e, usize::MAX, 0)
+            .map_or_else(|| "…".to_owned(), |t| t.s)
     }
 
     /// Like [`Graph::display`], or `None` if the string would be longer than `max_len` bytes
-    /// (stops early, so it is cheap on huge expressions).
+    /// (stops early, so it is cheap on huge expressions) or nested deeper than [`MAX_DEPTH`].
     pub fn display_bounded(&self, e: NodeId, max_len: usize) -> Option<String> {
-        self.text(e, max_len).map(|t| t.s)
+        self.text(e, max_len, 0).map(|t| t.s)
     }
 
-    fn text(&self, id: NodeId, max: usize) -> Option<Text> {
+    /// `None` if longer than `max` or deeper than `MAX_DEPTH` (`depth` is that of `id`).
+    fn text(&self, id: NodeId, max: usize, depth: usize) -> Option<Text> {
+        if depth > MAX_DEPTH {
+            return None;
+        }
+        let d = depth + 1;
         let t = match self.node(id) {
-            Node::Hold(a) => return self.text(*a, max),
+            Node::Hold(a) => return self.text(*a, max, depth),
             Node::Const(c) => {
                 let c = val(*c);
                 Text {
@@ -71,7 +87,7 @@ impl Graph {
                 }
             }
             Node::Var(i) => Text {
-                s: self.vars[*i as usize].display.clone(),
+                s: self.vars[*i as usize].display.clone(), // `vars[i]` exists: see `Graph::vars`
                 prec: Prec::Atom,
             },
             Node::Add(c, ts) => {
@@ -80,9 +96,9 @@ impl Graph {
                 for &t in ts.iter() {
                     match self.node(t) {
                         Node::Mul(k, fs) if val(*k) < 0.0 => {
-                            neg.push(self.product_text(-val(*k), fs, max)?.at(Prec::Mul))
+                            neg.push(self.product_text(-val(*k), fs, max, d)?.at(Prec::Mul))
                         }
-                        _ => pos.push(self.text(t, max)?.at(Prec::Mul)),
+                        _ => pos.push(self.text(t, max, d)?.at(Prec::Mul)),
                     }
                 }
                 let c = val(*c);
@@ -108,9 +124,9 @@ impl Graph {
                 }
                 Text { s, prec: Prec::Add }
             }
-            Node::Mul(k, fs) => self.product_text(val(*k), fs, max)?,
+            Node::Mul(k, fs) => self.product_text(val(*k), fs, max, depth)?,
             Node::Powi(b, n) => {
-                let base = self.text(*b, max)?.at(Prec::Atom);
+                let base = self.text(*b, max, d)?.at(Prec::Atom);
                 let p = format!("{base}{}", superscript(n.unsigned_abs()));
                 if *n > 0 {
                     Text {
@@ -125,22 +141,22 @@ impl Graph {
                 }
             }
             Node::Sin(a) => Text {
-                s: format!("sin({})", self.text(*a, max)?.s),
+                s: format!("sin({})", self.text(*a, max, d)?.s),
                 prec: Prec::Atom,
             },
             Node::Cos(a) => Text {
-                s: format!("cos({})", self.text(*a, max)?.s),
+                s: format!("cos({})", self.text(*a, max, d)?.s),
                 prec: Prec::Atom,
             },
             Node::Sqrt(a) => Text {
-                s: format!("√({})", self.text(*a, max)?.s),
+                s: format!("√({})", self.text(*a, max, d)?.s),
                 prec: Prec::Atom,
             },
             Node::Atan2([y, x]) => Text {
                 s: format!(
                     "atan2({}, {})",
-                    self.text(*y, max)?.s,
-                    self.text(*x, max)?.s
+                    self.text(*y, max, d)?.s,
+                    self.text(*x, max, d)?.s
                 ),
                 prec: Prec::Atom,
             },
@@ -149,7 +165,8 @@ impl Graph {
     }
 
     /// `k·f1·f2/(g1·g2)` for `k · Π fs` (the factors with negative powers go below the line).
-    fn product_text(&self, k: f64, fs: &[NodeId], max: usize) -> Option<Text> {
+    fn product_text(&self, k: f64, fs: &[NodeId], max: usize, depth: usize) -> Option<Text> {
+        let d = depth + 1;
         let mut num = Vec::new();
         let mut den = Vec::new();
         if k.abs() != 1.0 {
@@ -161,7 +178,7 @@ impl Graph {
         for &f in fs {
             match self.node(f) {
                 Node::Powi(b, n) if *n < 0 => {
-                    let base = self.text(*b, max)?;
+                    let base = self.text(*b, max, d)?;
                     den.push(match n {
                         -1 => base,
                         _ => Text {
@@ -170,13 +187,12 @@ impl Graph {
                         },
                     });
                 }
-                _ => num.push(self.text(f, max)?),
+                _ => num.push(self.text(f, max, d)?),
             }
         }
-        let mut prec = if num.len() == 1 && den.is_empty() {
-            num[0].prec
-        } else {
-            Prec::Mul
+        let mut prec = match (&num[..], den.is_empty()) {
+            ([only], true) => only.prec,
+            _ => Prec::Mul,
         };
         let mut s = if num.is_empty() {
             "1".to_owned()
@@ -187,16 +203,15 @@ impl Graph {
                 .join("·")
         };
         if !den.is_empty() {
-            let d = if den.len() == 1 {
-                den.pop().expect("one item").at(Prec::Atom)
-            } else {
-                format!(
+            let d = match <[Text; 1]>::try_from(den) {
+                Ok([only]) => only.at(Prec::Atom),
+                Err(den) => format!(
                     "({})",
                     den.into_iter()
                         .map(|t| t.at(Prec::Mul))
                         .collect::<Vec<_>>()
                         .join("·")
-                )
+                ),
             };
             s = format!("{s}/{d}");
         }

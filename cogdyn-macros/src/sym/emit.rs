@@ -13,14 +13,26 @@
 //!   [__S; n]) -> [__S; m]` for a generic scalar (its own parameter, so it fits inside an
 //!   `impl<T: Real> X<T>` as well as beside generic methods), `[f64; n]` for a concrete one.
 //!
+//! - An inline expression is never nested deeper than [`MAX_INLINE_DEPTH`] operations: a
+//!   node deeper than that gets a temporary, so that rendering (which recurses) cannot
+//!   overflow the stack on deep expressions.
+//!
 //! [`OpCount`] counts what the emitted code executes.
+//!
+//! Nothing here panics for a graph built through the public constructors: every constant is
+//! finite (so its literal parses), every variable's Rust name is a valid identifier (checked by
+//! [`Graph::var`]), trig labels that would not make identifiers fall back to generic names, and
+//! a `helper_prefix` that would not make identifiers is sanitized.
 
 use std::collections::{HashMap, HashSet};
 
 use proc_macro2::{Delimiter, Group, Ident, Literal, Spacing, Span, TokenStream, TokenTree};
-use quote::{format_ident, quote};
+use quote::quote;
 
-use super::expr::{Graph, Node, NodeId, bits, val};
+use super::expr::{Graph, Node, NodeId, bits, val, valid_ident};
+
+/// Inline nesting depth above which a node is bound to a temporary.
+pub(super) const MAX_INLINE_DEPTH: usize = 64;
 
 /// How to emit.
 #[derive(Clone, Debug)]
@@ -75,7 +87,11 @@ pub struct OpCount {
 
 impl OpCount {
     pub fn total(&self) -> usize {
-        self.add + self.mul + self.div + self.trig + self.sqrt
+        self.add
+            .saturating_add(self.mul)
+            .saturating_add(self.div)
+            .saturating_add(self.trig)
+            .saturating_add(self.sqrt)
     }
 }
 
@@ -83,11 +99,11 @@ impl std::ops::Add for OpCount {
     type Output = OpCount;
     fn add(self, o: OpCount) -> OpCount {
         OpCount {
-            add: self.add + o.add,
-            mul: self.mul + o.mul,
-            div: self.div + o.div,
-            trig: self.trig + o.trig,
-            sqrt: self.sqrt + o.sqrt,
+            add: self.add.saturating_add(o.add),
+            mul: self.mul.saturating_add(o.mul),
+            div: self.div.saturating_add(o.div),
+            trig: self.trig.saturating_add(o.trig),
+            sqrt: self.sqrt.saturating_add(o.sqrt),
         }
     }
 }
@@ -98,6 +114,7 @@ pub fn emit(g: &Graph, outputs: &[NodeId], opts: &EmitOptions) -> Emitted {
     let order = em.live(outputs);
     em.pair_negated_sums(&order);
     em.count_refs(&order, outputs);
+    em.limit_depth(&order);
     let mut stmts = Vec::new();
     for &p in &order {
         if em.refs(p) == 0 || em.names.contains_key(&p) || !em.needs_let(p) {
@@ -172,6 +189,8 @@ struct Emitter<'a> {
     names: HashMap<NodeId, Ident>,
     /// Sums emitted as the negation of an older live sum: `−(a + b)` from `a + b`.
     neg_sum: HashMap<NodeId, NodeId>,
+    /// Nodes bound to a temporary because they would be inlined too deep.
+    deep: HashSet<NodeId>,
     taken: HashSet<String>,
     temps: usize,
     generic_trig: usize,
@@ -189,6 +208,7 @@ impl<'a> Emitter<'a> {
             refs: HashMap::new(),
             names: HashMap::new(),
             neg_sum: HashMap::new(),
+            deep: HashSet::new(),
             // Temporaries must never shadow a variable, live or not.
             taken: g
                 .vars
@@ -226,7 +246,7 @@ impl<'a> Emitter<'a> {
         if k == 1.0 || fs.len() < 2 {
             return None;
         }
-        self.g.lookup(&Node::Mul(bits(1.0, ""), fs.into()))
+        self.g.lookup(&Node::Mul(bits(1.0), fs.into()))
     }
 
     /// The sum `−c − Σ t` of a sum `c + Σ t`, if the graph has it.
@@ -235,12 +255,12 @@ impl<'a> Emitter<'a> {
             .iter()
             .map(|&t| match self.g.node(t) {
                 Node::Mul(k, fs) if val(*k) == -1.0 && fs.len() == 1 => Some(fs[0]),
-                Node::Mul(k, fs) => self.g.lookup(&Node::Mul(bits(-val(*k), ""), fs.clone())),
-                _ => self.g.lookup(&Node::Mul(bits(-1.0, ""), Box::new([t]))),
+                Node::Mul(k, fs) => self.g.lookup(&Node::Mul(bits(-val(*k)), fs.clone())),
+                _ => self.g.lookup(&Node::Mul(bits(-1.0), Box::new([t]))),
             })
             .collect::<Option<_>>()?;
         neg.sort_unstable();
-        self.g.lookup(&Node::Add(bits(-c, ""), neg.into()))
+        self.g.lookup(&Node::Add(bits(-c), neg.into()))
     }
 
     /// The nodes the outputs depend on, ascending, with the monomials products are computed from.
@@ -274,10 +294,12 @@ impl<'a> Emitter<'a> {
         }
     }
 
-    /// `(b, m)` for a factor `b⁻ᵐ` that a product renders in its denominator.
-    fn denominator(&self, f: NodeId) -> Option<(NodeId, i32)> {
+    /// `(b, m)` for a factor `b⁻ᵐ` that a product renders in its denominator. Not `b^i32::MIN`,
+    /// since `b.powi(2147483648)` would not fit `powi`'s `i32`: it stays in the numerator as
+    /// `b.powi(-2147483648)`.
+    fn denominator(&self, f: NodeId) -> Option<(NodeId, u32)> {
         match self.g.node(f) {
-            Node::Powi(b, n) if *n < 0 => Some((*b, -*n)),
+            Node::Powi(b, n) if *n < 0 && *n != i32::MIN => Some((*b, n.unsigned_abs())),
             _ => None,
         }
     }
@@ -286,7 +308,7 @@ impl<'a> Emitter<'a> {
         match self.g.node(id) {
             Node::Sin(_) | Node::Cos(_) => true,
             Node::Var(_) | Node::Const(_) => false,
-            _ => !self.is_negation(id) && self.refs(id) >= 2,
+            _ => (!self.is_negation(id) && self.refs(id) >= 2) || self.deep.contains(&id),
         }
     }
 
@@ -295,23 +317,29 @@ impl<'a> Emitter<'a> {
     fn rendered_children(&self, id: NodeId) -> Vec<(NodeId, usize)> {
         match self.g.node(id) {
             Node::Const(_) | Node::Var(_) | Node::Sin(_) | Node::Cos(_) => Vec::new(),
-            Node::Add(..) if self.neg_sum.contains_key(&id) => vec![(self.neg_sum[&id], 1)],
-            Node::Add(_, ts) => ts.iter().map(|&t| (t, 1)).collect(),
-            Node::Mul(k, fs) if self.monomial(val(*k), fs).is_some() => {
-                vec![(self.monomial(val(*k), fs).expect("checked"), 1)]
-            }
-            Node::Mul(_, fs) => fs
-                .iter()
-                .map(|&f| match self.denominator(f) {
-                    Some((b, 2)) => (b, 2),
-                    Some((b, _)) => (b, 1),
-                    None => (f, 1),
-                })
-                .collect(),
-            Node::Powi(b, n) => vec![(*b, if n.abs() == 2 { 2 } else { 1 })],
+            Node::Add(_, ts) => match self.neg_sum.get(&id) {
+                Some(&b) => vec![(b, 1)],
+                None => ts.iter().map(|&t| (t, 1)).collect(),
+            },
+            Node::Mul(k, fs) => match self.monomial(val(*k), fs) {
+                Some(m) => vec![(m, 1)],
+                None => self.factor_mentions(fs),
+            },
+            Node::Powi(b, n) => vec![(*b, if n.unsigned_abs() == 2 { 2 } else { 1 })],
             Node::Sqrt(a) | Node::Hold(a) => vec![(*a, 1)],
             Node::Atan2([y, x]) => vec![(*y, 1), (*x, 1)],
         }
+    }
+
+    /// The mentions of the factors of a product written out (`b⁻²` is `b * b` below the line).
+    fn factor_mentions(&self, fs: &[NodeId]) -> Vec<(NodeId, usize)> {
+        fs.iter()
+            .map(|&f| match self.denominator(f) {
+                Some((b, 2)) => (b, 2),
+                Some((b, _)) => (b, 1),
+                None => (f, 1),
+            })
+            .collect()
     }
 
     /// Fills `refs`, visiting parents before children (descending ids).
@@ -336,8 +364,41 @@ impl<'a> Emitter<'a> {
             }
             let mult = if self.is_negation(p) { r } else { 1 };
             for (c, n) in self.rendered_children(p) {
-                *self.refs.entry(c).or_default() += n * mult;
+                let e = self.refs.entry(c).or_default();
+                *e = e.saturating_add(n.saturating_mul(mult));
             }
+        }
+    }
+
+    /// Fills `deep`: ascending, the inline height of each live node (0 if it is bound, else 1
+    /// plus that of its highest rendered child); a node whose height would pass
+    /// `MAX_INLINE_DEPTH` is bound instead. The height counts a product's monomial as one more
+    /// level than its factors, so it may overestimate, never underestimate.
+    fn limit_depth(&mut self, order: &[NodeId]) {
+        let mut height: HashMap<NodeId, usize> = HashMap::new();
+        for &p in order {
+            if self.refs(p) == 0 {
+                continue;
+            }
+            let mut h = 0;
+            if !self.needs_let(p) {
+                let mut kids = self.rendered_children(p);
+                // A product whose monomial is not bound writes out the factors instead.
+                if let Node::Mul(_, fs) = self.g.node(p) {
+                    kids.extend(self.factor_mentions(fs));
+                }
+                h = 1 + kids
+                    .iter()
+                    .map(|(c, _)| height.get(c).copied().unwrap_or(0))
+                    .max()
+                    .unwrap_or(0);
+                if h > MAX_INLINE_DEPTH && !matches!(self.g.node(p), Node::Var(_) | Node::Const(_))
+                {
+                    self.deep.insert(p);
+                    h = 0;
+                }
+            }
+            height.insert(p, h);
         }
     }
 
@@ -371,7 +432,9 @@ impl<'a> Emitter<'a> {
         if !s.contains(['.', 'e', 'E']) {
             s.push_str(".0");
         }
-        let l: Literal = s.parse().expect("a float literal");
+        // Every stored constant is finite, and the `Debug` form of a finite, non-negative
+        // `f64` (`0.05`, `1e-7`, `1.5e300`) is a float literal, so the fallback is never taken.
+        let l: Literal = s.parse().unwrap_or_else(|_| Literal::f64_unsuffixed(0.0));
         let scalar = &self.opts.scalar;
         quote!(#scalar::lit(#l))
     }
@@ -401,40 +464,39 @@ impl<'a> Emitter<'a> {
         let (defs, ts) = match *self.g.node(p) {
             Node::Sin(a) | Node::Cos(a) => {
                 let live = |n: Node| self.g.lookup(&n).filter(|&t| self.refs(t) > 0);
-                let (sin, cos) = (live(Node::Sin(a)), live(Node::Cos(a)));
+                // `p` itself is one of the two (it is live: the caller checked its refs).
+                let (sin, cos) = match self.g.node(p) {
+                    Node::Sin(_) => (Some(p), live(Node::Cos(a))),
+                    _ => (live(Node::Sin(a)), Some(p)),
+                };
                 let stem = match self.trig_label(a) {
-                    Some(l) => l,
-                    None => {
+                    Some(l) if valid_ident(&format!("s{l}")) && valid_ident(&format!("c{l}")) => l,
+                    _ => {
                         self.generic_trig += 1;
                         format!("_{}", self.generic_trig)
                     }
                 };
                 let recv = self.render(a).at(Prec::Atom);
                 self.ops.trig += 1;
-                match (sin, cos) {
-                    (Some(s), Some(c)) => {
-                        let (si, ci) = (
-                            self.fresh(format!("s{stem}")),
-                            self.fresh(format!("c{stem}")),
-                        );
-                        self.names.insert(s, si.clone());
-                        self.names.insert(c, ci.clone());
-                        (
-                            vec![si.clone(), ci.clone()],
-                            quote!(let (#si, #ci) = #recv.sin_cos();),
-                        )
-                    }
-                    (Some(s), None) => {
-                        let si = self.fresh(format!("s{stem}"));
-                        self.names.insert(s, si.clone());
-                        (vec![si.clone()], quote!(let #si = #recv.sin();))
-                    }
-                    (None, Some(c)) => {
-                        let ci = self.fresh(format!("c{stem}"));
-                        self.names.insert(c, ci.clone());
-                        (vec![ci.clone()], quote!(let #ci = #recv.cos();))
-                    }
-                    (None, None) => unreachable!("statement for an unused trig node"),
+                let si = sin.map(|s| {
+                    let si = self.fresh(format!("s{stem}"));
+                    self.names.insert(s, si.clone());
+                    si
+                });
+                let ci = cos.map(|c| {
+                    let ci = self.fresh(format!("c{stem}"));
+                    self.names.insert(c, ci.clone());
+                    ci
+                });
+                match (si, ci) {
+                    (Some(si), Some(ci)) => (
+                        vec![si.clone(), ci.clone()],
+                        quote!(let (#si, #ci) = #recv.sin_cos();),
+                    ),
+                    (Some(si), None) => (vec![si.clone()], quote!(let #si = #recv.sin();)),
+                    (None, Some(ci)) => (vec![ci.clone()], quote!(let #ci = #recv.cos();)),
+                    // Not reached: `p` is one of the two.
+                    (None, None) => (Vec::new(), TokenStream::new()),
                 }
             }
             _ => {
@@ -460,10 +522,9 @@ impl<'a> Emitter<'a> {
         }
         match self.g.node(id) {
             Node::Var(_) => {
-                let name = Ident::new(
-                    &self.g.var_info(id).expect("a variable").rust_name,
-                    Span::call_site(),
-                );
+                // `Graph::var` checked the name with `valid_ident`; a `Var` always has its info.
+                let rust_name = self.g.var_info(id).map_or("_", |v| v.rust_name.as_str());
+                let name = Ident::new(rust_name, Span::call_site());
                 self.mention(&name);
                 Expr::new(quote!(#name), Prec::Atom)
             }
@@ -489,7 +550,7 @@ impl<'a> Emitter<'a> {
         match self.g.node(id).clone() {
             Node::Add(c, ts) => self.render_add(val(c), &ts),
             Node::Mul(k, fs) => self.render_mul(val(k), &fs, true),
-            Node::Powi(b, n) => self.render_powi(b, n),
+            Node::Powi(b, n) => self.render_powi(b, i64::from(n)),
             Node::Sqrt(a) => {
                 let a = self.render(a).at(Prec::Atom);
                 self.ops.sqrt += 1;
@@ -503,7 +564,18 @@ impl<'a> Emitter<'a> {
             }
             Node::Hold(a) => self.render(a),
             Node::Const(_) | Node::Var(_) => self.render(id),
-            Node::Sin(_) | Node::Cos(_) => unreachable!("trig nodes are always bound"),
+            // Not reached (every live sine and cosine is bound by `statement` before it is
+            // mentioned), but correct if it were.
+            Node::Sin(a) => {
+                let a = self.render(a).at(Prec::Atom);
+                self.ops.trig += 1;
+                Expr::new(quote!(#a.sin()), Prec::Atom)
+            }
+            Node::Cos(a) => {
+                let a = self.render(a).at(Prec::Atom);
+                self.ops.trig += 1;
+                Expr::new(quote!(#a.cos()), Prec::Atom)
+            }
         }
     }
 
@@ -546,8 +618,9 @@ impl<'a> Emitter<'a> {
         for (key, members) in groups.into_iter().filter(|(_, m)| m.len() > 1) {
             let (mut plus, mut minus) = (Vec::new(), Vec::new());
             for t in members {
+                // Grouped terms are products (see above).
                 let Node::Mul(k, fs) = self.g.node(t).clone() else {
-                    unreachable!("grouped terms are products")
+                    continue;
                 };
                 let unit = self.render_unit(val(k), &fs).at(Prec::Mul);
                 if val(k) < 0.0 {
@@ -653,13 +726,16 @@ impl<'a> Emitter<'a> {
                     den.push(Expr::new(e.clone(), Prec::Atom));
                     den.push(Expr::new(e, Prec::Atom));
                 }
-                Some((b, m)) => den.push(self.render_powi(b, m)),
+                Some((b, m)) => den.push(self.render_powi(b, i64::from(m))),
                 None => num.push(self.render(f)),
             }
         }
         let single = num.len() == 1 && den.is_empty();
         self.ops.mul += num.len().saturating_sub(1) + den.len().saturating_sub(1);
-        let mut prec = if single { num[0].prec } else { Prec::Mul };
+        let mut prec = match (&num[..], den.is_empty()) {
+            ([only], true) => only.prec,
+            _ => Prec::Mul,
+        };
         let mut out = if num.is_empty() {
             self.lit(1.0)
         } else {
@@ -667,11 +743,12 @@ impl<'a> Emitter<'a> {
         };
         if !den.is_empty() {
             self.ops.div += 1;
-            let d = if den.len() == 1 {
-                den.pop().expect("one item").at(Prec::Unary)
-            } else {
-                let p = product(den.into_iter().map(|e| e.at(Prec::Mul)));
-                quote!((#p))
+            let d = match <[Expr; 1]>::try_from(den) {
+                Ok([only]) => only.at(Prec::Unary),
+                Err(den) => {
+                    let p = product(den.into_iter().map(|e| e.at(Prec::Mul)));
+                    quote!((#p))
+                }
             };
             out = quote!(#out / #d);
         }
@@ -687,8 +764,17 @@ impl<'a> Emitter<'a> {
         Expr::new(out, prec)
     }
 
-    fn render_powi(&mut self, b: NodeId, n: i32) -> Expr {
+    /// `bⁿ` (`n` is an `i32` widened, so that `−n` cannot overflow).
+    fn render_powi(&mut self, b: NodeId, n: i64) -> Expr {
         let m = n.unsigned_abs();
+        if n == i64::from(i32::MIN) {
+            // `1 / b.powi(2147483648)` would not fit `powi`'s `i32`.
+            let e = self.render(b).at(Prec::Atom);
+            self.ops.mul += powi_muls(m);
+            self.ops.div += 1;
+            let l = Literal::u64_unsuffixed(m);
+            return Expr::new(quote!(#e.powi(-#l)), Prec::Atom);
+        }
         let pos = match m {
             2 => {
                 // Mentioned twice, so `b` is an atom or a temporary.
@@ -703,7 +789,7 @@ impl<'a> Emitter<'a> {
                 } else {
                     let e = e.at(Prec::Atom);
                     self.ops.mul += powi_muls(m);
-                    let l = Literal::u32_unsuffixed(m);
+                    let l = Literal::u64_unsuffixed(m);
                     Expr::new(quote!(#e.powi(#l)), Prec::Atom)
                 }
             }
@@ -723,9 +809,13 @@ fn product(items: impl Iterator<Item = TokenStream>) -> TokenStream {
     items.reduce(|acc, t| quote!(#acc * #t)).unwrap_or_default()
 }
 
-/// Multiplications of `x.powi(m)` by repeated squaring.
-fn powi_muls(m: u32) -> usize {
-    (31 - m.leading_zeros() + m.count_ones() - 1) as usize
+/// Multiplications of `x.powi(m)` by repeated squaring (`⌊log₂ m⌋ + popcount(m) − 1`; 0 for
+/// `m ≤ 1`).
+fn powi_muls(m: u64) -> usize {
+    match m.checked_ilog2() {
+        Some(log) => (log + m.count_ones() - 1) as usize,
+        None => 0,
+    }
 }
 
 /// Cuts the statements into helper functions of at most `max` statements each.
@@ -758,6 +848,7 @@ fn split(
         _ => (TokenStream::new(), opts.scalar.clone(), None),
     };
     let call = &opts.call_prefix;
+    let prefix = helper_prefix(&opts.helper_prefix);
     let mut body = Vec::with_capacity(chunks.len());
     let mut helpers = Vec::with_capacity(chunks.len());
     for (ci, chunk) in chunks.iter().enumerate() {
@@ -778,7 +869,7 @@ fn split(
             .flat_map(|s| &s.defs)
             .filter(|d| last_use.get(&d.to_string()).is_some_and(|&l| l > ci))
             .collect();
-        let name = format_ident!("{}_part{}", opts.helper_prefix, ci + 1);
+        let name = Ident::new(&format!("{prefix}_part{}", ci + 1), Span::call_site());
         let (n, m) = (
             Literal::usize_unsuffixed(inputs.len()),
             Literal::usize_unsuffixed(outputs.len()),
@@ -799,6 +890,23 @@ fn split(
         body.push(quote!(let [#(#outputs),*] = #call #name([#(#inputs),*]);));
     }
     (body, helpers)
+}
+
+/// `prefix` if `{prefix}_part1` is an identifier, else `prefix` with every character but ASCII
+/// letters, digits and `_` replaced by `_` (and a `_` before a leading digit), which makes
+/// `{…}_part{k}` an identifier (never a keyword, because of `_part`).
+fn helper_prefix(prefix: &str) -> String {
+    if valid_ident(&format!("{prefix}_part1")) {
+        return prefix.to_owned();
+    }
+    let mut out: String = prefix
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    if out.starts_with(|c: char| c.is_ascii_digit()) {
+        out.insert(0, '_');
+    }
+    out
 }
 
 /// `ts` with every identifier `from` replaced by `to`.
@@ -829,37 +937,34 @@ pub fn pretty(ts: &TokenStream) -> String {
     fn flatten(ts: TokenStream, out: &mut Vec<Tok>) {
         let mut pending = String::new();
         for tt in ts {
+            if let TokenTree::Punct(p) = &tt {
+                pending.push(p.as_char());
+                if p.spacing() == Spacing::Alone {
+                    out.push(Tok::Op(std::mem::take(&mut pending)));
+                }
+                continue;
+            }
+            if !pending.is_empty() {
+                out.push(Tok::Op(std::mem::take(&mut pending)));
+            }
             match tt {
-                TokenTree::Punct(p) => {
-                    pending.push(p.as_char());
-                    if p.spacing() == Spacing::Alone {
-                        out.push(Tok::Op(std::mem::take(&mut pending)));
-                    }
-                }
-                other => {
-                    if !pending.is_empty() {
-                        out.push(Tok::Op(std::mem::take(&mut pending)));
-                    }
-                    match other {
-                        TokenTree::Group(g) => {
-                            let (o, c) = match g.delimiter() {
-                                Delimiter::Parenthesis => ('(', ')'),
-                                Delimiter::Bracket => ('[', ']'),
-                                Delimiter::Brace => ('{', '}'),
-                                Delimiter::None => {
-                                    flatten(g.stream(), out);
-                                    continue;
-                                }
-                            };
-                            out.push(Tok::Open(o));
+                TokenTree::Group(g) => {
+                    let (o, c) = match g.delimiter() {
+                        Delimiter::Parenthesis => ('(', ')'),
+                        Delimiter::Bracket => ('[', ']'),
+                        Delimiter::Brace => ('{', '}'),
+                        Delimiter::None => {
                             flatten(g.stream(), out);
-                            out.push(Tok::Close(c));
+                            continue;
                         }
-                        TokenTree::Ident(i) => out.push(Tok::Word(i.to_string())),
-                        TokenTree::Literal(l) => out.push(Tok::Word(l.to_string())),
-                        TokenTree::Punct(_) => unreachable!(),
-                    }
+                    };
+                    out.push(Tok::Open(o));
+                    flatten(g.stream(), out);
+                    out.push(Tok::Close(c));
                 }
+                TokenTree::Ident(i) => out.push(Tok::Word(i.to_string())),
+                TokenTree::Literal(l) => out.push(Tok::Word(l.to_string())),
+                TokenTree::Punct(p) => out.push(Tok::Op(p.as_char().to_string())),
             }
         }
         if !pending.is_empty() {

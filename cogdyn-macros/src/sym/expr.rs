@@ -10,15 +10,81 @@
 //!   and never `−1 · (sum)` (negation is distributed over sums, so `−(a − b)` is `b − a`).
 //!   Subtraction is an `Add` with a `−1` coefficient; division is a `Mul` with a `Powi(·, −1)`.
 //! - `Powi(b, n)` has `n ∉ {0, 1}` and `b` neither a constant, a `Mul`, a `Powi` nor a
-//!   negative-looking sum (`(k·x·y)ⁿ = kⁿ·xⁿ·yⁿ`, `(xᵐ)ⁿ = xᵐⁿ`, `√x²ᵏ = xᵏ`, `(−a − b)² = (a + b)²`).
+//!   negative-looking sum (`(k·x·y)ⁿ = kⁿ·xⁿ·yⁿ`, `(xᵐ)ⁿ = xᵐⁿ`, `(√x)²ᵏ = xᵏ`, `(−a − b)² = (a + b)²`).
 //! - `Sin`/`Cos` never take a constant or a negative-looking argument (`sin(−x) = −sin x`,
 //!   `cos(−x) = cos x`); `Sqrt` and `Atan2` never take only constants.
 //!
-//! Constants are stored by bit pattern (with `−0.0` folded into `0.0`). Folding never creates a
-//! NaN or an infinity: a division by the constant zero or the root of a negative constant panics
-//! with a message naming the operation, since it can only come from a malformed mechanism.
+//! # No input makes the engine panic
+//!
+//! Constants are stored by bit pattern (with `−0.0` folded into `0.0`), and every stored
+//! constant is finite. When an operation cannot be folded to a finite constant — a negative
+//! power of the constant zero, the root of a negative constant, a given or folded constant that
+//! is not finite, an integer exponent outside `i32` — the graph records a [`Fault`] (the first
+//! one is kept: [`Graph::fault`], [`Graph::take_fault`]) and the operation yields the constant 0
+//! in place of its result; enclosing operations go on with that 0. A variable declared twice
+//! with different names, or under a Rust name that is not an identifier, is a fault too (see
+//! [`Graph::var`]). The one precondition of every method: a [`NodeId`] passed to a graph was
+//! returned by that graph (ids are indices; an id of another graph is a bug of the caller, not
+//! an input, and may index out of bounds).
+//!
+//! # Simplification rules
+//!
+//! Applied at construction: `add`, `sub`, `sum` go through the sum rules (S), `mul`, `div`,
+//! `neg`, `product`, `scale` through the product rules (P), `powi` through W, and `div(a, b)`
+//! is `a · b⁻¹`. Every rule is exact in real arithmetic wherever its left side is defined; every
+//! rule may change the floating-point rounding (operands are sorted by id, reassociated and
+//! folded), and with it where an intermediate result overflows or underflows. The last column
+//! lists what a rule takes for granted **at run time**: where that fails, the left side would be
+//! NaN or ∞ in IEEE arithmetic and the right side is not.
+//!
+//! | rule | rewrite | side condition (checked at construction) | assumes at run time |
+//! |---|---|---|---|
+//! | S1 | `a + (b + c) → a + b + c`, terms sorted by id | — | — |
+//! | S2 | `c₁ + c₂ → c`, constants summed in ascending order | the sum is finite, else `Fault::NonFinite` | — |
+//! | S3 | `k₁·m + k₂·m → (k₁ + k₂)·m` for terms with the same non-constant factors `m` (a term `t` that is not a product is `1·t`) | the coefficient sum is finite, else `Fault::NonFinite` | `m` finite if the `kᵢ` have opposite signs (`3x − x → 2x`; `∞ − ∞` is NaN) |
+//! | S4 | a term whose coefficients sum to 0 is dropped: `x − x → 0`, `2x − x − x → 0` | — | **`x` finite** |
+//! | S5 | `k·r·sin²a + k·r·cos²a → k·r` | both terms in the same sum, bit-equal `k`, equal rest `r` | `a` finite |
+//! | S6 | `0 + t → t`; the empty sum is `0` | — | — |
+//! | P1 | `a·(b·c) → a·b·c`, factors sorted by id; constants and coefficients multiplied in ascending order | the product is finite, else `Fault::NonFinite`; the factor `scale(k, ·)` is finite, else `Fault::NonFinite` | — |
+//! | P2 | `xᵐ·xⁿ → xᵐ⁺ⁿ` with `m`, `n` of the same sign: `x·x → x²`, `x⁻¹·x⁻² → x⁻³`, `√x·√x → (√x)²` (then W5) | `m + n` fits `i32`, else `Fault::ExponentOverflow` | — |
+//! | P3 | the same with `m`, `n` of opposite signs: `x·x⁻¹ → 1`, `x/x → 1`, `x²/x → x`, `(a − b)/(a − b) → 1` | as P2 | **`x ≠ 0`** (and finite) |
+//! | P4 | `0·e → 0`: a zero coefficient or constant factor (`x·0`, `0/x`, `scale(0, e)`), or constants whose product underflows to 0 | — | **`e` finite**: every denominator inside `e` non-zero |
+//! | P5 | `1·f → f`; the empty product is `1` | — | — |
+//! | P6 | `−1·(c + Σ t) → −c + Σ(−t)` (negation distributed over a lone sum) | — | — |
+//! | W1 | `x⁰ → 1`, `x¹ → x` | — | — (`powi(x, 0)` is 1 for every `x`) |
+//! | W2 | `cⁿ → c'` for a constant `c` | `c ≠ 0` or `n > 0`, else `Fault::DivisionByZero`; `cⁿ` finite, else `Fault::NonFinite` | — |
+//! | W3 | `(xᵐ)ⁿ → xᵐⁿ` | `m·n` fits `i32`, else `Fault::ExponentOverflow` | — |
+//! | W4 | `(k·Π f)ⁿ → kⁿ·Π fⁿ` | `kⁿ` finite, else `Fault::NonFinite` | — |
+//! | W5 | `(√x)²ᵏ → xᵏ` for every integer `k ≠ 0` | — | **`x ≥ 0`** (for `x < 0`, `√x` is NaN and `xᵏ` is not) |
+//! | W6 | `(−s)ⁿ → sⁿ` (`n` even) or `−sⁿ` (`n` odd) for a sum `−s` that reads as a negation | — | — |
+//! | T1 | `sin c`, `cos c`, `atan2(c₁, c₂)`, `√c` folded for constants | `√c`: `c ≥ 0`, else `Fault::NegativeSqrt` (`atan2(0, 0) = 0` is finite) | — |
+//! | T2 | `sin(−a) → −sin a`, `cos(−a) → cos a` | `−a` reads as a negation: a negative constant or coefficient, or a sum of such terms with a constant ≤ 0 | — |
+//! | H1 | `hold(a) → a` unless `a` is a sum | — | — |
+//!
+//! Not applied: `√(x²)` stays as it is (no `|x|` or `x`), odd powers of `√x` stay, `sin`/`cos` of
+//! sums are never expanded, and no rule looks at the value of a symbolic operand. Emission
+//! (`emit.rs`) adds one rewrite, `k·a ± k·b → k·(a ± b)` (exact; rounding only), and writes
+//! `x²` as `x * x`, `xⁿ` as `x.powi(n)`, `x⁻ⁿ` as `1 / x.powi(n)`.
+//!
+//! The derivative rules (`diff.rs`) add their own conditions: `(√a)' = a'/(2√a)` assumes
+//! **`a > 0`**, `atan2(y, x)' = (x y' − y x')/(x² + y²)` assumes **`(x, y) ≠ (0, 0)`**,
+//! `(aⁿ)' = n·aⁿ⁻¹·a'` records `Fault::ExponentOverflow` for `n = i32::MIN`, and a node whose
+//! operands all have derivative zero has derivative zero (P4: `∂(1/y)/∂x = 0` also where `y = 0`).
+//!
+//! **What the generated code assumes.** The marked rules replace a NaN or ∞ of the formula as
+//! written by a finite number, and so cannot be checked at construction when the operand is
+//! symbolic. The generated code therefore assumes, wherever it is evaluated, that every
+//! subexpression of the expressions the caller built is finite: every expression written as a
+//! denominator (or the base of a negative power) is non-zero, every expression under a square
+//! root is non-negative (positive where it is differentiated), and `atan2` is not differentiated
+//! at the origin. Where that fails the generated value can be finite and wrong (`x/x` gives 1 at
+//! `x = 0`) rather than NaN. Only constant operands are checked, by the faults above; at run
+//! time, `cogdyn-runtime`'s `*_checked` methods reject non-finite inputs and a non-finite
+//! `forward_dynamics` result, which catches the NaN/∞ that survive but not a finite wrong value.
 
 use std::collections::{HashMap, HashSet};
+
+use super::fault::Fault;
 
 /// Index of a node in its [`Graph`]. Children always have smaller ids than their parents.
 #[derive(Copy, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Debug)]
@@ -65,6 +131,8 @@ pub(super) struct VarInfo {
 #[derive(Clone, Debug)]
 pub struct Graph {
     pub(super) nodes: Vec<Node>,
+    /// Invariant: `Node::Var(i)` exists only after `vars[i]` (pushed just before), so
+    /// `vars[i]` never goes out of bounds.
     pub(super) vars: Vec<VarInfo>,
     interned: HashMap<Node, NodeId>,
     var_by_name: HashMap<String, NodeId>,
@@ -74,6 +142,8 @@ pub struct Graph {
     pub(super) time_vars: HashMap<Vec<(NodeId, NodeId)>, NodeId>,
     pub(super) zero: NodeId,
     pub(super) one: NodeId,
+    /// The first fault recorded (see the module docs).
+    fault: Option<Fault>,
 }
 
 impl Default for Graph {
@@ -82,13 +152,12 @@ impl Default for Graph {
     }
 }
 
-/// The stored form of a constant: `−0.0` becomes `0.0`; non-finite values are refused.
-pub(super) fn bits(x: f64, what: &str) -> u64 {
-    assert!(
-        x.is_finite(),
-        "cogdyn symbolic engine: {what} gives the non-finite constant {x}"
-    );
-    if x == 0.0 {
+/// The stored form of a constant: `−0.0` becomes `0.0`. Every caller passes a finite value
+/// (checked by `Graph::constant_from` or the other folds, or the negation of a stored constant);
+/// a non-finite one would be stored as 0 rather than break the invariant that constants are
+/// finite.
+pub(super) fn bits(x: f64) -> u64 {
+    if x == 0.0 || !x.is_finite() {
         0.0f64.to_bits()
     } else {
         x.to_bits()
@@ -105,10 +174,44 @@ fn sum_sorted(mut xs: Vec<f64>) -> f64 {
     xs.into_iter().sum()
 }
 
-/// Product in ascending order, for the same reason.
+/// Product in ascending order, for the same reason; exactly 0 if a factor is 0 (the factors
+/// are finite, so this is the value, and it does not depend on whether the others overflow).
 fn product_sorted(mut xs: Vec<f64>) -> f64 {
+    if xs.contains(&0.0) {
+        return 0.0;
+    }
     xs.sort_by(f64::total_cmp);
     xs.into_iter().product()
+}
+
+/// Whether `s` can be emitted as a binding: an identifier, not a keyword, not `_`, not raw
+/// (`r#x`, which `Ident::new` refuses). Checked by `syn`, whose parser does not panic (it
+/// validates with proc-macro2's own lexer before asking the compiler).
+pub(super) fn valid_ident(s: &str) -> bool {
+    let Some(first) = s.chars().next() else {
+        return false;
+    };
+    if s.contains('#') || first.is_ascii_digit() {
+        return false;
+    }
+    if s.is_ascii() && !s.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_') {
+        return false;
+    }
+    syn::parse_str::<syn::Ident>(s).is_ok_and(|i| i == s)
+}
+
+/// `s` made into a valid identifier with ASCII letters, digits and `_` only (every other
+/// character becomes `_`, a leading digit gets a `_` before it, a trailing `_` avoids keywords).
+fn sanitize_ident(s: &str) -> String {
+    let mut out: String = s
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    if out.is_empty() || out.starts_with(|c: char| c.is_ascii_digit()) {
+        out.insert(0, '_');
+    }
+    out.push('_');
+    out
 }
 
 impl Graph {
@@ -122,20 +225,43 @@ impl Graph {
             time_vars: HashMap::new(),
             zero: NodeId(0),
             one: NodeId(0),
+            fault: None,
         };
+        // The first two nodes of an empty arena: `intern` cannot fail here.
         g.zero = g.constant(0.0);
         g.one = g.constant(1.0);
         g
     }
 
-    /// The id of `node`, adding it if it is new.
+    /// The first fault recorded since the graph was made or [`Graph::take_fault`] was last
+    /// called, if any (see the module docs). Expressions built after it are not meaningful.
+    pub fn fault(&self) -> Option<&Fault> {
+        self.fault.as_ref()
+    }
+
+    /// The first fault recorded, clearing it so that the next one is recorded.
+    pub fn take_fault(&mut self) -> Option<Fault> {
+        self.fault.take()
+    }
+
+    /// Records `f` unless a fault is already recorded.
+    pub(super) fn record(&mut self, f: Fault) {
+        if self.fault.is_none() {
+            self.fault = Some(f);
+        }
+    }
+
+    /// The id of `node`, adding it if it is new; the constant 0 (and `Fault::TooManyNodes`) if
+    /// the arena is full.
     fn intern(&mut self, node: Node) -> NodeId {
         if let Some(&id) = self.interned.get(&node) {
             return id;
         }
-        let id = NodeId(
-            u32::try_from(self.nodes.len()).expect("cogdyn symbolic engine: more than 2³² nodes"),
-        );
+        let Ok(index) = u32::try_from(self.nodes.len()) else {
+            self.record(Fault::TooManyNodes);
+            return self.zero;
+        };
+        let id = NodeId(index);
         self.nodes.push(node.clone());
         self.interned.insert(node, id);
         id
@@ -146,6 +272,7 @@ impl Graph {
         self.interned.get(node).copied()
     }
 
+    /// Panics only for an id of another graph (see the module docs).
     pub(super) fn node(&self, id: NodeId) -> &Node {
         &self.nodes[id.index()]
     }
@@ -188,36 +315,60 @@ impl Graph {
     /// in doc strings (e.g. `θ1`), and `trig_label` (e.g. `Some("1")`) names sine and cosine
     /// temporaries: `sin(th1) → s1`, `cos(th1 + th2) → c12` (labels are concatenated when all
     /// are one character long, else joined with `_`: `s1_10`). Arguments that are not a plain
-    /// variable or a sum of labelled variables with coefficient +1 get generic names.
+    /// variable or a sum of labelled variables with coefficient +1 get generic names, and so
+    /// do labels that would not make an identifier.
     ///
     /// Asking again for the same `rust_name` returns the same node; asking with a different
-    /// `display` or `trig_label` is a bug of the caller and panics.
+    /// `display` or `trig_label` records `Fault::Redeclared` (the first declaration stays). A
+    /// `rust_name` that is not an identifier (see `valid_ident`) records `Fault::InvalidName`
+    /// and the variable is emitted under a sanitized ASCII name.
     pub fn var(&mut self, rust_name: &str, display: &str, trig_label: Option<&str>) -> NodeId {
-        let info = VarInfo {
-            rust_name: rust_name.to_owned(),
-            display: display.to_owned(),
-            trig_label: trig_label.map(str::to_owned),
-        };
         if let Some(&id) = self.var_by_name.get(rust_name) {
-            let Node::Var(i) = *self.node(id) else {
-                unreachable!()
-            };
-            assert_eq!(
-                self.vars[i as usize], info,
-                "cogdyn symbolic engine: variable `{rust_name}` declared twice with different names"
-            );
+            let same = self
+                .var_info(id)
+                .is_some_and(|v| v.display == display && v.trig_label.as_deref() == trig_label);
+            if !same {
+                self.record(Fault::Redeclared(rust_name.to_owned()));
+            }
             return id;
         }
-        let index = u32::try_from(self.vars.len()).expect("too many variables");
-        self.vars.push(info);
+        let mut emitted = rust_name.to_owned();
+        if !valid_ident(rust_name) {
+            self.record(Fault::InvalidName(rust_name.to_owned()));
+            emitted = sanitize_ident(rust_name);
+            while self.var_name_taken(&emitted) {
+                emitted.push('_');
+            }
+        }
+        let Ok(index) = u32::try_from(self.vars.len()) else {
+            self.record(Fault::TooManyNodes);
+            return self.zero;
+        };
+        self.vars.push(VarInfo {
+            rust_name: emitted,
+            display: display.to_owned(),
+            trig_label: trig_label.map(str::to_owned),
+        });
         let id = self.intern(Node::Var(index));
-        self.var_by_name.insert(rust_name.to_owned(), id);
+        if self.is_var(id) {
+            self.var_by_name.insert(rust_name.to_owned(), id);
+        }
         id
     }
 
+    /// The constant `x`; a non-finite `x` records `Fault::NonFinite` and gives 0.
     pub fn constant(&mut self, x: f64) -> NodeId {
-        let b = bits(x, "a constant");
-        self.intern(Node::Const(b))
+        self.constant_from(x, "a constant")
+    }
+
+    /// The constant `x`, the result of the fold `what`; 0 and `Fault::NonFinite` if `x` is not
+    /// finite.
+    fn constant_from(&mut self, x: f64, what: &'static str) -> NodeId {
+        if !x.is_finite() {
+            self.record(Fault::NonFinite { what, value: x });
+            return self.zero;
+        }
+        self.intern(Node::Const(bits(x)))
     }
 
     pub fn add(&mut self, a: NodeId, b: NodeId) -> NodeId {
@@ -233,7 +384,7 @@ impl Graph {
         self.mul_n(1.0, &[a, b])
     }
 
-    /// `a / b`; panics if `b` is the constant zero.
+    /// `a / b`, i.e. `a · b⁻¹`; `Fault::DivisionByZero` (and 0) if `b` is the constant zero.
     pub fn div(&mut self, a: NodeId, b: NodeId) -> NodeId {
         let inv = self.powi(b, -1);
         self.mul_n(1.0, &[a, inv])
@@ -253,12 +404,14 @@ impl Graph {
         self.mul_n(1.0, factors)
     }
 
-    /// `k · a` for a number `k`, without creating a constant node for `k`.
+    /// `k · a` for a number `k`, without creating a constant node for `k`; a non-finite `k`
+    /// records `Fault::NonFinite` and gives 0.
     pub fn scale(&mut self, k: f64, a: NodeId) -> NodeId {
         self.mul_n(k, &[a])
     }
 
-    /// `aⁿ`; panics for a negative power of the constant zero.
+    /// `aⁿ`. A negative power of the constant zero records `Fault::DivisionByZero`, a power
+    /// that overflows records `Fault::NonFinite` or `Fault::ExponentOverflow`; each gives 0.
     pub fn powi(&mut self, a: NodeId, n: i32) -> NodeId {
         if n == 0 {
             return self.one;
@@ -269,25 +422,33 @@ impl Graph {
         match self.node(a).clone() {
             Node::Const(c) => {
                 let c = val(c);
-                assert!(
-                    !(c == 0.0 && n < 0),
-                    "cogdyn symbolic engine: division by the constant zero"
-                );
-                let b = bits(c.powi(n), "a constant power");
-                self.intern(Node::Const(b))
+                if c == 0.0 && n < 0 {
+                    self.record(Fault::DivisionByZero);
+                    return self.zero;
+                }
+                self.constant_from(c.powi(n), "a constant power")
             }
-            Node::Powi(b, m) => {
-                let mn = m
-                    .checked_mul(n)
-                    .expect("cogdyn symbolic engine: exponent overflow");
-                self.powi(b, mn)
-            }
+            // `b` is not a `Powi` (canonical form), so this recurses once.
+            Node::Powi(b, m) => match m.checked_mul(n) {
+                Some(mn) => self.powi(b, mn),
+                None => {
+                    self.record(Fault::ExponentOverflow);
+                    self.zero
+                }
+            },
             Node::Mul(k, fs) => {
                 let k = val(k).powi(n);
-                bits(k, "a coefficient power");
+                if !k.is_finite() {
+                    self.record(Fault::NonFinite {
+                        what: "a coefficient power",
+                        value: k,
+                    });
+                    return self.zero;
+                }
                 let fs: Vec<NodeId> = fs.iter().map(|&f| self.powi(f, n)).collect();
                 self.mul_n(k, &fs)
             }
+            // `n / 2` and `n % 2` cannot overflow (the divisor is 2).
             Node::Sqrt(b) if n % 2 == 0 => self.powi(b, n / 2),
             // (−s)ⁿ = ±sⁿ for a sum that reads as a negation.
             Node::Add(..) if self.is_negative(a) => {
@@ -301,7 +462,8 @@ impl Graph {
 
     pub fn sin(&mut self, a: NodeId) -> NodeId {
         if let Some(c) = self.as_const(a) {
-            return self.constant(c.sin());
+            // The sine of a finite number is finite.
+            return self.constant_from(c.sin(), "a sine");
         }
         if self.is_negative(a) {
             let na = self.neg(a);
@@ -313,7 +475,7 @@ impl Graph {
 
     pub fn cos(&mut self, a: NodeId) -> NodeId {
         if let Some(c) = self.as_const(a) {
-            return self.constant(c.cos());
+            return self.constant_from(c.cos(), "a cosine");
         }
         if self.is_negative(a) {
             let na = self.neg(a);
@@ -322,21 +484,22 @@ impl Graph {
         self.intern(Node::Cos(a))
     }
 
-    /// `√a`; panics for a negative constant.
+    /// `√a`; the root of a negative constant records `Fault::NegativeSqrt` and gives 0.
     pub fn sqrt(&mut self, a: NodeId) -> NodeId {
         if let Some(c) = self.as_const(a) {
-            assert!(
-                c >= 0.0,
-                "cogdyn symbolic engine: square root of the negative constant {c}"
-            );
-            return self.constant(c.sqrt());
+            if c < 0.0 {
+                self.record(Fault::NegativeSqrt(c));
+                return self.zero;
+            }
+            return self.constant_from(c.sqrt(), "a square root");
         }
         self.intern(Node::Sqrt(a))
     }
 
+    /// `atan2(y, x)` (folded for two constants; `atan2(0, 0) = 0`).
     pub fn atan2(&mut self, y: NodeId, x: NodeId) -> NodeId {
         if let (Some(cy), Some(cx)) = (self.as_const(y), self.as_const(x)) {
-            return self.constant(cy.atan2(cx));
+            return self.constant_from(cy.atan2(cx), "an atan2");
         }
         self.intern(Node::Atan2([y, x]))
     }
@@ -397,6 +560,12 @@ impl Graph {
         self.var_info(a).map(|v| v.rust_name.as_str())
     }
 
+    /// Whether a variable was declared, or is emitted, under `rust_name`.
+    pub(super) fn var_name_taken(&self, rust_name: &str) -> bool {
+        self.var_by_name.contains_key(rust_name)
+            || self.vars.iter().any(|v| v.rust_name == rust_name)
+    }
+
     pub(super) fn var_info(&self, a: NodeId) -> Option<&VarInfo> {
         match self.node(a) {
             Node::Var(i) => Some(&self.vars[*i as usize]),
@@ -414,13 +583,16 @@ impl Graph {
 
     /// `roots` with every variable of `map` replaced by its value node, rebuilt through the
     /// simplifying constructors (so, e.g., `sin(θ1 + θ2)` at `θ1 = 0` becomes `sin(θ2)`).
+    /// Rebuilding can fault like any construction (`1/θ1` at `θ1 = 0`).
     pub fn substitute(&mut self, roots: &[NodeId], map: &[(NodeId, NodeId)]) -> Vec<NodeId> {
         let mut new: HashMap<NodeId, NodeId> = map.iter().copied().collect();
         for id in self.collect(roots, |_| false) {
             if new.contains_key(&id) {
                 continue;
             }
-            let get = |c: &NodeId| new[c];
+            // `collect` is ascending and children are older than their parents, so every
+            // child is in `new` by now (the fallback is never taken).
+            let get = |c: &NodeId| new.get(c).copied().unwrap_or(*c);
             let rebuilt = match self.node(id).clone() {
                 Node::Const(_) | Node::Var(_) => id,
                 Node::Add(c, ts) => {
@@ -441,7 +613,11 @@ impl Graph {
             };
             new.insert(id, rebuilt);
         }
-        roots.iter().map(|r| new[r]).collect()
+        // Every root is in `collect`'s result, hence in `new`.
+        roots
+            .iter()
+            .map(|r| new.get(r).copied().unwrap_or(*r))
+            .collect()
     }
 
     /// Whether `a` reads as a negation: a negative constant or coefficient, or a sum whose
@@ -461,7 +637,8 @@ impl Graph {
         }
     }
 
-    /// `c + Σ items`, flattened, with like terms combined.
+    /// `c + Σ items`, flattened, with like terms combined (rules S1–S6); 0 and
+    /// `Fault::NonFinite` if the constants or the coefficients of a term sum to ±∞.
     pub(super) fn add_n(&mut self, items: &[NodeId]) -> NodeId {
         let mut consts: Vec<f64> = Vec::new();
         // Like terms are keyed by their non-numeric factors, in first-seen order.
@@ -493,15 +670,27 @@ impl Graph {
             }
         }
         let constant = sum_sorted(consts);
-        bits(constant, "a sum of constants");
+        if !constant.is_finite() {
+            self.record(Fault::NonFinite {
+                what: "a sum of constants",
+                value: constant,
+            });
+            return self.zero;
+        }
         let mut summed: Vec<(Box<[NodeId]>, f64)> = keys
             .into_iter()
             .map(|key| {
                 let k = sum_sorted(coefs.remove(&key).unwrap_or_default());
-                bits(k, "a sum of coefficients");
                 (key, k)
             })
             .collect();
+        if let Some(&(_, k)) = summed.iter().find(|(_, k)| !k.is_finite()) {
+            self.record(Fault::NonFinite {
+                what: "a sum of coefficients",
+                value: k,
+            });
+            return self.zero;
+        }
         let mut extra = self.pythagoras(&mut summed);
         let mut terms: Vec<NodeId> = Vec::with_capacity(summed.len());
         let mut renest = !extra.is_empty();
@@ -528,7 +717,7 @@ impl Graph {
         match terms.len() {
             0 => self.constant(constant),
             1 if constant == 0.0 => terms[0],
-            _ => self.intern(Node::Add(bits(constant, ""), terms.into_boxed_slice())),
+            _ => self.intern(Node::Add(bits(constant), terms.into_boxed_slice())),
         }
     }
 
@@ -578,11 +767,20 @@ impl Graph {
         out
     }
 
-    /// `k · Π items`, flattened, with equal bases merged into powers.
+    /// `k · Π items`, flattened, with equal bases merged into powers (rules P1–P6); 0 and a
+    /// fault for a non-finite `k` or product of constants, or an exponent sum outside `i32`.
     pub(super) fn mul_n(&mut self, k: f64, items: &[NodeId]) -> NodeId {
+        if !k.is_finite() {
+            self.record(Fault::NonFinite {
+                what: "a scale factor",
+                value: k,
+            });
+            return self.zero;
+        }
         let mut consts: Vec<f64> = vec![k];
         let mut bases: Vec<NodeId> = Vec::new();
         let mut exps: HashMap<NodeId, i32> = HashMap::new();
+        let mut overflow = false;
         let mut push_factor = |g: &Graph, f: NodeId| {
             let (b, n) = match g.node(f) {
                 Node::Powi(b, n) => (*b, *n),
@@ -592,9 +790,10 @@ impl Graph {
                 bases.push(b);
                 0
             });
-            *e = e
-                .checked_add(n)
-                .expect("cogdyn symbolic engine: exponent overflow");
+            match e.checked_add(n) {
+                Some(sum) => *e = sum,
+                None => overflow = true,
+            }
         };
         for &f in items {
             match self.node(f) {
@@ -609,14 +808,25 @@ impl Graph {
             }
         }
         let k = product_sorted(consts);
-        bits(k, "a product of constants");
+        if overflow {
+            self.record(Fault::ExponentOverflow);
+            return self.zero;
+        }
+        if !k.is_finite() {
+            self.record(Fault::NonFinite {
+                what: "a product of constants",
+                value: k,
+            });
+            return self.zero;
+        }
         if k == 0.0 {
             return self.zero;
         }
         let mut factors: Vec<NodeId> = Vec::with_capacity(bases.len());
         let mut renest = false;
         for b in bases {
-            let n = exps[&b];
+            // Every base was entered in `exps` when it was pushed.
+            let n = exps.get(&b).copied().unwrap_or(0);
             if n == 0 {
                 continue;
             }
@@ -634,28 +844,31 @@ impl Graph {
             return self.mul_n(k, &factors);
         }
         factors.sort_unstable();
-        match factors.len() {
-            0 => self.constant(k),
-            1 if k == 1.0 => factors[0],
-            1 if k == -1.0 && matches!(self.node(factors[0]), Node::Add(..)) => {
-                let Node::Add(c, ts) = self.node(factors[0]).clone() else {
-                    unreachable!()
-                };
+        if let [f] = factors[..] {
+            if k == 1.0 {
+                return f;
+            }
+            if k == -1.0
+                && let Node::Add(c, ts) = self.node(f).clone()
+            {
                 let mut negated: Vec<NodeId> = ts.iter().map(|&t| self.mul_n(-1.0, &[t])).collect();
                 negated.push(self.constant(-val(c)));
-                self.add_n(&negated)
+                return self.add_n(&negated);
             }
-            _ => self.intern_mul(k, factors.into_boxed_slice()),
         }
+        if factors.is_empty() {
+            return self.constant(k);
+        }
+        self.intern_mul(k, factors.into_boxed_slice())
     }
 
     /// Interns `k · Π fs`, and first the monomial `Π fs` when `k ≠ 1`: the emitter computes
     /// `2·a·b` and `−a·b` from one `a·b`, and needs that node to exist.
     fn intern_mul(&mut self, k: f64, fs: Box<[NodeId]>) -> NodeId {
         if k != 1.0 && fs.len() >= 2 {
-            self.intern(Node::Mul(bits(1.0, ""), fs.clone()));
+            self.intern(Node::Mul(bits(1.0), fs.clone()));
         }
-        self.intern(Node::Mul(bits(k, "a coefficient"), fs))
+        self.intern(Node::Mul(bits(k), fs))
     }
 
     /// Checks the canonical-form invariants of every node (tests only).
@@ -817,11 +1030,13 @@ mod tests {
     }
 
     #[test]
-    #[should_panic(expected = "division by the constant zero")]
-    fn zero_over_zero_panics() {
+    fn zero_over_zero_is_a_fault() {
         let mut g = Graph::new();
         let z = g.zero;
-        g.div(z, z);
+        assert_eq!(g.div(z, z), g.zero);
+        assert_eq!(g.fault(), Some(&Fault::DivisionByZero));
+        assert_eq!(g.take_fault(), Some(Fault::DivisionByZero));
+        assert_eq!(g.fault(), None);
     }
 
     #[test]

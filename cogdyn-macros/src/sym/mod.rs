@@ -1,7 +1,9 @@
 //! The symbolic expression engine: a hash-consed DAG of scalar expressions with simplification
 //! at construction, memoised derivatives, numeric evaluation, and emission as straight-line Rust.
 //!
-//! - `expr`: the arena ([`Graph`], [`NodeId`]), constructors and canonical forms.
+//! - `expr`: the arena ([`Graph`], [`NodeId`]), constructors, canonical forms and the table of
+//!   simplification rules with their assumptions.
+//! - `fault`: [`Fault`], what the engine records instead of panicking (no input makes it panic).
 //! - [`diff`](Graph::diff): partial and total time derivatives.
 //! - [`eval`](Graph::eval): numeric values (tests).
 //! - [`emit()`]: CSE'd `let` statements, `sin_cos` pairs, helper splitting, op counts.
@@ -18,6 +20,7 @@ mod display;
 mod emit;
 mod eval;
 mod expr;
+mod fault;
 #[cfg(test)]
 mod tests;
 
@@ -26,3 +29,5 @@ mod tests;
 pub use emit::{EmitOptions, Emitted, OpCount, emit, pretty};
 #[allow(unused_imports)]
 pub use expr::{Graph, NodeId};
+#[allow(unused_imports)]
+pub use fault::Fault;

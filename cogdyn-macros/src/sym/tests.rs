@@ -1,4 +1,6 @@
-//! Property tests on random expression DAGs, and the emitted-code fixture.
+//! Property tests on random expression DAGs, the emitted-code fixture, and totality: every
+//! former panic is a fault, and random programs over hostile constants, exponents and names
+//! never panic (`no_input_makes_the_engine_panic`).
 //!
 //! A random "program" is a list of operations over earlier results (so results are shared, a
 //! DAG). It is evaluated directly by `Program::eval`, an independent reference that knows
@@ -664,21 +666,31 @@ fn fixture() -> String {
                 quote!(#l as f32)
             }
         });
+        let at32: Vec<TokenStream> = at32.collect();
         let want: Vec<TokenStream> = want.iter().map(|&x| f64_tokens(x)).collect();
         let label = case.name;
+        let label32 = format!("{}(f32)", case.name);
         checks.push(quote! {
-            let _ = Fixtures::#name::<f32>(#(#at32),*);
             let got = Fixtures::#name::<f64>(#(#at),*);
             for (i, (g, w)) in got.iter().zip([#(#want),*]).enumerate() {
-                out.push((format!("{}[{}]", #label, i), *g, w));
+                out.push((format!("{}[{}]", #label, i), *g, w, F64_TOLERANCE));
+            }
+            let got = Fixtures::#name::<f32>(#(#at32),*);
+            for (i, (g, w)) in got.iter().zip([#(#want),*]).enumerate() {
+                out.push((format!("{}[{}]", #label32, i), f64::from(*g), w, F32_TOLERANCE));
             }
         });
         if !helpers.is_empty() {
             let label = format!("{}(generic impl)", case.name);
+            let label32 = format!("{}(generic impl, f32)", case.name);
             checks.push(quote! {
                 let got = GenericFixtures::<f64>::#name(#(#at),*);
                 for (i, (g, w)) in got.iter().zip([#(#want),*]).enumerate() {
-                    out.push((format!("{}[{}]", #label, i), *g, w));
+                    out.push((format!("{}[{}]", #label, i), *g, w, F64_TOLERANCE));
+                }
+                let got = GenericFixtures::<f32>::#name(#(#at32),*);
+                for (i, (g, w)) in got.iter().zip([#(#want),*]).enumerate() {
+                    out.push((format!("{}[{}]", #label32, i), f64::from(*g), w, F32_TOLERANCE));
                 }
             });
         }
@@ -692,8 +704,15 @@ fn fixture() -> String {
         impl<T: ::cogdyn::Real> GenericFixtures<T> {
             #(#generic_items)*
         }
-        /// `(output, emitted code's value, Graph::eval's value)` for every case.
-        pub fn check_all() -> Vec<(String, f64, f64)> {
+        /// Tolerance of the f64 code, relative to `1 + |eval|`.
+        pub const F64_TOLERANCE: f64 = 1e-10;
+        /// Tolerance of the f32 code (arguments rounded to f32, then f32 arithmetic), relative to
+        /// `1 + |eval|`: 84 f32 epsilons (`f32::EPSILON` is 1.19e-7). The worst case when the
+        /// fixture was written was 1.7e-7 (`operators[3]`, `1/(x + y)³`).
+        pub const F32_TOLERANCE: f64 = 1e-5;
+        /// `(output, emitted code's value, Graph::eval's value in f64, tolerance)` for every
+        /// case, in f64 and in f32: `|emitted − eval| ≤ tolerance · (1 + |eval|)` must hold.
+        pub fn check_all() -> Vec<(String, f64, f64, f64)> {
             let mut out = Vec::new();
             #(#checks)*
             out
@@ -737,4 +756,622 @@ fn emitted_code_fixture() {
             expected.lines().nth(line).unwrap_or("")
         );
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Totality: no input makes the engine panic. Each former panic is now a fault, and random
+// programs over hostile constants, exponents and names never panic.
+
+/// A fresh graph with two variables.
+fn xy() -> (Graph, NodeId, NodeId) {
+    let mut g = Graph::new();
+    let x = g.var("x", "x", Some("x"));
+    let y = g.var("y", "y", Some("y"));
+    (g, x, y)
+}
+
+/// `op` on a fresh graph gives the constant 0 and records `want`, whose message contains
+/// `msg`; the graph keeps its invariants, and emission and display of the result still work.
+fn faults(
+    what: &str,
+    want: Fault,
+    msg: &str,
+    op: impl FnOnce(&mut Graph, NodeId, NodeId) -> NodeId,
+) {
+    let (mut g, x, y) = xy();
+    let r = op(&mut g, x, y);
+    assert_eq!(g.fault(), Some(&want), "{what}");
+    let text = want.to_string();
+    assert!(text.contains(msg), "{what}: {text:?} lacks {msg:?}");
+    assert!(g.is_zero(r), "{what}: gives {}", g.display(r));
+    g.check_invariants();
+    let em = emit(&g, &[r, x], &EmitOptions::default());
+    assert_eq!(em.outputs[0].to_string(), "T :: lit (0.0)", "{what}");
+    assert_eq!(g.display(r), "0");
+    assert_eq!(g.take_fault(), Some(want), "{what}");
+    assert_eq!(g.fault(), None, "{what}: take_fault clears");
+}
+
+#[test]
+fn former_panics_are_faults() {
+    use Fault::*;
+    faults(
+        "x / 0",
+        DivisionByZero,
+        "division by the constant zero",
+        |g, x, _| {
+            let z = g.zero();
+            g.div(x, z)
+        },
+    );
+    faults(
+        "0 / 0",
+        DivisionByZero,
+        "division by the constant zero",
+        |g, _, _| {
+            let z = g.zero();
+            g.div(z, z)
+        },
+    );
+    // The planar `follows: th1/(th1 - th1)` of issue 9.
+    faults("x / (x − x)", DivisionByZero, "division", |g, x, _| {
+        let d = g.sub(x, x);
+        g.div(x, d)
+    });
+    faults("0⁻²", DivisionByZero, "division", |g, _, _| {
+        let z = g.zero();
+        g.powi(z, -2)
+    });
+    faults(
+        "√−2",
+        NegativeSqrt(-2.0),
+        "square root of the negative constant -2",
+        |g, _, _| {
+            let c = g.constant(-2.0);
+            g.sqrt(c)
+        },
+    );
+    for (v, shown) in [(f64::INFINITY, "inf"), (f64::NEG_INFINITY, "-inf")] {
+        faults(
+            "constant(±∞)",
+            NonFinite {
+                what: "a constant",
+                value: v,
+            },
+            &format!("a constant gives the non-finite constant {shown}"),
+            |g, _, _| g.constant(v),
+        );
+    }
+    // NaN ≠ NaN, so these are compared by pattern.
+    let (mut g, x, _) = xy();
+    let r = g.constant(f64::NAN);
+    assert!(g.is_zero(r));
+    assert!(matches!(
+        g.take_fault(),
+        Some(NonFinite { what: "a constant", value }) if value.is_nan()
+    ));
+    let r = g.scale(f64::NAN, x);
+    assert!(g.is_zero(r));
+    let f = g.take_fault();
+    assert!(
+        matches!(f, Some(NonFinite { what: "a scale factor", value }) if value.is_nan()),
+        "{f:?}"
+    );
+    assert!(f.is_some_and(|f| f.to_string() == "a scale factor gives the non-finite constant NaN"));
+    let r = g.scale(f64::INFINITY, g.zero());
+    assert!(
+        g.is_zero(r) && g.take_fault().is_some(),
+        "∞ · 0 is a fault, not 0"
+    );
+    faults(
+        "1e308 · 10",
+        NonFinite {
+            what: "a product of constants",
+            value: f64::INFINITY,
+        },
+        "a product of constants gives the non-finite constant inf",
+        |g, _, _| {
+            let (a, b) = (g.constant(1e308), g.constant(10.0));
+            g.mul(a, b)
+        },
+    );
+    faults(
+        "1e308·x · 10",
+        NonFinite {
+            what: "a product of constants",
+            value: f64::INFINITY,
+        },
+        "product",
+        |g, x, _| {
+            let a = g.scale(1e308, x);
+            g.scale(10.0, a)
+        },
+    );
+    faults(
+        "1e308 + 1e308",
+        NonFinite {
+            what: "a sum of constants",
+            value: f64::INFINITY,
+        },
+        "a sum of constants",
+        |g, _, _| {
+            let a = g.constant(1e308);
+            g.add(a, a)
+        },
+    );
+    faults(
+        "−1e308·x − 1e308·x",
+        NonFinite {
+            what: "a sum of coefficients",
+            value: f64::NEG_INFINITY,
+        },
+        "a sum of coefficients",
+        |g, x, _| {
+            let a = g.scale(-1e308, x);
+            g.add(a, a)
+        },
+    );
+    faults(
+        "(1e200)²",
+        NonFinite {
+            what: "a constant power",
+            value: f64::INFINITY,
+        },
+        "a constant power",
+        |g, _, _| {
+            let a = g.constant(1e200);
+            g.powi(a, 2)
+        },
+    );
+    faults(
+        "(1e-200)⁻²",
+        NonFinite {
+            what: "a constant power",
+            value: f64::INFINITY,
+        },
+        "a constant power",
+        |g, _, _| {
+            let a = g.constant(1e-200);
+            g.powi(a, -2)
+        },
+    );
+    faults(
+        "(1e200·x)²",
+        NonFinite {
+            what: "a coefficient power",
+            value: f64::INFINITY,
+        },
+        "a coefficient power",
+        |g, x, _| {
+            let a = g.scale(1e200, x);
+            g.powi(a, 2)
+        },
+    );
+    faults(
+        "(x^65536)^65536",
+        ExponentOverflow,
+        "exponent overflow",
+        |g, x, _| {
+            let a = g.powi(x, 1 << 16);
+            g.powi(a, 1 << 16)
+        },
+    );
+    faults(
+        "x^i32::MAX · x",
+        ExponentOverflow,
+        "exponent overflow",
+        |g, x, _| {
+            let a = g.powi(x, i32::MAX);
+            g.mul(a, x)
+        },
+    );
+    faults(
+        "x^i32::MIN / x",
+        ExponentOverflow,
+        "exponent overflow",
+        |g, x, _| {
+            let a = g.powi(x, i32::MIN);
+            g.div(a, x)
+        },
+    );
+    faults(
+        "∂(x^i32::MIN)/∂x",
+        ExponentOverflow,
+        "exponent overflow",
+        |g, x, _| {
+            let a = g.powi(x, i32::MIN);
+            g.diff(a, x)
+        },
+    );
+    faults(
+        "∂x/∂(x + y)",
+        NotAVariable,
+        "not a variable",
+        |g, x, y| {
+            let s = g.add(x, y);
+            g.diff(x, s)
+        },
+    );
+    faults(
+        "define_derivative",
+        NotAVariable,
+        "not a variable",
+        |g, x, y| {
+            let s = g.add(x, y);
+            g.define_derivative(x, s, y);
+            g.zero()
+        },
+    );
+}
+
+#[test]
+fn faults_keep_the_first_and_construction_goes_on() {
+    let (mut g, x, y) = xy();
+    let m2 = g.constant(-2.0);
+    let z = g.zero();
+    let a = g.div(x, z); // DivisionByZero
+    let b = g.sqrt(m2); // NegativeSqrt, not recorded: the first fault stays
+    let c = g.add(a, y); // 0 + y
+    assert_eq!((a, b, c), (g.zero(), g.zero(), y));
+    assert_eq!(g.fault(), Some(&Fault::DivisionByZero));
+    assert_eq!(g.take_fault(), Some(Fault::DivisionByZero));
+    g.sqrt(m2);
+    assert_eq!(g.take_fault(), Some(Fault::NegativeSqrt(-2.0)));
+    // What folds without a fault: atan2(0, 0), 0⁰, tiny products underflowing to 0,
+    // 0·(a huge constant), 1e308 − 1e308.
+    let big = g.constant(1e308);
+    let tiny = g.constant(1e-308);
+    assert_eq!(g.atan2(z, z), z);
+    assert_eq!(g.powi(z, 0), g.one());
+    assert_eq!(g.mul(tiny, tiny), z);
+    let huge = g.product(&[big, big, z]);
+    assert_eq!(
+        huge, z,
+        "a zero factor makes the product 0 whatever the others"
+    );
+    let nb = g.neg(big);
+    assert_eq!(g.add(big, nb), z);
+    assert_eq!(g.fault(), None);
+    g.check_invariants();
+}
+
+#[test]
+fn names_that_are_not_identifiers_are_faults() {
+    for bad in [
+        "1x", "r#type", "fn", "self", "_", "a-b", "", "x y", "Ⓐ", "x²",
+    ] {
+        let mut g = Graph::new();
+        let v = g.var(bad, "v", Some("v"));
+        assert_eq!(
+            g.fault(),
+            Some(&Fault::InvalidName(bad.to_owned())),
+            "{bad:?}"
+        );
+        assert_eq!(
+            g.var(bad, "v", Some("v")),
+            v,
+            "{bad:?} again is the same variable"
+        );
+        let s = g.sin(v);
+        let e = g.mul(s, v);
+        let em = emit(&g, &[e], &EmitOptions::default());
+        let name = g.var_name(v).expect("a variable").to_owned();
+        assert!(
+            super::expr::valid_ident(&name),
+            "{bad:?} emitted as {name:?}"
+        );
+        let text = body(&em);
+        assert!(text.contains(&name), "{text}");
+    }
+    // Unicode identifiers are fine.
+    let mut g = Graph::new();
+    g.var("θ1", "θ1", Some("θ"));
+    g.var("_x", "x", None);
+    assert_eq!(g.fault(), None);
+    // Redeclaration: the first declaration stays.
+    let (mut g, x, _) = xy();
+    assert_eq!(g.var("x", "ξ", Some("x")), x);
+    assert_eq!(g.take_fault(), Some(Fault::Redeclared("x".into())));
+    assert_eq!(g.var("x", "x", None), x);
+    assert_eq!(g.take_fault(), Some(Fault::Redeclared("x".into())));
+    assert_eq!(g.var("x", "x", Some("x")), x);
+    assert_eq!(g.fault(), None);
+    assert!(
+        Fault::Redeclared("x".into())
+            .to_string()
+            .contains("declared twice")
+    );
+}
+
+fn body(e: &Emitted) -> String {
+    let stmts = &e.stmts;
+    let outs = &e.outputs;
+    pretty(&quote!(#(#stmts)* [#(#outs),*]))
+}
+
+#[test]
+fn emission_survives_hostile_labels_prefixes_and_exponents() {
+    let mut g = Graph::new();
+    // Labels that would make `self`, `const` or no identifier at all get generic names.
+    let a = g.var("a", "a", Some("elf"));
+    let b = g.var("b", "b", Some("onst"));
+    let c = g.var("c", "c", Some("1.5"));
+    let (e, l, f) = (
+        g.var("e", "e", Some("e")),
+        g.var("l", "l", Some("l")),
+        g.var("f", "f", Some("f")),
+    );
+    let elf = g.sum(&[e, l, f]); // the labels would name `sin(e + l + f)` `self`
+    let outs: Vec<NodeId> = [a, b, c, elf]
+        .iter()
+        .flat_map(|&v| [g.sin(v), g.cos(v)])
+        .collect();
+    let big = g.powi(a, i32::MIN);
+    let bigp = g.powi(a, i32::MAX);
+    let q = g.mul(big, b);
+    let mut outs = outs;
+    outs.extend([big, bigp, q]);
+    for prefix in ["__sym", "1bad-prefix", "", "fn", "Ⓐ"] {
+        let em = emit(
+            &g,
+            &outs,
+            &EmitOptions {
+                max_stmts: 2,
+                helper_prefix: prefix.to_owned(),
+                ..EmitOptions::default()
+            },
+        );
+        assert!(!em.helpers.is_empty());
+        let mut text = body(&em);
+        for h in &em.helpers {
+            text.push_str(&pretty(h));
+        }
+        for kw in ["self", "const"] {
+            assert!(
+                !text
+                    .split(|c: char| !(c.is_alphanumeric() || c == '_'))
+                    .any(|w| w == kw),
+                "{prefix:?}: {kw} in {text}"
+            );
+        }
+        assert!(text.contains("a.powi(-2147483648)"), "{text}");
+        assert!(text.contains("a.powi(2147483647)"), "{text}");
+        // Everything parses as Rust.
+        for h in &em.helpers {
+            syn::parse2::<syn::ItemFn>(h.clone()).expect("a helper fn");
+        }
+        let stmts = &em.stmts;
+        let outs = &em.outputs;
+        syn::parse2::<syn::Block>(quote!({ #(#stmts)* [#(#outs),*] })).expect("a block");
+    }
+    assert_eq!(g.fault(), None);
+    // A caller's variable named like a time symbol does not capture time derivatives.
+    let mut g = Graph::new();
+    let u = g.var("__time0", "u", None);
+    let th = g.var("th", "θ", Some("1"));
+    let dth = g.var("dth", "θ̇", None);
+    let s = g.sin(th);
+    let e = g.mul(u, s);
+    let td = g.time_derivative(e, &[(th, dth)]);
+    let c = g.cos(th);
+    assert_eq!(td, g.product(&[u, c, dth]));
+    assert_eq!(g.fault(), None);
+}
+
+/// An expression nested 5 000 operations deep (rendering it inline recursively would overflow
+/// a test thread's 2 MiB stack): differentiation and evaluation are iterative, emission binds
+/// a temporary every `MAX_INLINE_DEPTH` levels, display gives up.
+#[test]
+fn deep_expressions_do_not_overflow_the_stack() {
+    const DEPTH: usize = 5_000;
+    let (mut g, x, y) = xy();
+    let mut e = x;
+    for _ in 0..DEPTH / 2 {
+        let s = g.add(e, g.one());
+        e = g.mul(s, y);
+    }
+    let em = emit(&g, &[e], &EmitOptions::default());
+    assert!(
+        em.stmts.len() >= DEPTH / (2 * super::emit::MAX_INLINE_DEPTH),
+        "{}",
+        em.stmts.len()
+    );
+    assert_eq!(g.display(e), "…");
+    assert_eq!(g.display_bounded(e, 1 << 20), None);
+    let d = g.diff(e, y);
+    let v = g.eval(d, &[(x, 0.5), (y, 1.0)]);
+    assert!(v.is_finite(), "{v}");
+    let em = emit(&g, &[d], &EmitOptions::default());
+    assert!(!em.stmts.is_empty());
+    // Shallow expressions are not affected.
+    let s = g.add(x, y);
+    let p = g.mul(s, y);
+    let em = emit(&g, &[p], &EmitOptions::default());
+    assert!(em.stmts.is_empty());
+}
+
+/// Constants that stress folding: zeros, ±1, the extremes of f64, and non-finite values.
+const HOSTILE: [f64; 18] = [
+    0.0,
+    -0.0,
+    1.0,
+    -1.0,
+    2.0,
+    0.5,
+    1e308,
+    -1e308,
+    1e-308,
+    -1e-308,
+    5e-324,
+    f64::MAX,
+    f64::MIN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    f64::NAN,
+    std::f64::consts::PI,
+    -3.0,
+];
+
+const EXPONENTS: [i32; 15] = [
+    0,
+    1,
+    2,
+    3,
+    -1,
+    -2,
+    -3,
+    31,
+    1 << 16,
+    -(1 << 16),
+    i32::MAX,
+    i32::MIN,
+    i32::MAX - 1,
+    i32::MIN + 1,
+    1 << 30,
+];
+
+const NAMES: [&str; 8] = ["v0", "v1", "dv0", "1bad", "r#type", "fn", "a-b", "__time0"];
+
+/// Builds a random program of `nops` operations through every public constructor (the
+/// operands are earlier results, so the program is a DAG), then emits, displays and evaluates
+/// it. Any panic propagates.
+fn hostile_program(seed: u64, nops: usize) -> usize {
+    let mut rng = Rng::new(seed);
+    let mut g = Graph::new();
+    let vars: Vec<NodeId> = (0..3)
+        .map(|i| g.var(&format!("v{i}"), &format!("v{i}"), Some(&i.to_string())))
+        .collect();
+    let dvars: Vec<NodeId> = (0..3)
+        .map(|i| g.var(&format!("dv{i}"), &format!("v̇{i}"), None))
+        .collect();
+    let mut n: Vec<NodeId> = vars.iter().chain(&dvars).copied().collect();
+    n.extend([g.zero(), g.one()]);
+    let mut nfaults = 0;
+    for _ in 0..nops {
+        let len = n.len();
+        let pick = |rng: &mut Rng| {
+            if rng.below(2) == 0 {
+                n[len - 1 - rng.below(len.min(5))]
+            } else {
+                n[rng.below(len)]
+            }
+        };
+        let (a, b, c) = (pick(&mut rng), pick(&mut rng), pick(&mut rng));
+        let k = HOSTILE[rng.below(HOSTILE.len())];
+        let e = if rng.below(4) == 0 {
+            rng.next() as i32
+        } else {
+            EXPONENTS[rng.below(EXPONENTS.len())]
+        };
+        let v = vars[rng.below(3)];
+        let id = match rng.below(24) {
+            0 | 1 => g.constant(k),
+            2 => g.add(a, b),
+            3 => g.sub(a, b),
+            4 => g.mul(a, b),
+            5 => g.div(a, b),
+            6 => g.neg(a),
+            7 | 8 => g.powi(a, e),
+            9 => g.sqrt(a),
+            10 => g.sin(a),
+            11 => g.cos(a),
+            12 => g.atan2(a, b),
+            13 => g.hold(a),
+            14 => g.sum(&[a, b, c]),
+            15 => g.product(&[a, b, c]),
+            16 => g.scale(k, a),
+            // With respect to a variable, or (a fault) to any node.
+            17 => g.diff(a, if rng.below(4) == 0 { b } else { v }),
+            18 => {
+                let chain: Vec<(NodeId, NodeId)> =
+                    vars.iter().copied().zip(dvars.iter().copied()).collect();
+                g.time_derivative(a, &chain[..1 + rng.below(3)])
+            }
+            19 => g.substitute(&[a, b], &[(v, c)])[0],
+            20 => {
+                let name = NAMES[rng.below(NAMES.len())];
+                let label = ["0", "elf", "1.5"][rng.below(3)];
+                g.var(name, &format!("d{}", rng.below(2)), Some(label))
+            }
+            21 => {
+                g.define_derivative(a, if rng.below(4) == 0 { b } else { v }, c);
+                a
+            }
+            22 => {
+                let x = g.add(a, b);
+                let s2 = g.sin(x);
+                let s2 = g.powi(s2, 2);
+                let c2 = g.cos(x);
+                let c2 = g.powi(c2, 2);
+                let t = g.mul(s2, c);
+                let u = g.mul(c2, c);
+                g.add(t, u)
+            }
+            _ => {
+                if g.take_fault().is_some() {
+                    nfaults += 1;
+                }
+                g.powi(a, e.wrapping_neg())
+            }
+        };
+        n.push(id);
+    }
+    if g.take_fault().is_some() {
+        nfaults += 1;
+    }
+    g.check_invariants();
+    let m = n.len();
+    let mut outs: Vec<NodeId> = n[m.saturating_sub(6)..].to_vec();
+    outs.extend((0..4).map(|_| n[rng.below(m)]));
+    for (max_stmts, prefix) in [(800, "__sym"), (3, "1bad-prefix")] {
+        let opts = EmitOptions {
+            max_stmts,
+            helper_prefix: prefix.to_owned(),
+            ..EmitOptions::default()
+        };
+        let em = emit(&g, &outs, &opts);
+        let _ = body(&em);
+        for h in &em.helpers {
+            let _ = pretty(h);
+        }
+        let _ = em.ops.total();
+    }
+    for &o in &outs {
+        if let Some(s) = g.display_bounded(o, 4000) {
+            assert_eq!(g.display(o), s);
+        }
+    }
+    let values: Vec<(NodeId, f64)> = vars
+        .iter()
+        .chain(&dvars)
+        .map(|&v| (v, HOSTILE[rng.below(HOSTILE.len())]))
+        .collect();
+    let _ = g.eval_many(&outs, &values);
+    let _ = g.eval_checked(&outs, &values[1..]);
+    let _ = g.eval(outs[0], &[]);
+    nfaults
+}
+
+#[test]
+fn no_input_makes_the_engine_panic() {
+    let start = std::time::Instant::now();
+    let (programs, nops) = (400, 30);
+    let mut panicked = Vec::new();
+    let mut faults = 0;
+    for seed in 0..programs {
+        match std::panic::catch_unwind(|| hostile_program(seed, nops)) {
+            Ok(f) => faults += f,
+            Err(_) => panicked.push(seed),
+        }
+    }
+    eprintln!(
+        "{} expressions in {programs} programs, {faults} faults, {:?}",
+        programs as usize * nops,
+        start.elapsed()
+    );
+    assert!(panicked.is_empty(), "panicked for seeds {panicked:?}");
+    assert!(
+        faults > programs as usize / 2,
+        "the programs hit faults ({faults})"
+    );
 }

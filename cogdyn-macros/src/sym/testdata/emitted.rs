@@ -205,32 +205,55 @@ impl<T: ::cogdyn::Real> GenericFixtures<T> {
         [t22.atan2(t1) - T::lit(1.0) / t23.powi(3), t4 * t8.atan2(c_1 * c_1 + T::lit(1.0)) + c_2, T::lit(1.0) / (t7 + T::lit(1.5)).powi(3), T::lit(1.0) / t23.powi(3), T::lit(2.0) * t1 * t21 * (t24 + t25 - t12 * (T::lit(0.19753086419753085) * x0 * t9 / (t4 * (t3 + t9 * t9 + T::lit(1.0))) - T::lit(1.0))) / (t5 + t22 * t22) + T::lit(6.0) * t20 * (t24 + t25) / t23.powi(4), T::lit(0.0)]
     }
 }
-#[doc = r" `(output, emitted code's value, Graph::eval's value)` for every case."]
-pub fn check_all() -> Vec<(String, f64, f64)> {
+#[doc = r" Tolerance of the f64 code, relative to `1 + |eval|`."]
+pub const F64_TOLERANCE: f64 = 1e-10;
+#[doc = r" Tolerance of the f32 code (arguments rounded to f32, then f32 arithmetic), relative to"]
+#[doc = r" `1 + |eval|`: 84 f32 epsilons (`f32::EPSILON` is 1.19e-7). The worst case when the"]
+#[doc = r" fixture was written was 1.7e-7 (`operators[3]`, `1/(x + y)³`)."]
+pub const F32_TOLERANCE: f64 = 1e-5;
+#[doc = r" `(output, emitted code's value, Graph::eval's value in f64, tolerance)` for every"]
+#[doc = r" case, in f64 and in f32: `|emitted − eval| ≤ tolerance · (1 + |eval|)` must hold."]
+pub fn check_all() -> Vec<(String, f64, f64, f64)> {
     let mut out = Vec::new();
-    let _ = Fixtures::two_link::<f32>(0.3f64 as f32, -0.7f64 as f32, 1.1f64 as f32, -0.4f64 as f32);
     let got = Fixtures::two_link::<f64>(0.3, -0.7, 1.1, -0.4);
     for (i, (g, w)) in got.iter().zip([-0.01008110355070143, -0.14158669861270487, -0.04605304970014426, 0.01887758075194458]).enumerate() {
-        out.push((format!("{}[{}]", "two_link", i), *g, w));
+        out.push((format!("{}[{}]", "two_link", i), *g, w, F64_TOLERANCE));
     }
-    let _ = Fixtures::operators::<f32>(0.7f64 as f32, -1.3f64 as f32, -0.9f64 as f32);
+    let got = Fixtures::two_link::<f32>(0.3f64 as f32, -0.7f64 as f32, 1.1f64 as f32, -0.4f64 as f32);
+    for (i, (g, w)) in got.iter().zip([-0.01008110355070143, -0.14158669861270487, -0.04605304970014426, 0.01887758075194458]).enumerate() {
+        out.push((format!("{}[{}]", "two_link(f32)", i), f64::from(*g), w, F32_TOLERANCE));
+    }
     let got = Fixtures::operators::<f64>(0.7, -1.3, -0.9);
     for (i, (g, w)) in got.iter().zip([-0.5384615384615383, -2.4999999999999996, 0.3429999999999999, -4.629629629629628, 1.2206555615733703, -1.0768549578753155, 0.6000000000000001, -2.5, 0.0, -1.2863693807208072, 5.6000000000000005, -0.644217687237691, -0.47688145350399685, 0.7745966692414834, -0.8333333333333333, 0.6136010473465435]).enumerate() {
-        out.push((format!("{}[{}]", "operators", i), *g, w));
+        out.push((format!("{}[{}]", "operators", i), *g, w, F64_TOLERANCE));
     }
-    let _ = Fixtures::random_dag::<f32>(-0.8084351953751109f64 as f32, 0.07301406487991602f64 as f32, 0.5798905893289636f64 as f32, -0.1616234513265129f64 as f32);
+    let got = Fixtures::operators::<f32>(0.7f64 as f32, -1.3f64 as f32, -0.9f64 as f32);
+    for (i, (g, w)) in got.iter().zip([-0.5384615384615383, -2.4999999999999996, 0.3429999999999999, -4.629629629629628, 1.2206555615733703, -1.0768549578753155, 0.6000000000000001, -2.5, 0.0, -1.2863693807208072, 5.6000000000000005, -0.644217687237691, -0.47688145350399685, 0.7745966692414834, -0.8333333333333333, 0.6136010473465435]).enumerate() {
+        out.push((format!("{}[{}]", "operators(f32)", i), f64::from(*g), w, F32_TOLERANCE));
+    }
     let got = Fixtures::random_dag::<f64>(-0.8084351953751109, 0.07301406487991602, 0.5798905893289636, -0.1616234513265129);
     for (i, (g, w)) in got.iter().zip([1.2886698230183882, 1.6512951147477792, 0.16150582351735238, 0.288381842604985, 0.001454387427469405, 0.0]).enumerate() {
-        out.push((format!("{}[{}]", "random_dag", i), *g, w));
+        out.push((format!("{}[{}]", "random_dag", i), *g, w, F64_TOLERANCE));
     }
-    let _ = Fixtures::random_split::<f32>(-0.8084351953751109f64 as f32, 0.07301406487991602f64 as f32, 0.5798905893289636f64 as f32, -0.1616234513265129f64 as f32);
+    let got = Fixtures::random_dag::<f32>(-0.8084351953751109f64 as f32, 0.07301406487991602f64 as f32, 0.5798905893289636f64 as f32, -0.1616234513265129f64 as f32);
+    for (i, (g, w)) in got.iter().zip([1.2886698230183882, 1.6512951147477792, 0.16150582351735238, 0.288381842604985, 0.001454387427469405, 0.0]).enumerate() {
+        out.push((format!("{}[{}]", "random_dag(f32)", i), f64::from(*g), w, F32_TOLERANCE));
+    }
     let got = Fixtures::random_split::<f64>(-0.8084351953751109, 0.07301406487991602, 0.5798905893289636, -0.1616234513265129);
     for (i, (g, w)) in got.iter().zip([1.2886698230183882, 1.6512951147477792, 0.16150582351735238, 0.288381842604985, 0.001454387427469405, 0.0]).enumerate() {
-        out.push((format!("{}[{}]", "random_split", i), *g, w));
+        out.push((format!("{}[{}]", "random_split", i), *g, w, F64_TOLERANCE));
+    }
+    let got = Fixtures::random_split::<f32>(-0.8084351953751109f64 as f32, 0.07301406487991602f64 as f32, 0.5798905893289636f64 as f32, -0.1616234513265129f64 as f32);
+    for (i, (g, w)) in got.iter().zip([1.2886698230183882, 1.6512951147477792, 0.16150582351735238, 0.288381842604985, 0.001454387427469405, 0.0]).enumerate() {
+        out.push((format!("{}[{}]", "random_split(f32)", i), f64::from(*g), w, F32_TOLERANCE));
     }
     let got = GenericFixtures::<f64>::random_split(-0.8084351953751109, 0.07301406487991602, 0.5798905893289636, -0.1616234513265129);
     for (i, (g, w)) in got.iter().zip([1.2886698230183882, 1.6512951147477792, 0.16150582351735238, 0.288381842604985, 0.001454387427469405, 0.0]).enumerate() {
-        out.push((format!("{}[{}]", "random_split(generic impl)", i), *g, w));
+        out.push((format!("{}[{}]", "random_split(generic impl)", i), *g, w, F64_TOLERANCE));
+    }
+    let got = GenericFixtures::<f32>::random_split(-0.8084351953751109f64 as f32, 0.07301406487991602f64 as f32, 0.5798905893289636f64 as f32, -0.1616234513265129f64 as f32);
+    for (i, (g, w)) in got.iter().zip([1.2886698230183882, 1.6512951147477792, 0.16150582351735238, 0.288381842604985, 0.001454387427469405, 0.0]).enumerate() {
+        out.push((format!("{}[{}]", "random_split(generic impl, f32)", i), f64::from(*g), w, F32_TOLERANCE));
     }
     out
 }
