@@ -9,6 +9,7 @@ use proc_macro2::{Ident, Span, TokenStream};
 use quote::quote;
 
 use crate::dynamics::Symbolic;
+use crate::emit::{self, Args, Shape, cost_line, doc_lines, matrix, vector};
 use crate::model::{Closure, JointKind, Mechanism};
 use crate::sym::{self, EmitOptions, NodeId, OpCount};
 
@@ -103,7 +104,12 @@ impl Gen<'_> {
     }
 
     fn kernel(&mut self, fn_name: &str, outputs: &[NodeId]) -> Kernel {
-        let fn_name = &format!("{}{fn_name}", self.prefix);
+        let full = format!("{}{fn_name}", self.prefix);
+        self.kernel_raw(&full, outputs)
+    }
+
+    /// [`Gen::kernel`] for a name that already carries the prefix.
+    fn kernel_raw(&mut self, fn_name: &str, outputs: &[NodeId]) -> Kernel {
         let opts = EmitOptions {
             scalar: quote!(T),
             max_stmts: self.m.max_statements,
@@ -198,34 +204,27 @@ impl Gen<'_> {
     }
 }
 
-pub(crate) fn doc_lines(lines: &[String]) -> TokenStream {
-    let lines = lines.iter().map(|l| format!(" {l}"));
-    quote!(#(#[doc = #lines])*)
+impl emit::Backend for Gen<'_> {
+    fn body(
+        &mut self,
+        fn_name: &str,
+        outputs: &[NodeId],
+    ) -> (TokenStream, Vec<TokenStream>, OpCount) {
+        let mut k = self.kernel_raw(fn_name, outputs);
+        self.take_helpers(&mut k);
+        (k.body, k.outputs, k.ops)
+    }
+
+    fn fn_ident(&self, name: &str) -> Ident {
+        self.fident(name)
+    }
+
+    fn coordinates_type(&self) -> TokenStream {
+        let n = self.sym.coords.len();
+        quote!(::cogdyn::nalgebra::SVector<T, #n>)
+    }
 }
 
-pub(crate) fn cost_line(ops: &OpCount) -> String {
-    format!(
-        "Cost: {} additions, {} multiplications, {} divisions, {} trigonometric and {} square-root calls.",
-        ops.add, ops.mul, ops.div, ops.trig, ops.sqrt
-    )
-}
-
-/// `SMatrix<T, R, C>` built from row-major outputs.
-pub(crate) fn matrix(rows: usize, cols: usize, outs: &[TokenStream]) -> TokenStream {
-    let columns = (0..cols).map(|c| {
-        let col = (0..rows).map(|r| &outs[r * cols + c]);
-        quote!([#(#col),*])
-    });
-    quote!(::cogdyn::nalgebra::SMatrix::<T, #rows, #cols>::from_array_storage(
-        ::cogdyn::nalgebra::ArrayStorage([#(#columns),*])
-    ))
-}
-
-pub(crate) fn vector(outs: &[TokenStream]) -> TokenStream {
-    matrix(outs.len(), 1, outs)
-}
-
-/// Generates the struct and its impls for a checked mechanism.
 pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     let names = Names::new(m);
     let sym = Symbolic::build(m, &names);
@@ -1040,116 +1039,97 @@ fn struct_docs(g: &Gen) -> Vec<String> {
     lines
 }
 
+/// Every kernel of a planar tree (or cut tree), in emission order.
 fn methods(g: &mut Gen) -> TokenStream {
+    let mut out = link_methods(g);
+    let mut kernels = dynamics_kernels(g);
+    let energies = kernels.split_off(4);
+    for k in kernels {
+        out.extend(emit::method(g, k));
+    }
+    out.extend(forward_dynamics(g));
+    for k in energies {
+        out.extend(emit::method(g, k));
+    }
+    for k in point_kernels(g) {
+        out.extend(emit::method(g, k));
+    }
+    out
+}
+
+/// Per-link poses, Jacobians and their derivatives (the paper's eqs. 23–35), the collecting
+/// methods over all links, and the stacked `G` (eq. 8).
+fn link_methods(g: &mut Gen) -> TokenStream {
     let m = g.m;
     let n = g.sym.coords.len();
-    let [
-        f_cog_poses,
-        f_cog_jacobians,
-        f_cog_jacobian_dots,
-        f_cog_jacobian,
-        f_mass_matrix,
-        f_bias,
-        f_gravity_torques,
-        f_inverse_dynamics,
-        f_forward_dynamics,
-        f_kinetic_energy,
-        f_potential_energy,
-    ] = [
-        "cog_poses",
-        "cog_jacobians",
-        "cog_jacobian_dots",
-        "cog_jacobian",
-        "mass_matrix",
-        "bias",
-        "gravity_torques",
-        "inverse_dynamics",
-        "forward_dynamics",
-        "kinetic_energy",
-        "potential_energy",
-    ]
-    .map(|f| g.fident(f));
     let n_links = m.links.len();
-    let vec_n = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    let vec_n = emit::Backend::coordinates_type(g);
     let mut out = TokenStream::new();
-
-    // Per-link poses, Jacobians and their derivatives: the paper's eqs. (23)–(35).
-    let mut pose_calls = Vec::new();
-    let mut jac_calls = Vec::new();
-    let mut jac_dot_calls = Vec::new();
+    let mut calls = [Vec::new(), Vec::new(), Vec::new()];
     for (i, link) in m.links.iter().enumerate() {
-        let lname = &link.name;
-        let idx = i + 1;
-
+        let (lname, idx) = (&link.name, i + 1);
         let pose = g.sym.poses[i];
-        let mut k = g.kernel(&format!("cog_pose_{lname}"), &pose);
-        g.take_helpers(&mut k);
-        let doc = doc_lines(&[
-            format!("COG pose `q_{idx} = g_{idx}(θ) = [x, y, φ]` of link `{lname}` (eq. 2):"),
-            String::new(),
-            format!("- `x = {}`", g.formula(pose[0])),
-            format!("- `y = {}`", g.formula(pose[1])),
-            format!("- `φ = {}`", g.formula(pose[2])),
-            String::new(),
-            cost_line(&k.ops),
-        ]);
-        let f = g.fident(&format!("cog_pose_{lname}"));
-        let (body, outs) = (&k.body, vector(&k.outputs));
-        out.extend(quote! {
-            #doc
-            #[inline]
-            #[allow(unused_variables)]
-            pub fn #f(&self, q: &#vec_n) -> ::cogdyn::nalgebra::Vector3<T> { #body #outs }
-        });
-        pose_calls.push(quote!(self.#f(q)));
-
-        let rows = g.sym.jac[i].clone();
-        let flat: Vec<NodeId> = rows.iter().flatten().copied().collect();
-        let mut k = g.kernel(&format!("cog_jacobian_{lname}"), &flat);
-        g.take_helpers(&mut k);
-        let mut lines = vec![
+        let jac = g.sym.jac[i].clone();
+        let jac_dot = g.sym.jac_dot[i].clone();
+        let mut jac_doc = vec![
             format!(
                 "COG Jacobian `G_{idx} = ∂q_{idx}/∂θ` of link `{lname}` (eq. 4), `q̇_{idx} = G_{idx} θ̇`:"
             ),
             String::new(),
         ];
-        lines.extend(g.table(&["ẋ", "ẏ", "φ̇"], &rows));
-        lines.extend([String::new(), cost_line(&k.ops)]);
-        let doc = doc_lines(&lines);
-        let f = g.fident(&format!("cog_jacobian_{lname}"));
-        let (body, outs) = (&k.body, matrix(3, n, &k.outputs));
-        out.extend(quote! {
-            #doc
-            #[inline]
-            #[allow(unused_variables)]
-            pub fn #f(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, 3, #n> { #body #outs }
-        });
-        jac_calls.push(quote!(self.#f(q)));
-
-        let rows = g.sym.jac_dot[i].clone();
-        let flat: Vec<NodeId> = rows.iter().flatten().copied().collect();
-        let mut k = g.kernel(&format!("cog_jacobian_dot_{lname}"), &flat);
-        g.take_helpers(&mut k);
-        let mut lines = vec![
+        jac_doc.extend(g.table(&["ẋ", "ẏ", "φ̇"], &jac));
+        let mut dot_doc = vec![
             format!(
                 "Time derivative `Ġ_{idx}` of link `{lname}`'s COG Jacobian (eq. 7), `q̈_{idx} = G_{idx} θ̈ + Ġ_{idx} θ̇`:"
             ),
             String::new(),
         ];
-        lines.extend(g.table(&["ẍ", "ÿ", "φ̈"], &rows));
-        lines.extend([String::new(), cost_line(&k.ops)]);
-        let doc = doc_lines(&lines);
-        let f = g.fident(&format!("cog_jacobian_dot_{lname}"));
-        let (body, outs) = (&k.body, matrix(3, n, &k.outputs));
-        out.extend(quote! {
-            #doc
-            #[inline]
-            #[allow(unused_variables)]
-            pub fn #f(&self, q: &#vec_n, qd: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, 3, #n> { #body #outs }
-        });
-        jac_dot_calls.push(quote!(self.#f(q, qd)));
+        dot_doc.extend(g.table(&["ẍ", "ÿ", "φ̈"], &jac_dot));
+        let kernels = [
+            emit::Kernel {
+                name: format!("cog_pose_{lname}"),
+                args: Args::Q,
+                outputs: pose.to_vec(),
+                shape: Shape::Vector(3),
+                doc: vec![
+                    format!(
+                        "COG pose `q_{idx} = g_{idx}(θ) = [x, y, φ]` of link `{lname}` (eq. 2):"
+                    ),
+                    String::new(),
+                    format!("- `x = {}`", g.formula(pose[0])),
+                    format!("- `y = {}`", g.formula(pose[1])),
+                    format!("- `φ = {}`", g.formula(pose[2])),
+                ],
+            },
+            emit::Kernel {
+                name: format!("cog_jacobian_{lname}"),
+                args: Args::Q,
+                outputs: jac.iter().flatten().copied().collect(),
+                shape: Shape::Matrix(3, n),
+                doc: jac_doc,
+            },
+            emit::Kernel {
+                name: format!("cog_jacobian_dot_{lname}"),
+                args: Args::QQd,
+                outputs: jac_dot.iter().flatten().copied().collect(),
+                shape: Shape::Matrix(3, n),
+                doc: dot_doc,
+            },
+        ];
+        for (k, calls) in kernels.into_iter().zip(&mut calls) {
+            let f = g.fident(&k.name);
+            let args = if k.args == Args::Q {
+                quote!(q)
+            } else {
+                quote!(q, qd)
+            };
+            calls.push(quote!(self.#f(#args)));
+            out.extend(emit::method(g, k));
+        }
     }
-
+    let [pose_calls, jac_calls, jac_dot_calls] = calls;
+    let [f_cog_poses, f_cog_jacobians, f_cog_jacobian_dots] =
+        ["cog_poses", "cog_jacobians", "cog_jacobian_dots"].map(|f| g.fident(f));
     out.extend(quote! {
         /// COG poses `q_i = [x, y, φ]` of every link, in `LINK_NAMES` order.
         #[inline]
@@ -1167,214 +1147,159 @@ fn methods(g: &mut Gen) -> TokenStream {
             [#(#jac_dot_calls),*]
         }
     });
-
     // The stacked G of eq. (8): one kernel so that links share their parents' expressions.
-    let rows_total = 3 * n_links;
-    let flat: Vec<NodeId> = g
-        .sym
-        .jac
-        .clone()
-        .iter()
-        .flat_map(|rows| rows.iter().flatten().copied())
-        .collect();
-    let mut k = g.kernel("cog_jacobian", &flat);
-    g.take_helpers(&mut k);
-    let doc = doc_lines(&[
-        "Stacked COG Jacobian `G = [G_1; …; G_N]` (eq. 8), `3·NUM_LINKS × DOF`.".to_string(),
-        String::new(),
-        cost_line(&k.ops),
-    ]);
-    let (body, outs) = (&k.body, matrix(rows_total, n, &k.outputs));
-    out.extend(quote! {
-        #doc
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn #f_cog_jacobian(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #rows_total, #n> { #body #outs }
-    });
+    let stacked = emit::Kernel {
+        name: "cog_jacobian".into(),
+        args: Args::Q,
+        outputs: g
+            .sym
+            .jac
+            .iter()
+            .flat_map(|rows| rows.iter().flatten().copied())
+            .collect(),
+        shape: Shape::Matrix(3 * n_links, n),
+        doc: vec!["Stacked COG Jacobian `G = [G_1; …; G_N]` (eq. 8), `3·NUM_LINKS × DOF`.".into()],
+    };
+    out.extend(emit::method(g, stacked));
+    out
+}
 
-    // H = GᵀMG (eq. 17), upper triangle mirrored.
+/// `H` (eq. 17), `B` (eq. 18), `Gᵀb`, `τ` (eqs. 9, 13, 15), then the two energies.
+fn dynamics_kernels(g: &mut Gen) -> Vec<emit::Kernel> {
+    let n = g.sym.coords.len();
+    // H = GᵀMG, upper triangle mirrored.
     let upper = g.sym.mass_matrix_upper();
-    let nodes: Vec<NodeId> = upper.iter().map(|&(_, e)| e).collect();
-    let mut k = g.kernel("mass_matrix", &nodes);
-    g.take_helpers(&mut k);
-    let mut full = vec![quote!(); n * n];
-    for (((r, c), _), o) in upper.iter().zip(&k.outputs) {
-        full[r * n + c] = o.clone();
-        full[c * n + r] = o.clone();
-    }
-    let mut lines = vec![
+    let mut full = vec![g.sym.g.zero(); n * n];
+    let mut h_doc = vec![
         "Mass matrix `H(θ) = GᵀMG = Σ_i G_iᵀ M_i G_i` (eq. 17), symmetric positive definite."
             .to_string(),
         String::new(),
     ];
-    for ((r, c), e) in &upper {
-        lines.push(format!("- `H{}{} = {}`", r + 1, c + 1, g.formula(*e)));
+    for &((r, c), e) in &upper {
+        full[r * n + c] = e;
+        full[c * n + r] = e;
+        h_doc.push(format!("- `H{}{} = {}`", r + 1, c + 1, g.formula(e)));
     }
-    lines.extend([String::new(), cost_line(&k.ops)]);
-    let doc = doc_lines(&lines);
-    let (body, outs) = (&k.body, matrix(n, n, &full));
-    out.extend(quote! {
-        #doc
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn #f_mass_matrix(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> { #body #outs }
-    });
-
-    // B = Gᵀ(MĠθ̇ + b) (eq. 18).
     let tau = g.sym.inverse_dynamics();
     let bias = g.sym.bias(&tau);
-    let mut k = g.kernel("bias", &bias);
-    g.take_helpers(&mut k);
-    let doc = doc_lines(&[
-        "Bias `B(θ, θ̇) = Gᵀ(M Ġ θ̇ + b)` (eq. 18 with its missing dot): centrifugal, Coriolis and gravity terms.".to_string(),
-        String::new(),
-        cost_line(&k.ops),
-    ]);
-    let (body, outs) = (&k.body, vector(&k.outputs));
-    out.extend(quote! {
-        #doc
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn #f_bias(&self, q: &#vec_n, qd: &#vec_n) -> #vec_n { #body #outs }
-    });
-
     let grav = g.sym.gravity_torques(&tau);
-    let mut k = g.kernel("gravity_torques", &grav);
-    g.take_helpers(&mut k);
-    let doc = doc_lines(&[
-        "Gravity part of the bias, `Gᵀ b` (the torques that hold the mechanism still).".to_string(),
-        String::new(),
-        cost_line(&k.ops),
-    ]);
-    let (body, outs) = (&k.body, vector(&k.outputs));
-    out.extend(quote! {
-        #doc
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn #f_gravity_torques(&self, q: &#vec_n) -> #vec_n { #body #outs }
-    });
+    let ke = g.sym.kinetic_energy();
+    let pe = g.sym.potential_energy();
+    let kernel = |name: &str, args, outputs: Vec<NodeId>, shape, doc: Vec<String>| emit::Kernel {
+        name: name.into(),
+        args,
+        outputs,
+        shape,
+        doc,
+    };
+    vec![
+        kernel("mass_matrix", Args::Q, full, Shape::Matrix(n, n), h_doc),
+        kernel(
+            "bias",
+            Args::QQd,
+            bias,
+            Shape::Coordinates,
+            vec!["Bias `B(θ, θ̇) = Gᵀ(M Ġ θ̇ + b)` (eq. 18 with its missing dot): centrifugal, Coriolis and gravity terms.".into()],
+        ),
+        kernel(
+            "gravity_torques",
+            Args::Q,
+            grav,
+            Shape::Coordinates,
+            vec!["Gravity part of the bias, `Gᵀ b` (the torques that hold the mechanism still).".into()],
+        ),
+        kernel(
+            "inverse_dynamics",
+            Args::QQdQdd,
+            tau,
+            Shape::Coordinates,
+            vec![
+                "Inverse dynamics `τ = Gᵀ F`, `F = M(G θ̈ + Ġ θ̇) + b` (eqs. 9, 13, 15).".into(),
+                String::new(),
+                "Computed by matrix–vector products without forming `H`. `τ_k` is the torque (revolute) or".into(),
+                "force (prismatic) the joint's actuator applies to its child link; passive joints of a tree".into(),
+                "are coordinates too, and their entry is the generalized force they would need.".into(),
+            ],
+        ),
+        kernel(
+            "kinetic_energy",
+            Args::QQd,
+            vec![ke],
+            Shape::Scalar,
+            vec!["Kinetic energy `T = ½ θ̇ᵀ H θ̇ = ½ Σ_i (m_i |ṗ_i|² + I_i φ̇_i²)`.".into()],
+        ),
+        kernel(
+            "potential_energy",
+            Args::Q,
+            vec![pe],
+            Shape::Scalar,
+            vec![format!("Potential energy `V = −Σ_i m_i g·p_i = {}`.", g.formula(pe))],
+        ),
+    ]
+}
 
-    // τ = Gᵀ(M(Gθ̈ + Ġθ̇) + b) (eqs. 9, 13, 15), matrix–vector, without forming H.
-    let mut k = g.kernel("inverse_dynamics", &tau);
-    g.take_helpers(&mut k);
-    let doc = doc_lines(&[
-        "Inverse dynamics `τ = Gᵀ F`, `F = M(G θ̈ + Ġ θ̇) + b` (eqs. 9, 13, 15).".to_string(),
-        String::new(),
-        "Computed by matrix–vector products without forming `H`. `τ_k` is the torque (revolute) or"
-            .to_string(),
-        "force (prismatic) the joint's actuator applies to its child link; passive joints of a tree"
-            .to_string(),
-        "are coordinates too, and their entry is the generalized force they would need.".to_string(),
-        String::new(),
-        cost_line(&k.ops),
-    ]);
-    let (body, outs) = (&k.body, vector(&k.outputs));
-    out.extend(quote! {
-        #doc
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn #f_inverse_dynamics(&self, q: &#vec_n, qd: &#vec_n, qdd: &#vec_n) -> #vec_n { #body #outs }
-    });
-
-    out.extend(quote! {
+/// `θ̈ = H⁻¹(τ − B)` (eq. 20) from the `H` and `B` kernels.
+fn forward_dynamics(g: &Gen) -> TokenStream {
+    let vec_n = emit::Backend::coordinates_type(g);
+    let [f, f_mass_matrix, f_bias] =
+        ["forward_dynamics", "mass_matrix", "bias"].map(|f| g.fident(f));
+    quote! {
         /// Forward dynamics `θ̈ = H⁻¹(τ − B)` (eq. 20), by a Cholesky factorisation of `H` (no inverse).
         ///
         /// # Errors
         /// [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) when `H` is not
         /// positive definite (e.g. a non-physical parameter set at run time).
         #[inline]
-        pub fn #f_forward_dynamics(&self, q: &#vec_n, qd: &#vec_n, tau: &#vec_n)
+        pub fn #f(&self, q: &#vec_n, qd: &#vec_n, tau: &#vec_n)
             -> ::core::result::Result<#vec_n, ::cogdyn::DynamicsError>
         {
             let h = self.#f_mass_matrix(q);
             let rhs = tau - self.#f_bias(q, qd);
             ::cogdyn::solve_spd(&h, &rhs)
         }
-    });
+    }
+}
 
-    let ke = g.sym.kinetic_energy();
-    let mut k = g.kernel("kinetic_energy", &[ke]);
-    g.take_helpers(&mut k);
-    let doc = doc_lines(&[
-        "Kinetic energy `T = ½ θ̇ᵀ H θ̇ = ½ Σ_i (m_i |ṗ_i|² + I_i φ̇_i²)`.".to_string(),
-        String::new(),
-        cost_line(&k.ops),
-    ]);
-    let (body, o) = (&k.body, &k.outputs[0]);
-    out.extend(quote! {
-        #doc
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn #f_kinetic_energy(&self, q: &#vec_n, qd: &#vec_n) -> T { #body #o }
-    });
-
-    let pe = g.sym.potential_energy();
-    let mut k = g.kernel("potential_energy", &[pe]);
-    g.take_helpers(&mut k);
-    let doc = doc_lines(&[
-        format!("Potential energy `V = −Σ_i m_i g·p_i = {}`.", g.formula(pe)),
-        String::new(),
-        cost_line(&k.ops),
-    ]);
-    let (body, o) = (&k.body, &k.outputs[0]);
-    out.extend(quote! {
-        #doc
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn #f_potential_energy(&self, q: &#vec_n) -> T { #body #o }
-    });
-
-    // Named points: position, Jacobian J (for Jᵀf_e, eq. 19) and J̇θ̇.
+/// Named points: position, Jacobian `J` (for `Jᵀf_e`, eq. 19) and `J̇θ̇`.
+fn point_kernels(g: &mut Gen) -> Vec<emit::Kernel> {
+    let n = g.sym.coords.len();
+    let mut out = Vec::new();
     for p in std::mem::take(&mut g.sym.points) {
-        let (link, pname, pos, jac, jdq) = (p.link, p.name, p.pos, p.jac, p.jac_dot_qd);
-        let lname = &m.links[link].name;
-        let mut k = g.kernel(&format!("point_{pname}"), &pos);
-        g.take_helpers(&mut k);
-        let doc = doc_lines(&[
-            format!("Position of point `{pname}` on link `{lname}` in the ground frame:"),
-            String::new(),
-            format!("- `x = {}`", g.formula(pos[0])),
-            format!("- `y = {}`", g.formula(pos[1])),
-        ]);
-        let f = g.fident(&format!("point_{pname}"));
-        let (body, outs) = (&k.body, vector(&k.outputs));
-        out.extend(quote! {
-            #doc
-            #[inline]
-            #[allow(unused_variables)]
-            pub fn #f(&self, q: &#vec_n) -> ::cogdyn::nalgebra::Vector2<T> { #body #outs }
-        });
-
-        let flat: Vec<NodeId> = jac.iter().flatten().copied().collect();
-        let mut k = g.kernel(&format!("point_jacobian_{pname}"), &flat);
-        g.take_helpers(&mut k);
-        let mut lines = vec![
+        let (pname, lname) = (&p.name, &g.m.links[p.link].name);
+        let mut jac_doc = vec![
             format!(
                 "Linear-velocity Jacobian `J` of point `{pname}` (link `{lname}`): `ṗ = J θ̇`; a force `f` applied there contributes `Jᵀ f` to `τ` (eq. 19)."
             ),
             String::new(),
         ];
-        lines.extend(g.table(&["ẋ", "ẏ"], &jac));
-        let doc = doc_lines(&lines);
-        let f = g.fident(&format!("point_jacobian_{pname}"));
-        let (body, outs) = (&k.body, matrix(2, n, &k.outputs));
-        out.extend(quote! {
-            #doc
-            #[inline]
-            #[allow(unused_variables)]
-            pub fn #f(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, 2, #n> { #body #outs }
+        jac_doc.extend(g.table(&["ẋ", "ẏ"], &p.jac));
+        out.push(emit::Kernel {
+            name: format!("point_{pname}"),
+            args: Args::Q,
+            outputs: p.pos.to_vec(),
+            shape: Shape::Vector(2),
+            doc: vec![
+                format!("Position of point `{pname}` on link `{lname}` in the ground frame:"),
+                String::new(),
+                format!("- `x = {}`", g.formula(p.pos[0])),
+                format!("- `y = {}`", g.formula(p.pos[1])),
+            ],
         });
-
-        let mut k = g.kernel(&format!("point_acceleration_bias_{pname}"), &jdq);
-        g.take_helpers(&mut k);
-        let f = g.fident(&format!("point_acceleration_bias_{pname}"));
-        let doc = format!(" `J̇ θ̇` of point `{pname}`: its acceleration is `p̈ = J θ̈ + J̇ θ̇`.");
-        let (body, outs) = (&k.body, vector(&k.outputs));
-        out.extend(quote! {
-            #[doc = #doc]
-            #[inline]
-            #[allow(unused_variables)]
-            pub fn #f(&self, q: &#vec_n, qd: &#vec_n) -> ::cogdyn::nalgebra::Vector2<T> { #body #outs }
+        out.push(emit::Kernel {
+            name: format!("point_jacobian_{pname}"),
+            args: Args::Q,
+            outputs: p.jac.iter().flatten().copied().collect(),
+            shape: Shape::Matrix(2, n),
+            doc: jac_doc,
+        });
+        out.push(emit::Kernel {
+            name: format!("point_acceleration_bias_{pname}"),
+            args: Args::QQd,
+            outputs: p.jac_dot_qd.to_vec(),
+            shape: Shape::Vector(2),
+            doc: vec![format!(
+                "`J̇ θ̇` of point `{pname}`: its acceleration is `p̈ = J θ̈ + J̇ θ̇`."
+            )],
         });
     }
     out

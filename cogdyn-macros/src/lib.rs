@@ -11,6 +11,7 @@ mod ast;
 mod check;
 mod codegen;
 mod dynamics;
+mod emit;
 mod frontend;
 #[cfg(test)]
 mod fuzz_tests;

@@ -9,7 +9,7 @@ use quote::quote;
 
 use super::kin::{self, Symbolic, V3};
 use super::model::{JointKind, Mechanism};
-use crate::codegen::{cost_line, doc_lines, matrix, vector};
+use crate::emit::{cost_line, doc_lines, matrix, vector};
 use crate::sym::{self, EmitOptions, NodeId, OpCount};
 
 /// Longest formula shown in a doc comment.

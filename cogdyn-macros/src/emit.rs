@@ -1,0 +1,145 @@
+//! The one emitter of generated methods, for both kinematics back ends.
+//!
+//! A generated kernel is a row of a table: its name, its inputs, the symbolic outputs, the
+//! shape of its result and its doc lines ([`Kernel`]). [`method`] turns a row into a documented
+//! straight-line `pub fn`: the back end binds the inputs the outputs read and emits the CSE'd
+//! body ([`Backend::body`]); the doc gets the operation count of what the body executes; the
+//! result is assembled in place. Methods that only combine other methods (`cog_poses`,
+//! `forward_dynamics`) are written by the back ends themselves.
+
+use proc_macro2::{Ident, TokenStream};
+use quote::quote;
+
+use crate::sym::{NodeId, OpCount};
+
+/// The inputs of a kernel, after `&self`: the coordinates and their derivatives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Args {
+    /// `q`.
+    Q,
+    /// `q, qd`.
+    QQd,
+    /// `q, qd, qdd`.
+    QQdQdd,
+}
+
+/// The result of a kernel, assembled from its outputs (row-major for matrices).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
+    /// One scalar `T`.
+    Scalar,
+    /// A column vector of this length (`Vector2<T>` … `Vector6<T>` where nalgebra names it).
+    Vector(usize),
+    /// A vector over the coordinates (`SVector<T, N>`, as the arguments): `τ`, `B`, ….
+    Coordinates,
+    /// A matrix `rows × cols`.
+    Matrix(usize, usize),
+}
+
+/// One generated kernel: a row of the emission table.
+pub struct Kernel {
+    /// The method's name (a back end may prefix it, e.g. `tree_` for a cut tree).
+    pub name: String,
+    pub args: Args,
+    /// The symbolic outputs, row-major; as many as `shape` holds.
+    pub outputs: Vec<NodeId>,
+    pub shape: Shape,
+    /// Doc lines (the formulas); the cost line is added by [`method`].
+    pub doc: Vec<String>,
+}
+
+/// What a kinematics back end provides to the emitter.
+pub trait Backend {
+    /// The straight-line body computing `outputs` (inputs bound, temporaries CSE'd; helper
+    /// functions of a split body are kept by the back end), one expression per output, and
+    /// the operations the body executes.
+    fn body(
+        &mut self,
+        fn_name: &str,
+        outputs: &[NodeId],
+    ) -> (TokenStream, Vec<TokenStream>, OpCount);
+
+    /// The identifier of method `name` (with the back end's prefix, if any).
+    fn fn_ident(&self, name: &str) -> Ident;
+
+    /// The type of the coordinate vectors, `SVector<T, N>`.
+    fn coordinates_type(&self) -> TokenStream;
+}
+
+/// Emits one kernel as a `pub fn` of the generated `impl`.
+pub fn method(b: &mut impl Backend, k: Kernel) -> TokenStream {
+    let f = b.fn_ident(&k.name);
+    let (body, outs, ops) = b.body(&f.to_string(), &k.outputs);
+    let mut doc = k.doc;
+    if !doc.is_empty() {
+        doc.push(String::new());
+    }
+    doc.push(cost_line(&ops));
+    let doc = doc_lines(&doc);
+    let vec_n = b.coordinates_type();
+    let args = match k.args {
+        Args::Q => quote!(q: &#vec_n),
+        Args::QQd => quote!(q: &#vec_n, qd: &#vec_n),
+        Args::QQdQdd => quote!(q: &#vec_n, qd: &#vec_n, qdd: &#vec_n),
+    };
+    let (ret, result) = match k.shape {
+        Shape::Scalar => {
+            let x = outs.first().cloned().unwrap_or_else(|| quote!(T::lit(0.0)));
+            (quote!(T), x)
+        }
+        Shape::Vector(n) => (vector_type(n), vector(&outs)),
+        Shape::Coordinates => (vec_n.clone(), vector(&outs)),
+        Shape::Matrix(r, c) => (
+            quote!(::cogdyn::nalgebra::SMatrix<T, #r, #c>),
+            matrix(r, c, &outs),
+        ),
+    };
+    quote! {
+        #doc
+        #[inline]
+        #[allow(unused_variables)]
+        pub fn #f(&self, #args) -> #ret { #body #result }
+    }
+}
+
+/// `Vector2<T>` … `Vector6<T>` where nalgebra names them, `SVector<T, n>` otherwise.
+pub fn vector_type(n: usize) -> TokenStream {
+    match n {
+        2 => quote!(::cogdyn::nalgebra::Vector2<T>),
+        3 => quote!(::cogdyn::nalgebra::Vector3<T>),
+        4 => quote!(::cogdyn::nalgebra::Vector4<T>),
+        5 => quote!(::cogdyn::nalgebra::Vector5<T>),
+        6 => quote!(::cogdyn::nalgebra::Vector6<T>),
+        _ => quote!(::cogdyn::nalgebra::SVector<T, #n>),
+    }
+}
+
+/// `#[doc = …]` attributes, one per line.
+pub fn doc_lines(lines: &[String]) -> TokenStream {
+    let lines = lines.iter().map(|l| format!(" {l}"));
+    quote!(#(#[doc = #lines])*)
+}
+
+/// The doc line that states what a kernel executes.
+pub fn cost_line(ops: &OpCount) -> String {
+    format!(
+        "Cost: {} additions, {} multiplications, {} divisions, {} trigonometric and {} square-root calls.",
+        ops.add, ops.mul, ops.div, ops.trig, ops.sqrt
+    )
+}
+
+/// `SMatrix<T, R, C>` built from row-major outputs.
+pub fn matrix(rows: usize, cols: usize, outs: &[TokenStream]) -> TokenStream {
+    let columns = (0..cols).map(|c| {
+        let col = (0..rows).map(|r| &outs[r * cols + c]);
+        quote!([#(#col),*])
+    });
+    quote!(::cogdyn::nalgebra::SMatrix::<T, #rows, #cols>::from_array_storage(
+        ::cogdyn::nalgebra::ArrayStorage([#(#columns),*])
+    ))
+}
+
+/// A column vector built from its outputs.
+pub fn vector(outs: &[TokenStream]) -> TokenStream {
+    matrix(outs.len(), 1, outs)
+}
