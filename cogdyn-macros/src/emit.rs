@@ -34,6 +34,12 @@ pub enum Shape {
     Coordinates,
     /// A matrix `rows × cols`.
     Matrix(usize, usize),
+    /// `[item; count]` of `rows × cols` items (one per body, say), each a vector when `cols` is 1.
+    Array {
+        count: usize,
+        rows: usize,
+        cols: usize,
+    },
 }
 
 /// One generated kernel: a row of the emission table.
@@ -93,6 +99,15 @@ pub fn method(b: &mut impl Backend, k: Kernel) -> TokenStream {
             quote!(::cogdyn::nalgebra::SMatrix<T, #r, #c>),
             matrix(r, c, &outs),
         ),
+        Shape::Array { count, rows, cols } => {
+            let item = if cols == 1 {
+                vector_type(rows)
+            } else {
+                quote!(::cogdyn::nalgebra::SMatrix<T, #rows, #cols>)
+            };
+            let items = outs.chunks(rows * cols).map(|c| matrix(rows, cols, c));
+            (quote!([#item; #count]), quote!([#(#items),*]))
+        }
     };
     quote! {
         #doc

@@ -9,7 +9,7 @@ use quote::quote;
 
 use super::kin::{self, Symbolic, V3};
 use super::model::{JointKind, Mechanism};
-use crate::emit::{cost_line, doc_lines, matrix, vector};
+use crate::emit::{self, Args, Kernel, Shape, cost_line, doc_lines, matrix, vector};
 use crate::sym::{self, EmitOptions, NodeId, OpCount};
 
 /// Longest formula shown in a doc comment.
@@ -31,7 +31,7 @@ pub fn sanitize(name: &str) -> String {
     s
 }
 
-struct Kernel {
+struct Body {
     body: TokenStream,
     outputs: Vec<TokenStream>,
     ops: OpCount,
@@ -47,7 +47,7 @@ struct Gen<'a> {
 }
 
 impl Gen<'_> {
-    fn kernel(&mut self, fn_name: &str, outputs: &[NodeId]) -> Kernel {
+    fn kernel(&mut self, fn_name: &str, outputs: &[NodeId]) -> Body {
         let opts = EmitOptions {
             scalar: quote!(T),
             max_stmts: self.m.max_statements,
@@ -90,7 +90,7 @@ impl Gen<'_> {
         let stmts = emitted.stmts;
         self.helpers.extend(emitted.helpers);
         self.costs.push((fn_name.to_string(), emitted.ops));
-        Kernel {
+        Body {
             body: quote!(#(#prologue)* #(#stmts)*),
             outputs: emitted.outputs,
             ops: emitted.ops,
@@ -283,6 +283,135 @@ fn prefix_methods(methods: TokenStream) -> TokenStream {
 ///
 /// # Errors
 /// A spanned error when loops leave the mechanism immobile or under-actuated.
+impl emit::Backend for Gen<'_> {
+    fn body(
+        &mut self,
+        fn_name: &str,
+        outputs: &[NodeId],
+    ) -> (TokenStream, Vec<TokenStream>, OpCount) {
+        let k = self.kernel(fn_name, outputs);
+        (k.body, k.outputs, k.ops)
+    }
+
+    fn fn_ident(&self, name: &str) -> Ident {
+        ident(name)
+    }
+
+    fn coordinates_type(&self) -> TokenStream {
+        let n = self.m.coordinates.len();
+        quote!(::cogdyn::nalgebra::SVector<T, #n>)
+    }
+}
+
+/// Poses, COG Jacobians and `Ġθ̇` of every body, `H`, `τ`, `B` and `Gᵀb`.
+fn motion_kernels(g: &mut Gen) -> Vec<Kernel> {
+    let (m, n, nb) = (g.m, g.m.coordinates.len(), g.m.bodies.len());
+    let per_body = |rows, cols| Shape::Array {
+        count: nb,
+        rows,
+        cols,
+    };
+    let cogs: Vec<NodeId> = g.s.bodies.iter().flat_map(|b| b.cog).collect();
+    let rots: Vec<NodeId> = (g.s.bodies.iter())
+        .flat_map(|b| b.rot.iter().flatten().copied().collect::<Vec<_>>())
+        .collect();
+    let origins: Vec<NodeId> = g.s.bodies.iter().flat_map(|b| b.pos).collect();
+    let mut jac_all = Vec::new();
+    for i in 0..nb {
+        let cols = g.s.cog_jacobian(i);
+        jac_all.extend(jac_rows(&cols));
+    }
+    let mut jac_doc = vec![
+        "COG Jacobians `G_i` (6 × DOF) of every body: rows `[ċ_i; ω_i]`, COG linear velocity then angular velocity, world frame. Column `k` is `[z_k × (c_i − p_k); z_k]` (revolute), `[z_k; 0]` (prismatic), zero unless joint `k` moves body `i`.".to_string(),
+    ];
+    // Small mechanisms show every entry, as the paper writes its `K_ij`.
+    if n <= 3 && nb <= 3 {
+        let header: Vec<String> = (0..n).map(|c| format!("∂/∂θ{}", c + 1)).collect();
+        for (i, b) in m.bodies.iter().enumerate() {
+            jac_doc.push(String::new());
+            jac_doc.push(format!("`G_{}` of body `{}`:", i + 1, b.name));
+            jac_doc.push(String::new());
+            jac_doc.push(format!("| | {} |", header.join(" | ")));
+            jac_doc.push(format!("|---|{}", "---|".repeat(n)));
+            for (r, label) in ["ċx", "ċy", "ċz", "ωx", "ωy", "ωz"].iter().enumerate() {
+                let cells: Vec<String> = (0..n)
+                    .map(|c| format!("`{}`", g.formula(jac_all[i * 6 * n + r * n + c])))
+                    .collect();
+                jac_doc.push(format!("| {label} | {} |", cells.join(" | ")));
+            }
+        }
+    }
+    let mo = g.s.motion(true, false, false);
+    let biases: Vec<NodeId> = (0..nb)
+        .flat_map(|i| v6(&mo.acc_cog[i], &mo.omega_dot[i]))
+        .collect();
+    let upper = g.s.mass_matrix_upper();
+    let mut full = vec![g.s.g.zero(); n * n];
+    let mut h_doc = vec![
+        "Mass matrix `H(θ) = Σ_i G_iᵀ M_i G_i`, `M_i = diag(m_i 1, R_i I_i R_iᵀ)`, symmetric positive definite.".to_string(),
+        String::new(),
+        "Computed from composite inertias about the world origin: `H_kl = S_kᵀ I_l^c S_l`, `I_l^c` the inertia of everything distal to joint `l`, `S_k = [p_k × z_k; z_k]` (revolute) or `[z_k; 0]` (prismatic).".to_string(),
+    ];
+    if n <= 3 {
+        h_doc.push(String::new());
+    }
+    for &((r, c), e) in &upper {
+        full[r * n + c] = e;
+        full[c * n + r] = e;
+        if n <= 3 {
+            h_doc.push(format!("- `H{}{} = {}`", r + 1, c + 1, g.formula(e)));
+        }
+    }
+    let kernel = |name: &str, args, outputs: Vec<NodeId>, shape, doc: Vec<String>| Kernel {
+        name: name.into(),
+        args,
+        outputs,
+        shape,
+        doc,
+    };
+    let tau = g.s.rnea(true, true, true, &[]);
+    let bias = g.s.rnea(true, false, true, &[]);
+    let grav = g.s.rnea(false, false, true, &[]);
+    vec![
+        kernel("cog_positions", Args::Q, cogs, per_body(3, 1), vec!["World COG positions `c_i = p_i + R_i·com_i` of every body, `LINK_NAMES` order.".into()]),
+        kernel("link_rotations", Args::Q, rots, per_body(3, 3), vec!["World rotations `R_i` of every body frame (`x_world = R_i x_body + p_i`).".into()]),
+        kernel("link_origins", Args::Q, origins, per_body(3, 1), vec!["World origins `p_i` of every body frame (the joint frames of revolute joints).".into()]),
+        kernel("cog_jacobians", Args::Q, jac_all, per_body(6, n), jac_doc),
+        kernel(
+            "cog_acceleration_biases",
+            Args::QQd,
+            biases,
+            per_body(6, 1),
+            vec![
+                "`Ġ_i θ̇` of every body: `[c̈_i; ω̇_i]` at `θ̈ = 0` without gravity, by the recursive".into(),
+                "velocity-product terms `ω̇_p × r + ω_p × (ω_p × r)`, `ω_p × z_i θ̇_i`, ….".into(),
+            ],
+        ),
+        kernel("mass_matrix", Args::Q, full, Shape::Matrix(n, n), h_doc),
+        kernel(
+            "inverse_dynamics",
+            Args::QQdQdd,
+            tau,
+            Shape::Coordinates,
+            vec!["Inverse dynamics `τ = Σ_i G_iᵀ F_i`, `F_i = [m_i (c̈_i − g); I_w ω̇_i + ω_i × I_w ω_i]`, accelerations by the parent-first recursion and the sum re-associated backward over distal bodies (no `H`).".into()],
+        ),
+        kernel(
+            "bias",
+            Args::QQd,
+            bias,
+            Shape::Coordinates,
+            vec!["Bias `B(θ, θ̇) = Gᵀ(M Ġ θ̇ + b)`: `τ` at `θ̈ = 0` (Coriolis, centrifugal, gyroscopic `ω × Iω` and gravity).".into()],
+        ),
+        kernel(
+            "gravity_torques",
+            Args::Q,
+            grav,
+            Shape::Coordinates,
+            vec!["Gravity torques `Gᵀ b = ∂V/∂θ`: the torques that hold the mechanism still.".into()],
+        ),
+    ]
+}
+
 pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     let s = Symbolic::build(m);
     let mut g = Gen {
@@ -296,177 +425,11 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     let nb = m.bodies.len();
     let nf = m.frames.len();
     let vec_n = quote!(::cogdyn::nalgebra::SVector<T, #n>);
-    let mat_6n = quote!(::cogdyn::nalgebra::SMatrix<T, 6, #n>);
-    let v3 = quote!(::cogdyn::nalgebra::Vector3<T>);
-    let m3 = quote!(::cogdyn::nalgebra::Matrix3<T>);
     let v6t = quote!(::cogdyn::nalgebra::Vector6<T>);
     let mut methods = TokenStream::new();
 
-    // Poses.
-    let cogs: Vec<NodeId> = g.s.bodies.iter().flat_map(|b| b.cog).collect();
-    let k = g.kernel("cog_positions", &cogs);
-    let items = k.outputs.chunks(3).map(vector);
-    let (body, doc) = (&k.body, cost_line(&k.ops));
-    methods.extend(quote! {
-        /// World COG positions `c_i = p_i + R_i·com_i` of every body, `LINK_NAMES` order.
-        ///
-        #[doc = #doc]
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn cog_positions(&self, q: &#vec_n) -> [#v3; #nb] { #body [#(#items),*] }
-    });
-    let rots: Vec<NodeId> =
-        g.s.bodies
-            .iter()
-            .flat_map(|b| b.rot.iter().flatten().copied().collect::<Vec<_>>())
-            .collect();
-    let k = g.kernel("link_rotations", &rots);
-    let items = k.outputs.chunks(9).map(|c| matrix(3, 3, c));
-    let body = &k.body;
-    methods.extend(quote! {
-        /// World rotations `R_i` of every body frame (`x_world = R_i x_body + p_i`).
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn link_rotations(&self, q: &#vec_n) -> [#m3; #nb] { #body [#(#items),*] }
-    });
-    let origins: Vec<NodeId> = g.s.bodies.iter().flat_map(|b| b.pos).collect();
-    let k = g.kernel("link_origins", &origins);
-    let items = k.outputs.chunks(3).map(vector);
-    let body = &k.body;
-    methods.extend(quote! {
-        /// World origins `p_i` of every body frame (the joint frames of revolute joints).
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn link_origins(&self, q: &#vec_n) -> [#v3; #nb] { #body [#(#items),*] }
-    });
-
-    // COG Jacobians and Ġθ̇.
-    let mut jac_all = Vec::new();
-    for i in 0..nb {
-        let cols = g.s.cog_jacobian(i);
-        jac_all.extend(jac_rows(&cols));
-    }
-    let k = g.kernel("cog_jacobians", &jac_all);
-    let items = k.outputs.chunks(6 * n).map(|c| matrix(6, n, c));
-    let mut lines = vec![
-        "COG Jacobians `G_i` (6 × DOF) of every body: rows `[ċ_i; ω_i]`, COG linear velocity then angular velocity, world frame. Column `k` is `[z_k × (c_i − p_k); z_k]` (revolute), `[z_k; 0]` (prismatic), zero unless joint `k` moves body `i`.".to_string(),
-        String::new(),
-    ];
-    // Small mechanisms show every entry, as the paper writes its `K_ij`.
-    if n <= 3 && nb <= 3 {
-        let header: Vec<String> = (0..n).map(|c| format!("∂/∂θ{}", c + 1)).collect();
-        for (i, b) in m.bodies.iter().enumerate() {
-            lines.push(format!("`G_{}` of body `{}`:", i + 1, b.name));
-            lines.push(String::new());
-            lines.push(format!("| | {} |", header.join(" | ")));
-            lines.push(format!("|---|{}", "---|".repeat(n)));
-            for (r, label) in ["ċx", "ċy", "ċz", "ωx", "ωy", "ωz"].iter().enumerate() {
-                let cells: Vec<String> = (0..n)
-                    .map(|c| format!("`{}`", g.formula(jac_all[i * 6 * n + r * n + c])))
-                    .collect();
-                lines.push(format!("| {label} | {} |", cells.join(" | ")));
-            }
-            lines.push(String::new());
-        }
-    }
-    lines.push(cost_line(&k.ops));
-    let doc = doc_lines(&lines);
-    let body = &k.body;
-    methods.extend(quote! {
-        #doc
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn cog_jacobians(&self, q: &#vec_n) -> [#mat_6n; #nb] { #body [#(#items),*] }
-    });
-    let mo = g.s.motion(true, false, false);
-    let biases: Vec<NodeId> = (0..nb)
-        .flat_map(|i| v6(&mo.acc_cog[i], &mo.omega_dot[i]))
-        .collect();
-    let k = g.kernel("cog_acceleration_biases", &biases);
-    let items = k.outputs.chunks(6).map(vector);
-    let (body, doc) = (&k.body, cost_line(&k.ops));
-    methods.extend(quote! {
-        /// `Ġ_i θ̇` of every body: `[c̈_i; ω̇_i]` at `θ̈ = 0` without gravity, by the recursive
-        /// velocity-product terms `ω̇_p × r + ω_p × (ω_p × r)`, `ω_p × z_i θ̇_i`, ….
-        ///
-        #[doc = #doc]
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn cog_acceleration_biases(&self, q: &#vec_n, qd: &#vec_n) -> [#v6t; #nb] { #body [#(#items),*] }
-    });
-
-    // H.
-    let upper = g.s.mass_matrix_upper();
-    let nodes: Vec<NodeId> = upper.iter().map(|&(_, e)| e).collect();
-    let k = g.kernel("mass_matrix", &nodes);
-    let zero_lit = quote!(T::lit(0.0));
-    let mut full = vec![zero_lit; n * n];
-    for (((r, c), _), o) in upper.iter().zip(&k.outputs) {
-        full[r * n + c] = o.clone();
-        full[c * n + r] = o.clone();
-    }
-    let mut lines = vec![
-        "Mass matrix `H(θ) = Σ_i G_iᵀ M_i G_i`, `M_i = diag(m_i 1, R_i I_i R_iᵀ)`, symmetric positive definite.".to_string(),
-        String::new(),
-        "Computed from composite inertias about the world origin: `H_kl = S_kᵀ I_l^c S_l`, `I_l^c` the inertia of everything distal to joint `l`, `S_k = [p_k × z_k; z_k]` (revolute) or `[z_k; 0]` (prismatic).".to_string(),
-        String::new(),
-    ];
-    if n <= 3 {
-        for ((r, c), e) in &upper {
-            lines.push(format!("- `H{}{} = {}`", r + 1, c + 1, g.formula(*e)));
-        }
-        lines.push(String::new());
-    }
-    lines.push(cost_line(&k.ops));
-    let doc = doc_lines(&lines);
-    let (body, outs) = (&k.body, matrix(n, n, &full));
-    methods.extend(quote! {
-        #doc
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn mass_matrix(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> { #body #outs }
-    });
-
-    // τ, B, g(θ).
-    for (name, qd, qdd, grav, doc) in [
-        (
-            "inverse_dynamics",
-            true,
-            true,
-            true,
-            "Inverse dynamics `τ = Σ_i G_iᵀ F_i`, `F_i = [m_i (c̈_i − g); I_w ω̇_i + ω_i × I_w ω_i]`, accelerations by the parent-first recursion and the sum re-associated backward over distal bodies (no `H`).",
-        ),
-        (
-            "bias",
-            true,
-            false,
-            true,
-            "Bias `B(θ, θ̇) = Gᵀ(M Ġ θ̇ + b)`: `τ` at `θ̈ = 0` (Coriolis, centrifugal, gyroscopic `ω × Iω` and gravity).",
-        ),
-        (
-            "gravity_torques",
-            false,
-            false,
-            true,
-            "Gravity torques `Gᵀ b = ∂V/∂θ`: the torques that hold the mechanism still.",
-        ),
-    ] {
-        let tau = g.s.rnea(qd, qdd, grav, &[]);
-        let k = g.kernel(name, &tau);
-        let f = ident(name);
-        let doc = doc_lines(&[doc.to_string(), String::new(), cost_line(&k.ops)]);
-        let (body, outs) = (&k.body, vector(&k.outputs));
-        let args = match (qd, qdd) {
-            (true, true) => quote!(q: &#vec_n, qd: &#vec_n, qdd: &#vec_n),
-            (true, false) => quote!(q: &#vec_n, qd: &#vec_n),
-            _ => quote!(q: &#vec_n),
-        };
-        methods.extend(quote! {
-            #doc
-            #[inline]
-            #[allow(unused_variables)]
-            pub fn #f(&self, #args) -> #vec_n { #body #outs }
-        });
+    for k in motion_kernels(&mut g) {
+        methods.extend(emit::method(&mut g, k));
     }
     methods.extend(quote! {
         /// Forward dynamics `θ̈ = H⁻¹(τ − B)` by Cholesky (no inverse).
@@ -484,28 +447,31 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         }
     });
 
-    let ke = g.s.kinetic_energy();
-    let k = g.kernel("kinetic_energy", &[ke]);
-    let (body, o, doc) = (&k.body, &k.outputs[0], cost_line(&k.ops));
-    methods.extend(quote! {
-        /// Kinetic energy `T = ½ Σ_i (m_i |ċ_i|² + ω_iᵀ R_i I_i R_iᵀ ω_i) = ½ θ̇ᵀ H θ̇`.
-        ///
-        #[doc = #doc]
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn kinetic_energy(&self, q: &#vec_n, qd: &#vec_n) -> T { #body #o }
-    });
-    let pe = g.s.potential_energy();
-    let k = g.kernel("potential_energy", &[pe]);
-    let (body, o, doc) = (&k.body, &k.outputs[0], cost_line(&k.ops));
-    methods.extend(quote! {
-        /// Potential energy of gravity `V = −Σ_i m_i g · c_i` (zero at the world origin).
-        ///
-        #[doc = #doc]
-        #[inline]
-        #[allow(unused_variables)]
-        pub fn potential_energy(&self, q: &#vec_n) -> T { #body #o }
-    });
+    let (ke, pe) = (g.s.kinetic_energy(), g.s.potential_energy());
+    for k in [
+        Kernel {
+            name: "kinetic_energy".into(),
+            args: Args::QQd,
+            outputs: vec![ke],
+            shape: Shape::Scalar,
+            doc: vec![
+                "Kinetic energy `T = ½ Σ_i (m_i |ċ_i|² + ω_iᵀ R_i I_i R_iᵀ ω_i) = ½ θ̇ᵀ H θ̇`."
+                    .into(),
+            ],
+        },
+        Kernel {
+            name: "potential_energy".into(),
+            args: Args::Q,
+            outputs: vec![pe],
+            shape: Shape::Scalar,
+            doc: vec![
+                "Potential energy of gravity `V = −Σ_i m_i g · c_i` (zero at the world origin)."
+                    .into(),
+            ],
+        },
+    ] {
+        methods.extend(emit::method(&mut g, k));
+    }
 
     // Named frames.
     let mo_bias = g.s.motion(true, false, false);
@@ -516,59 +482,45 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             format!("body `{}`", m.bodies[b].name)
         });
         let (pos, rot) = g.s.frame_pose(frame.body, &frame.placement);
-        let k = g.kernel(&format!("frame_position_{fname}"), &pos);
-        let f = ident(&format!("frame_position_{fname}"));
-        let (body, outs) = (&k.body, vector(&k.outputs));
-        let doc = format!(" World position of frame `{}` (on {on}).", frame.name);
-        methods.extend(quote! {
-            #[doc = #doc]
-            #[inline]
-            #[allow(unused_variables)]
-            pub fn #f(&self, q: &#vec_n) -> #v3 { #body #outs }
-        });
-        let flat: Vec<NodeId> = rot.iter().flatten().copied().collect();
-        let k = g.kernel(&format!("frame_rotation_{fname}"), &flat);
-        let f = ident(&format!("frame_rotation_{fname}"));
-        let (body, outs) = (&k.body, matrix(3, 3, &k.outputs));
-        let doc = format!(" World rotation of frame `{}` (on {on}).", frame.name);
-        methods.extend(quote! {
-            #[doc = #doc]
-            #[inline]
-            #[allow(unused_variables)]
-            pub fn #f(&self, q: &#vec_n) -> #m3 { #body #outs }
-        });
         let cols = g.s.frame_jacobian(frame.body, &frame.placement);
-        let k = g.kernel(&format!("frame_jacobian_{fname}"), &jac_rows(&cols));
-        let f = ident(&format!("frame_jacobian_{fname}"));
-        let (body, outs) = (&k.body, matrix(6, n, &k.outputs));
-        let doc = doc_lines(&[
-            format!(
-                "Jacobian `J` (6 × DOF) of frame `{}` (on {on}): `[ṗ; ω] = J θ̇`, linear velocity of the frame origin then angular velocity, world frame.",
-                frame.name
-            ),
-            String::new(),
-            cost_line(&k.ops),
-        ]);
-        methods.extend(quote! {
-            #doc
-            #[inline]
-            #[allow(unused_variables)]
-            pub fn #f(&self, q: &#vec_n) -> #mat_6n { #body #outs }
-        });
         let bias = g.s.frame_bias(frame.body, &frame.placement, &mo_bias);
-        let k = g.kernel(&format!("frame_acceleration_bias_{fname}"), &bias);
-        let f = ident(&format!("frame_acceleration_bias_{fname}"));
-        let (body, outs) = (&k.body, vector(&k.outputs));
-        let doc = format!(
-            " `J̇ θ̇` of frame `{}`: `[p̈; ω̇] = J θ̈ + J̇ θ̇` (world frame).",
-            frame.name
-        );
-        methods.extend(quote! {
-            #[doc = #doc]
-            #[inline]
-            #[allow(unused_variables)]
-            pub fn #f(&self, q: &#vec_n, qd: &#vec_n) -> #v6t { #body #outs }
-        });
+        let fr = &frame.name;
+        for k in [
+            Kernel {
+                name: format!("frame_position_{fname}"),
+                args: Args::Q,
+                outputs: pos.to_vec(),
+                shape: Shape::Vector(3),
+                doc: vec![format!("World position of frame `{fr}` (on {on}).")],
+            },
+            Kernel {
+                name: format!("frame_rotation_{fname}"),
+                args: Args::Q,
+                outputs: rot.iter().flatten().copied().collect(),
+                shape: Shape::Matrix(3, 3),
+                doc: vec![format!("World rotation of frame `{fr}` (on {on}).")],
+            },
+            Kernel {
+                name: format!("frame_jacobian_{fname}"),
+                args: Args::Q,
+                outputs: jac_rows(&cols),
+                shape: Shape::Matrix(6, n),
+                doc: vec![format!(
+                    "Jacobian `J` (6 × DOF) of frame `{fr}` (on {on}): `[ṗ; ω] = J θ̇`, linear velocity of the frame origin then angular velocity, world frame."
+                )],
+            },
+            Kernel {
+                name: format!("frame_acceleration_bias_{fname}"),
+                args: Args::QQd,
+                outputs: bias.to_vec(),
+                shape: Shape::Vector(6),
+                doc: vec![format!(
+                    "`J̇ θ̇` of frame `{fr}`: `[p̈; ω̇] = J θ̈ + J̇ θ̇` (world frame)."
+                )],
+            },
+        ] {
+            methods.extend(emit::method(&mut g, k));
+        }
         // The wrench of this frame, moved to its body origin: force f, moment n + r × f.
         let vars: [NodeId; 6] = std::array::from_fn(|r| {
             let name = format!("w{}_{r}", fi + 1);
