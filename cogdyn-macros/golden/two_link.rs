@@ -386,9 +386,9 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
     }
     #[doc = " Mass matrix `H(θ) = GᵀMG = Σ_i G_iᵀ M_i G_i` (eq. 17), symmetric positive definite."]
     #[doc = " "]
-    #[doc = " - `H11 = 0.00003850000000000001·sin(θ2)² + 0.0154·(0.05·cos(θ2) + 0.1)² + 0.0000643`"]
-    #[doc = " - `H12 = 0.00003850000000000001·sin(θ2)² + 0.0007700000000000001·cos(θ2)·(0.05·cos(θ2) + 0.1) + 0.0000129`"]
-    #[doc = " - `H22 = 0.00005140000000000001`"]
+    #[doc = " - `H11 = 0.0000385·sin(θ2)² + 0.0154·(0.05·cos(θ2) + 0.1)² + 0.0000643`"]
+    #[doc = " - `H12 = 0.0000385·sin(θ2)² + 0.00077·cos(θ2)·(0.05·cos(θ2) + 0.1) + 0.0000129`"]
+    #[doc = " - `H22 = 0.0000514`"]
     #[doc = " "]
     #[doc = " Cost: 5 additions, 7 multiplications, 0 divisions, 1 trigonometric and 0 square-root calls."]
     #[inline]
@@ -553,7 +553,7 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
                 + T::lit(5.140000000000001e-5) * dth1 * dth1
                 + T::lit(0.0154) * (t2 * t2 + t3 * t3))
     }
-    #[doc = " Potential energy `V = −Σ_i m_i g·p_i = 0.0007700000000000001·g·sin(θ1) + 0.0154·g·(0.1·sin(θ1) + 0.05·sin(θ1 + θ2))`."]
+    #[doc = " Potential energy `V = −Σ_i m_i g·p_i = 0.00077·g·sin(θ1) + 0.0154·g·(0.1·sin(θ1) + 0.05·sin(θ1 + θ2))`."]
     #[doc = " "]
     #[doc = " Cost: 3 additions, 6 multiplications, 0 divisions, 2 trigonometric and 0 square-root calls."]
     #[inline]

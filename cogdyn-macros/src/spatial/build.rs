@@ -399,6 +399,30 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
                 return Err(syn::Error::new(e.origin.span, msg));
             }
         };
+    // A moving body's inertia (its links merged) must be positive semi-definite, or `H` is not
+    // a mass matrix. Checked on the merged bodies, not per URDF link: published files carry
+    // impossible inertias on links that are fixed to the base (TIAGo's antennas), which no
+    // joint moves and which therefore cannot matter.
+    if source_file.is_some() {
+        for b in &bodies {
+            if let Some(p) = merged_moments(&b.parts) {
+                let tol = 1e-6 * p[2].abs().max(p[0].abs()) + 1e-12;
+                if p[0] < -tol {
+                    return Err(syn::Error::new(
+                        input.name.span(),
+                        format!(
+                            "{}: the body moved with link `{}` has an inertia that is not positive semi-definite (principal moments {:.6e}, {:.6e}, {:.6e} about its COG): check the `<inertia>` of that link and of the links fixed to it",
+                            display_path(input),
+                            b.name,
+                            p[0],
+                            p[1],
+                            p[2]
+                        ),
+                    ));
+                }
+            }
+        }
+    }
     if joints.is_empty() {
         return Err(syn::Error::new(
             input.name.span(),
@@ -1317,4 +1341,64 @@ fn principal_moments(mut m: [[f64; 3]; 3]) -> [f64; 3] {
         }
     }
     [m[0][0], m[1][1], m[2][2]]
+}
+
+/// Principal moments (ascending) of the inertia about the common COG of numeric parts, by the
+/// parallel-axis theorem; `None` when a part uses a parameter or there is no mass.
+fn merged_moments(parts: &[model::Part]) -> Option<[f64; 3]> {
+    let mut placed = Vec::new();
+    for part in parts {
+        let m = part.inertial.mass.number()?;
+        let mut com = [0.0; 3];
+        for (c, v) in com.iter_mut().zip(&part.inertial.com) {
+            *c = v.number()?;
+        }
+        let mut i = [[0.0; 3]; 3];
+        for r in 0..3 {
+            for c in 0..3 {
+                i[r][c] = part.inertial.inertia[r][c].number()?;
+            }
+        }
+        let rot = part.placement.rot;
+        let mut c_body = part.placement.xyz;
+        for r in 0..3 {
+            for k in 0..3 {
+                c_body[r] += rot[r][k] * com[k];
+            }
+        }
+        // R I Rᵀ.
+        let mut ri = [[0.0; 3]; 3];
+        for r in 0..3 {
+            for c in 0..3 {
+                ri[r][c] = (0..3)
+                    .map(|k| (0..3).map(|l| rot[r][k] * i[k][l] * rot[c][l]).sum::<f64>())
+                    .sum();
+            }
+        }
+        placed.push((m, c_body, ri));
+    }
+    let mass: f64 = placed.iter().map(|p| p.0).sum();
+    if mass <= 0.0 {
+        return None;
+    }
+    let com: [f64; 3] =
+        std::array::from_fn(|r| placed.iter().map(|p| p.0 * p.1[r]).sum::<f64>() / mass);
+    let mut total = [[0.0; 3]; 3];
+    for (m, c, i) in &placed {
+        let d = [c[0] - com[0], c[1] - com[1], c[2] - com[2]];
+        let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        for r in 0..3 {
+            for k in 0..3 {
+                let shift = if r == k {
+                    d2 - d[r] * d[k]
+                } else {
+                    -d[r] * d[k]
+                };
+                total[r][k] += i[r][k] + m * shift;
+            }
+        }
+    }
+    let mut p = principal_moments(total);
+    p.sort_by(f64::total_cmp);
+    Some(p)
 }

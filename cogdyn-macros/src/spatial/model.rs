@@ -348,6 +348,66 @@ pub struct ResolveError {
     pub message: String,
 }
 
+/// Whether a value is the literal zero.
+fn is_zero(v: &Value) -> bool {
+    v.number() == Some(0.0)
+}
+
+/// Adds a link's inertial to a body. A part of zero mass and zero inertia (URDF's `world`,
+/// tool and sensor frames) contributes nothing and is left out.
+fn add_part(parts: &mut Vec<Part>, part: Part) {
+    let i = &part.inertial;
+    if is_zero(&i.mass) && i.inertia.iter().flatten().all(is_zero) {
+        return;
+    }
+    parts.push(part);
+}
+
+/// The merged COG `Σ m_l c_l / Σ m_l` is undefined when every part is massless (literal zero
+/// masses; masses are never negative). Such parts have rotational inertia only, the same about
+/// every point (no parallel-axis term), so they become one massless part at the body origin
+/// holding `Σ R_l I_l R_lᵀ` (or none, if that is zero): the dynamics never divides by the zero
+/// mass, and a body with a single part needs no COG average.
+fn merge_massless(parts: &mut Vec<Part>) {
+    if parts.len() < 2 || !parts.iter().all(|p| is_zero(&p.inertial.mass)) {
+        return;
+    }
+    let zero = || Value::Lit(0.0);
+    let mut inertia: [[Value; 3]; 3] = std::array::from_fn(|_| std::array::from_fn(|_| zero()));
+    for (r, row) in inertia.iter_mut().enumerate() {
+        for (c, e) in row.iter_mut().enumerate() {
+            let mut sum = zero();
+            for p in parts.iter() {
+                let rot = &p.placement.rot;
+                for a in 0..3 {
+                    for b in 0..3 {
+                        let k = rot[r][a] * rot[c][b];
+                        let v = &p.inertial.inertia[a][b];
+                        if k == 0.0 || is_zero(v) {
+                            continue;
+                        }
+                        let term = Value::Mul(Box::new(Value::Lit(k)), Box::new(v.clone()));
+                        sum = Value::Add(Box::new(sum), Box::new(term));
+                    }
+                }
+            }
+            *e = sum.number().map_or(sum, Value::Lit);
+        }
+    }
+    parts.clear();
+    if inertia.iter().flatten().all(is_zero) {
+        return;
+    }
+    parts.push(Part {
+        inertial: Inertial {
+            mass: zero(),
+            com: [zero(), zero(), zero()],
+            inertia,
+        },
+        placement: Placement::IDENTITY,
+    });
+}
+
 /// Locks joints, merges fixed joints into their parents and orders the bodies parent-first
 /// (stable: definition order wherever that is already parent-first).
 ///
@@ -414,11 +474,17 @@ pub fn resolve_with_links(
         };
         at[joint.child] = Some((body, place));
         if let (Some(b), Some(inertial)) = (body, &tree.links[joint.child].inertial) {
-            bodies[b].parts.push(Part {
-                inertial: inertial.clone(),
-                placement: place,
-            });
+            add_part(
+                &mut bodies[b].parts,
+                Part {
+                    inertial: inertial.clone(),
+                    placement: place,
+                },
+            );
         }
+    }
+    for body in &mut bodies {
+        merge_massless(&mut body.parts);
     }
     // Coordinates in body order; mimic joints take their master's.
     let mut coordinates: Vec<String> = Vec::new();
@@ -450,10 +516,16 @@ pub fn resolve_with_links(
             .iter()
             .position(|l| &l.name == name)
             .expect("bodies are links");
+        // A link with an <inertial> of zero mass and inertia has no part either.
+        let what = if tree.links[link].inertial.is_some() {
+            "has zero mass and inertia"
+        } else {
+            "has no <inertial>"
+        };
         return Err(ResolveError {
             origin: tree.links[link].origin.clone(),
             message: format!(
-                "link `{name}` has no <inertial> (nor has any link fixed to it or moved after it), but joint `{}` moves it: give it mass and inertia, or lock the joint",
+                "link `{name}` {what} (nor has any link fixed to it or moved after it), but joint `{}` moves it: give it mass and inertia, or lock the joint",
                 joints[k].name
             ),
         });

@@ -1,13 +1,22 @@
 //! URDF (the subset a rigid tree needs) to a [`Tree`]: links with `<inertial>`, joints of type
 //! `revolute`, `continuous`, `prismatic` and `fixed` with `<origin>`, `<parent>`, `<child>`,
-//! `<axis>`. Visual, collision, limits, dynamics, transmissions, materials and Gazebo
-//! extensions are ignored. Every error carries the file's line.
+//! `<axis>` and `<mimic>`. Visual, collision, limits, dynamics, transmissions, materials and
+//! Gazebo extensions are ignored.
+//!
+//! The file is checked as it is read, and every error carries the line it refers to: XML
+//! syntax, missing elements and attributes, numbers (finite, and at most [`MAX_MAGNITUDE`] in
+//! size), negative masses, empty or duplicate
+//! names, unknown or repeated parent/child links, cycles, zero axes of moving joints, joint types
+//! other than the four above, and `<mimic>` elements that follow their own joint or form a
+//! cycle. (Which link is the root, and whether a mimic's joint is a movable joint of the kept
+//! tree, depend on the macro's settings and are checked by the caller.)
 
 use super::model::JointKind;
 use super::model::{
     Inertial, Origin, Placement, RawFrame, RawJoint, RawKind, RawLink, Tree, Value,
 };
 use super::xml::{self, Element};
+use std::collections::HashMap;
 
 /// An error in the file, with its line.
 #[derive(Debug)]
@@ -40,6 +49,11 @@ pub struct Urdf {
     pub mimic: Vec<Option<Mimic>>,
 }
 
+/// Largest magnitude accepted for a number of the file. Lengths, masses and inertias of real
+/// robots are far below it in any units, and products of a few of them stay far from `f64`'s
+/// range in the symbolic engine (which refuses non-finite constants).
+const MAX_MAGNITUDE: f64 = 1e15;
+
 fn numbers<const K: usize>(
     e: &Element,
     attr: &str,
@@ -48,39 +62,59 @@ fn numbers<const K: usize>(
     let Some(text) = e.attr(attr) else {
         return Ok(default);
     };
-    let vals: Vec<f64> = text
-        .split_whitespace()
-        .map(|t| t.parse::<f64>())
-        .collect::<Result<_, _>>()
-        .or_else(|_| {
-            err(
-                e.line,
-                format!(
-                    "<{}> attribute `{attr}=\"{text}\"` is not a list of numbers",
-                    e.name
-                ),
-            )
-        })?;
-    if vals.len() != K || vals.iter().any(|v| !v.is_finite()) {
+    let line = e.attr_line(attr);
+    let tokens: Vec<&str> = text.split_whitespace().collect();
+    if tokens.len() != K {
+        let what = if K == 1 {
+            "one number".to_string()
+        } else {
+            format!("{K} numbers")
+        };
         return err(
-            e.line,
+            line,
             format!(
-                "<{}> attribute `{attr}` needs {K} finite numbers, found `{text}`",
-                e.name
+                "<{}> attribute `{attr}=\"{text}\"` needs {what}, found {}",
+                e.name,
+                tokens.len()
             ),
         );
     }
     let mut out = [0.0; K];
-    out.copy_from_slice(&vals);
+    for (o, t) in out.iter_mut().zip(&tokens) {
+        let reason = match t.parse::<f64>() {
+            Ok(x) if x.is_finite() && x.abs() <= MAX_MAGNITUDE => {
+                *o = x;
+                continue;
+            }
+            Ok(x) if x.is_finite() => {
+                format!("is out of range (at most {MAX_MAGNITUDE:e} in size)")
+            }
+            Ok(_) => "is not a finite number".to_string(),
+            Err(_) => "is not a number".to_string(),
+        };
+        return err(
+            line,
+            format!("<{}> attribute `{attr}=\"{text}\"`: `{t}` {reason}", e.name),
+        );
+    }
     Ok(out)
 }
 
 fn number(e: &Element, attr: &str) -> Result<f64, UrdfError> {
-    let [x] = match e.attr(attr) {
-        Some(_) => numbers::<1>(e, attr, [0.0])?,
-        None => return err(e.line, format!("<{}> has no `{attr}` attribute", e.name)),
-    };
+    if e.attr(attr).is_none() {
+        return err(e.line, format!("<{}> has no `{attr}` attribute", e.name));
+    }
+    let [x] = numbers::<1>(e, attr, [0.0])?;
     Ok(x)
+}
+
+/// The `name` of a `<link>` or `<joint>`: present and not empty.
+fn name_of(e: &Element) -> Result<&str, UrdfError> {
+    match e.attr("name") {
+        None => err(e.line, format!("<{}> has no `name`", e.name)),
+        Some(n) if n.trim().is_empty() => err(e.line, format!("<{}> has an empty `name`", e.name)),
+        Some(n) => Ok(n),
+    }
 }
 
 fn origin(e: &Element) -> Result<Placement, UrdfError> {
@@ -93,36 +127,41 @@ fn origin(e: &Element) -> Result<Placement, UrdfError> {
     }
 }
 
-fn inertial(link: &Element) -> Result<Option<Inertial>, UrdfError> {
+fn inertial(link: &Element, name: &str) -> Result<Option<Inertial>, UrdfError> {
     let Some(i) = link.child("inertial") else {
         return Ok(None);
     };
     let place = origin(i)?;
     let Some(m) = i.child("mass") else {
-        return err(i.line, "<inertial> has no <mass>");
+        return err(i.line, format!("<inertial> of link `{name}` has no <mass>"));
     };
     let mass = number(m, "value")?;
-    if mass.is_nan() || mass < 0.0 {
-        return err(m.line, format!("mass {mass} is negative"));
+    if mass < 0.0 {
+        return err(
+            m.attr_line("value"),
+            format!("link `{name}`: the mass {mass} is negative"),
+        );
     }
     let Some(t) = i.child("inertia") else {
-        return err(i.line, "<inertial> has no <inertia>");
+        return err(
+            i.line,
+            format!("<inertial> of link `{name}` has no <inertia>"),
+        );
     };
     let mut v = [0.0; 6];
-    for (k, name) in ["ixx", "ixy", "ixz", "iyy", "iyz", "izz"]
-        .iter()
-        .enumerate()
-    {
-        v[k] = number(t, name)?;
+    for (x, attr) in v.iter_mut().zip(["ixx", "ixy", "ixz", "iyy", "iyz", "izz"]) {
+        *x = number(t, attr)?;
     }
     let [ixx, ixy, ixz, iyy, iyz, izz] = v;
     let local = [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]];
+    // Whether the inertia is positive semi-definite is checked on the merged moving bodies
+    // (`build`): published files carry impossible inertias on links fixed to the base.
     // Inertia of the inertial frame, expressed in the link frame: R I Rᵀ.
     let r = place.rot;
     let mut rot = [[0.0; 3]; 3];
-    for a in 0..3 {
-        for b in 0..3 {
-            rot[a][b] = (0..3)
+    for (a, row) in rot.iter_mut().enumerate() {
+        for (b, e) in row.iter_mut().enumerate() {
+            *e = (0..3)
                 .flat_map(|c| (0..3).map(move |d| (c, d)))
                 .map(|(c, d)| r[a][c] * local[c][d] * r[b][d])
                 .sum();
@@ -149,36 +188,48 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
     }
     let mut links: Vec<RawLink> = Vec::new();
     let mut link_lines = Vec::new();
+    let mut link_index: HashMap<String, usize> = HashMap::new();
     for l in root.children_named("link") {
-        let Some(name) = l.attr("name") else {
-            return err(l.line, "<link> has no `name`");
-        };
-        if links.iter().any(|x| x.name == name) {
-            return err(l.line, format!("link `{name}` is defined twice"));
+        let name = name_of(l)?;
+        if let Some(&k) = link_index.get(name) {
+            return err(
+                l.line,
+                format!(
+                    "link `{name}` is defined twice (first on line {})",
+                    link_lines[k]
+                ),
+            );
         }
         links.push(RawLink {
             name: name.to_string(),
-            inertial: inertial(l)?,
+            inertial: inertial(l, name)?,
             origin: Origin {
                 span,
                 line: Some(l.line),
             },
         });
         link_lines.push(l.line);
+        link_index.insert(name.to_string(), links.len() - 1);
     }
     if links.is_empty() {
         return err(root.line, "the <robot> has no <link>");
     }
-    let find = |name: &str| links.iter().position(|l| l.name == name);
+    let find = |name: &str| link_index.get(name).copied();
     let mut joints: Vec<RawJoint> = Vec::new();
+    let mut joint_lines = Vec::new();
+    let mut joint_index: HashMap<String, usize> = HashMap::new();
     let mut mimic = Vec::new();
     let mut child_of: Vec<Option<usize>> = vec![None; links.len()];
     for j in root.children_named("joint") {
-        let Some(name) = j.attr("name") else {
-            return err(j.line, "<joint> has no `name`");
-        };
-        if joints.iter().any(|x| x.name == name) {
-            return err(j.line, format!("joint `{name}` is defined twice"));
+        let name = name_of(j)?;
+        if let Some(&k) = joint_index.get(name) {
+            return err(
+                j.line,
+                format!(
+                    "joint `{name}` is defined twice (first on line {})",
+                    joint_lines[k]
+                ),
+            );
         }
         let ty = j.attr("type").unwrap_or("");
         let kind = match ty {
@@ -187,7 +238,7 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
             "fixed" => RawKind::Fixed,
             "floating" | "planar" => {
                 return err(
-                    j.line,
+                    j.attr_line("type"),
                     format!(
                         "joint `{name}` has type `{ty}`, which is not supported (only revolute, continuous, prismatic and fixed joints)"
                     ),
@@ -196,8 +247,10 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
             "" => return err(j.line, format!("joint `{name}` has no `type`")),
             other => {
                 return err(
-                    j.line,
-                    format!("joint `{name}` has the unknown type `{other}`"),
+                    j.attr_line("type"),
+                    format!(
+                        "joint `{name}` has the unknown type `{other}` (URDF's types are revolute, continuous, prismatic, fixed, floating and planar)"
+                    ),
                 );
             }
         };
@@ -209,12 +262,26 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
                 return err(e.line, format!("<{tag}> of joint `{name}` has no `link`"));
             };
             find(l).map_or_else(
-                || err(e.line, format!("joint `{name}`: unknown {tag} link `{l}`")),
+                || {
+                    err(
+                        e.attr_line("link"),
+                        format!("joint `{name}`: unknown {tag} link `{l}`"),
+                    )
+                },
                 Ok,
             )
         };
         let parent = link_of("parent")?;
         let child = link_of("child")?;
+        if parent == child {
+            return err(
+                j.line,
+                format!(
+                    "joint `{name}` has link `{}` as both its parent and its child",
+                    links[child].name
+                ),
+            );
+        }
         if let Some(other) = child_of[child] {
             return err(
                 j.line,
@@ -231,7 +298,10 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
                 let v: [f64; 3] = numbers(a, "xyz", [1.0, 0.0, 0.0])?;
                 let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
                 if n < 1e-12 && kind != RawKind::Fixed {
-                    return err(a.line, format!("joint `{name}` has a zero axis"));
+                    return err(
+                        a.attr_line("xyz"),
+                        format!("joint `{name}` has a zero axis"),
+                    );
                 }
                 if n < 1e-12 { v } else { v.map(|x| x / n) }
             }
@@ -242,6 +312,12 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
                 let Some(of) = m.attr("joint") else {
                     return err(m.line, format!("<mimic> of joint `{name}` has no `joint`"));
                 };
+                if of == name {
+                    return err(
+                        m.attr_line("joint"),
+                        format!("joint `{name}` mimics itself"),
+                    );
+                }
                 let [multiplier] = numbers(m, "multiplier", [1.0])?;
                 let [offset] = numbers(m, "offset", [0.0])?;
                 Some(Mimic {
@@ -260,19 +336,65 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
             placement: origin(j)?,
             axis,
         });
+        joint_lines.push(j.line);
+        joint_index.insert(name.to_string(), joints.len() - 1);
     }
-    // A cycle leaves no link without a parent joint, or a component that never reaches one.
-    for start in 0..links.len() {
+    // Each link has at most one parent joint, so following parents from any link either ends
+    // at a root or runs around a cycle, which is then reported once, naming its joints.
+    for (start, &start_line) in link_lines.iter().enumerate() {
         let mut at = start;
         let mut steps = 0;
         while let Some(j) = child_of[at] {
-            at = joints[j].parent.expect("file joints have parents");
+            at = joints[j].parent.unwrap_or(at);
             steps += 1;
             if steps > links.len() {
+                // `at` is on the cycle: collect it in file order of its joints.
+                let mut cycle = Vec::new();
+                let mut l = at;
+                while let Some(j) = child_of[l] {
+                    cycle.push(j);
+                    l = joints[j].parent.unwrap_or(at);
+                    if l == at || cycle.len() > links.len() {
+                        break;
+                    }
+                }
+                cycle.sort_unstable();
+                let names: Vec<String> = cycle
+                    .iter()
+                    .map(|&j| format!("`{}`", joints[j].name))
+                    .collect();
                 return err(
-                    link_lines[start],
-                    format!("the joints above link `{}` form a cycle", links[start].name),
+                    cycle.first().map_or(start_line, |&j| joint_lines[j]),
+                    format!(
+                        "the joints {} form a cycle (a tree has one root link, which is no joint's child)",
+                        names.join(", ")
+                    ),
                 );
+            }
+        }
+    }
+    // Mimic chains that come back to where they started.
+    for start in 0..joints.len() {
+        let mut at = start;
+        let mut steps = 0;
+        while let Some(next) = mimic[at]
+            .as_ref()
+            .and_then(|m| joint_index.get(&m.joint).copied())
+        {
+            at = next;
+            steps += 1;
+            if at == start {
+                let line = mimic[start].as_ref().map_or(joint_lines[start], |m| m.line);
+                return err(
+                    line,
+                    format!(
+                        "the <mimic> elements of joint `{}` and the joints it follows form a cycle",
+                        joints[start].name
+                    ),
+                );
+            }
+            if steps > joints.len() {
+                break; // a cycle further on, reported from one of its own joints
             }
         }
     }
@@ -286,3 +408,7 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
         mimic,
     })
 }
+
+#[cfg(test)]
+#[path = "urdf_tests.rs"]
+mod tests;

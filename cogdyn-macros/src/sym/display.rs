@@ -3,7 +3,9 @@
 //! Display names of the variables, `·` for products, superscripts for integer powers, `a/b` for
 //! quotients, `−` (U+2212) for minus, the fewest parentheses that keep the meaning, and the
 //! same term order as the emitted code (positive terms, then subtracted ones, then the
-//! constant). Shared subexpressions are written out at every use, so a string can be much
+//! constant). Constants are written as the user would write them, without the noise of
+//! folding: `0.00077`, not `0.0007700000000000001` (at most 12 significant digits, see
+//! [`decimal`]); the emitted code keeps their exact values. Shared subexpressions are written out at every use, so a string can be much
 //! larger than its DAG: use [`Graph::display_bounded`] where that matters.
 //!
 //! The rendering recurses, so it stops at [`MAX_DEPTH`] nested operations (far beyond any
@@ -39,11 +41,89 @@ impl Text {
     }
 }
 
+/// A constant as the user would write it: `−` for a negative one, then [`decimal`] of its
+/// magnitude.
 fn number(x: f64) -> String {
     if x < 0.0 {
-        format!("−{}", -x)
+        format!("−{}", decimal(-x))
     } else {
-        format!("{x}")
+        decimal(x)
+    }
+}
+
+/// Significant digits of the exact value of an `f64` that [`decimal`] works from (enough that
+/// its relative-error test is decided by the value, not by the rounding of the test).
+const EXACT_DIGITS: u32 = 30;
+
+/// Most significant digits [`decimal`] shortens a constant to.
+const MAX_DIGITS: u32 = 12;
+
+/// The shortest decimal of `x ≥ 0` with at most [`MAX_DIGITS`] significant digits whose
+/// relative error is at most 10⁻¹²: folding noise is dropped (`1.54e-2·0.05` is
+/// `0.0007700000000000001` as an `f64`, shown `0.00077`; `0.1 + 0.2` is `0.3`; `1/3` is
+/// `0.333333333333`), while a constant the user wrote with up to 12 digits is shown with all
+/// of them. If no such decimal exists, the shortest one that reads back as `x` (Rust's `{}`).
+///
+/// Laid out without an exponent for 10⁻⁶ ≤ `x` < 10¹⁶ (`0.0000129`, `2`, `9.81`; an integer has
+/// no `.0`), else as Rust writes it, `1e-20`, `6.02e23`. The emitted code keeps the exact value
+/// (`emit` writes the shortest round-trip literal).
+fn decimal(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        // Not reached for non-finite constants (the graph has none), but harmless.
+        return format!("{}", x.abs());
+    }
+    // `x = digits · 10^(exp − EXACT_DIGITS + 1)`, `digits` the first `EXACT_DIGITS` significant
+    // digits of its exact binary value (correctly rounded by the formatter).
+    let Some((digits, exp)) = split_exponential(&format!("{:.*e}", EXACT_DIGITS as usize - 1, x))
+    else {
+        return format!("{x}");
+    };
+    let Ok(full) = digits.parse::<u128>() else {
+        return format!("{x}");
+    };
+    for p in 1..=MAX_DIGITS {
+        let unit = 10u128.pow(EXACT_DIGITS - p);
+        let rounded = (full + unit / 2) / unit;
+        let err = full.abs_diff(rounded * unit);
+        // err / full ≤ 10⁻¹², exactly (an overflow means a far larger error).
+        if err.checked_mul(10u128.pow(12)).is_some_and(|e| e <= full) {
+            // Rounding up may carry into a new digit (9.99… → 10).
+            let (ds, exp) = if rounded == 10u128.pow(p) {
+                ("1".to_owned(), exp + 1)
+            } else {
+                (rounded.to_string(), exp)
+            };
+            return layout(&ds, exp);
+        }
+    }
+    match split_exponential(&format!("{x:e}")) {
+        Some((ds, exp)) => layout(&ds, exp),
+        None => format!("{x}"),
+    }
+}
+
+/// The digits (without the point) and the exponent of `d.ddde±n`.
+fn split_exponential(s: &str) -> Option<(String, i32)> {
+    let (m, e) = s.split_once('e')?;
+    Some((m.replace('.', ""), e.parse().ok()?))
+}
+
+/// `d₀.d₁d₂… · 10^exp` from its significant digits `ds` (trailing zeros dropped).
+fn layout(ds: &str, exp: i32) -> String {
+    let ds = ds.trim_end_matches('0');
+    let ds = if ds.is_empty() { "0" } else { ds };
+    let n = ds.len() as i32;
+    match exp {
+        0..=15 if n <= exp + 1 => format!("{ds}{}", "0".repeat((exp + 1 - n) as usize)),
+        0..=15 => {
+            let (int, frac) = ds.split_at(exp as usize + 1);
+            format!("{int}.{frac}")
+        }
+        -6..=-1 => format!("0.{}{ds}", "0".repeat((-exp - 1) as usize)),
+        _ => match ds.split_at(1) {
+            (d, "") => format!("{d}e{exp}"),
+            (d, rest) => format!("{d}.{rest}e{exp}"),
+        },
     }
 }
 
@@ -256,6 +336,62 @@ mod tests {
         let k12 = g.time_derivative(x, &[(th1, dth1), (th2, dth2)]);
         // Forward-mode time derivative: the paper's eq. (33) form, with its dot restored.
         assert_eq!(g.display(k12), "−l_G2·(θ̇1 + θ̇2)·cos(θ1 + θ2)");
+    }
+
+    #[test]
+    fn constants_are_shown_as_written() {
+        let cases: [(f64, &str); 22] = [
+            (1.54e-2 * 0.05, "0.00077"),
+            (0.0007700000000000001, "0.00077"),
+            (0.1 + 0.2, "0.3"),
+            (1.0 / 3.0, "0.333333333333"),
+            (2.0 / 3.0, "0.666666666667"),
+            (1.0 / 7.0, "0.142857142857"),
+            (std::f64::consts::PI, "3.14159265359"),
+            (1e-20, "1e-20"),
+            (6.02e23, "6.02e23"),
+            (1.602176634e-19, "1.602176634e-19"),
+            (-0.05, "−0.05"),
+            (-(0.1 + 0.2), "−0.3"),
+            (-1e-20, "−1e-20"),
+            (2.0, "2"),
+            (100.0, "100"),
+            (9.81, "9.81"),
+            (0.0000129, "0.0000129"),
+            (3.850000000000001e-5, "0.0000385"),
+            (0.999999999999999, "1"),
+            (123456789012.0, "123456789012"),
+            // More than 12 digits the user wrote, not noise: kept as they read back.
+            (1.0000000000123, "1.0000000000123"),
+            (1234567890123.0, "1234567890123"),
+        ];
+        for (x, want) in cases {
+            assert_eq!(number(x), want, "{x:?}");
+        }
+        let more: [(f64, &str); 6] = [
+            (0.0, "0"),
+            (1e16, "1e16"),
+            (1e15, "1000000000000000"),
+            (1e-6, "0.000001"),
+            (9.999999e-7, "9.999999e-7"),
+            // 12 digits would be off by 1.3·10⁻¹²: the shortest round-trip form.
+            (f64::MAX, "1.7976931348623157e308"),
+        ];
+        for (x, want) in more {
+            assert_eq!(number(x), want, "{x:?}");
+        }
+        // In formulas: coefficients, constant terms and lone constants.
+        let mut g = Graph::new();
+        let x = g.var("x", "x", None);
+        let k = g.constant(1.54e-2);
+        let k = g.scale(0.05, k);
+        let e = g.mul(k, x);
+        let c = g.constant(-(0.1 + 0.2));
+        let e = g.add(e, c);
+        assert_eq!(g.display(e), "0.00077·x − 0.3");
+        assert_eq!(g.display(k), "0.00077");
+        let n = g.neg(k);
+        assert_eq!(g.display(n), "−0.00077");
     }
 
     #[test]

@@ -2,6 +2,11 @@
 //!
 //! - A node rendered twice or more gets a temporary `t1, t2, …`; the rest is inlined. Negations
 //!   (`−x`) are never bound: they are free and fold into subtractions.
+//! - So does an output requested at several positions of `outputs` (the mirrored entries of a
+//!   symmetric matrix): it is computed once and its temporary returned at each (a negation at
+//!   each, of a bound operand). A caller that instead copies one output's tokens to several
+//!   places executes that expression at each, which [`OpCount`] does not count: request the
+//!   node at every position.
 //! - Every sine and cosine is bound to a named temporary (`s1`, `c12`, `s_1`); the two of one
 //!   argument come from one `sin_cos()` call.
 //! - Subtraction and division are recovered from the `−1` coefficients and negative powers of
@@ -344,6 +349,8 @@ impl<'a> Emitter<'a> {
 
     /// Fills `refs`, visiting parents before children (descending ids).
     fn count_refs(&mut self, order: &[NodeId], outputs: &[NodeId]) {
+        // An output requested at k positions is mentioned k times: repeated, it is bound
+        // (`needs_let`) and computed once.
         for &o in outputs {
             *self.refs.entry(o).or_default() += 1;
         }

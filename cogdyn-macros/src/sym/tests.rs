@@ -1334,7 +1334,7 @@ fn hostile_program(seed: u64, nops: usize) -> usize {
         for h in &em.helpers {
             let _ = pretty(h);
         }
-        let _ = em.ops.total();
+        assert_eq!(token_ops(&em), em.ops, "seed {seed}: {}", body(&em));
     }
     for &o in &outs {
         if let Some(s) = g.display_bounded(o, 4000) {
@@ -1374,4 +1374,240 @@ fn no_input_makes_the_engine_panic() {
         faults > programs as usize / 2,
         "the programs hit faults ({faults})"
     );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Operation counts recounted from the emitted tokens, independently of the emitter's own
+// bookkeeping, so that `OpCount` (which the generated docs and `OPERATION_COUNTS` report) is
+// what the code executes.
+//
+// The convention, shared with `OpCount`:
+// - every binary `+` and `-` is an addition; a unary `-` (a negation: `-t1`, `-T::lit(2.0) * x`,
+//   `(-t1).sqrt()`) is free, since it folds into the neighbouring operation or into a constant;
+//   a `-` is binary when the token before it ends an operand (an identifier, a literal, a group);
+// - every `*` is a multiplication and every `/` a division;
+// - `.sin()`, `.cos()`, `.sin_cos()` (one call for the pair) and `.atan2()` are trigonometric
+//   calls, `.sqrt()` a square root;
+// - `.powi(n)` is the multiplications of repeated squaring (`x¹³ = x⁸·x⁴·x`: 5), plus one
+//   division when `n < 0`; `.mul_add(a, b)` would be one multiplication and one addition;
+// - `T::lit(…)` is a constant, `->`, `::`, `;`, `=` and brackets are no operations.
+
+/// Multiplications of `x.powi(m)` by square-and-multiply, counted by running it.
+fn squaring_muls(m: u64) -> usize {
+    let (mut muls, mut have_result, mut bits) = (0, false, m);
+    // From the lowest bit: the running square doubles at each step after the first, and a set
+    // bit multiplies it into the result (the first one just copies it).
+    let mut first = true;
+    while bits != 0 {
+        if !first {
+            muls += 1; // square
+        }
+        first = false;
+        if bits & 1 == 1 {
+            if have_result {
+                muls += 1;
+            }
+            have_result = true;
+        }
+        bits >>= 1;
+    }
+    muls
+}
+
+/// Adds the operations of `ts` to `ops` (see the convention above).
+fn count_tokens(ts: TokenStream, ops: &mut OpCount) {
+    use proc_macro2::{Spacing, TokenTree};
+    let toks: Vec<TokenTree> = ts.into_iter().collect();
+    let mut after_operand = false;
+    for (i, tt) in toks.iter().enumerate() {
+        let next = toks.get(i + 1);
+        match tt {
+            TokenTree::Group(g) => {
+                count_tokens(g.stream(), ops);
+                after_operand = true;
+            }
+            TokenTree::Literal(_) => after_operand = true,
+            TokenTree::Ident(id) => {
+                let method =
+                    i > 0 && matches!(&toks[i - 1], TokenTree::Punct(p) if p.as_char() == '.');
+                if method {
+                    match id.to_string().as_str() {
+                        "sin" | "cos" | "sin_cos" | "atan2" => ops.trig += 1,
+                        "sqrt" => ops.sqrt += 1,
+                        "mul_add" => {
+                            ops.mul += 1;
+                            ops.add += 1;
+                        }
+                        "powi" => {
+                            let Some(TokenTree::Group(arg)) = next else {
+                                panic!("powi without an argument");
+                            };
+                            let n: i64 = arg
+                                .stream()
+                                .to_string()
+                                .replace(' ', "")
+                                .parse()
+                                .expect("an integer exponent");
+                            ops.mul += squaring_muls(n.unsigned_abs());
+                            if n < 0 {
+                                ops.div += 1;
+                            }
+                        }
+                        other => panic!("unexpected method `{other}`"),
+                    }
+                }
+                after_operand = true;
+            }
+            TokenTree::Punct(p) => {
+                let arrow = p.as_char() == '-'
+                    && p.spacing() == Spacing::Joint
+                    && matches!(next, Some(TokenTree::Punct(q)) if q.as_char() == '>');
+                match p.as_char() {
+                    '+' => ops.add += 1,
+                    '-' if after_operand && !arrow => ops.add += 1,
+                    '*' => ops.mul += 1,
+                    '/' => ops.div += 1,
+                    _ => {}
+                }
+                after_operand = false;
+            }
+        }
+    }
+}
+
+/// The operations of all the emitted code: statements, outputs and helper functions.
+fn token_ops(em: &Emitted) -> OpCount {
+    let mut ops = OpCount::default();
+    for ts in em.stmts.iter().chain(&em.outputs).chain(&em.helpers) {
+        count_tokens(ts.clone(), &mut ops);
+    }
+    ops
+}
+
+#[test]
+fn token_counter_follows_the_convention() {
+    let count = |s: &str| {
+        let mut ops = OpCount::default();
+        count_tokens(s.parse().expect("tokens"), &mut ops);
+        (ops.add, ops.mul, ops.div, ops.trig, ops.sqrt)
+    };
+    assert_eq!(count("let t1 = -T::lit(2.0) * x - y;"), (1, 1, 0, 0, 0));
+    assert_eq!(count("[-t1, (-t1).sqrt(), x - -y]"), (1, 0, 0, 0, 1));
+    assert_eq!(count("let (s1, c1) = (a + b).sin_cos();"), (1, 0, 0, 1, 0));
+    assert_eq!(
+        count("x.powi(13) / y.powi(-2) + z.atan2(w)"),
+        (1, 6, 2, 1, 0)
+    );
+    assert_eq!(
+        count(
+            "fn f<__S: ::cogdyn::Real>(inputs: [__S; 1]) -> [__S; 1] { let [x] = inputs; [x * x] }"
+        ),
+        (0, 1, 0, 0, 0)
+    );
+    for (m, muls) in [
+        (0, 0),
+        (1, 0),
+        (2, 1),
+        (3, 2),
+        (4, 2),
+        (13, 5),
+        (1 << 31, 31),
+    ] {
+        assert_eq!(squaring_muls(m), muls, "x^{m}");
+    }
+}
+
+/// `OpCount` equals the operations counted in the emitted tokens, for random kernels (whole
+/// and split into helpers) whose outputs include repeats, negations of one another, constants
+/// and variables.
+#[test]
+fn op_counts_match_the_emitted_tokens() {
+    for seed in 0..60 {
+        let mut rng = Rng::new(5000 + seed);
+        let nvars = 3 + (seed as usize % 2);
+        let points = random_points(&mut rng, nvars, 2);
+        let prog = Program::random(&mut rng, nvars, 40, &points);
+        let mut g = Graph::new();
+        let vars = prog.vars(&mut g);
+        let nodes = prog.build(&mut g, &vars, false);
+        let n = nodes.len();
+        let d = g.diff(nodes[n - 1], vars[0]);
+        let mut outs = vec![nodes[n - 1], nodes[n - 2], d, g.zero, vars[1]];
+        if seed % 2 == 1 {
+            // Repeats: of an output, of a random node, and a node with its negation.
+            let r = nodes[rng.below(n)];
+            let nr = g.neg(r);
+            outs.extend([nodes[n - 1], r, d, nr, r, nodes[rng.below(n)]]);
+        }
+        for max_stmts in [800, 4] {
+            let opts = EmitOptions {
+                max_stmts,
+                ..EmitOptions::default()
+            };
+            let em = emit(&g, &outs, &opts);
+            assert_eq!(
+                token_ops(&em),
+                em.ops,
+                "seed {seed}, max_stmts {max_stmts}: {}",
+                body(&em)
+            );
+        }
+    }
+}
+
+/// A node requested at several output positions (a symmetric matrix: `H12` at `[0][1]` and
+/// `[1][0]`) is computed once, bound to a temporary, and counted once.
+#[test]
+fn repeated_outputs_are_computed_once() {
+    let mut g = Graph::new();
+    let th2 = g.var("th2", "θ2", Some("2"));
+    let c2 = g.cos(th2);
+    let s2 = g.sin(th2);
+    // H11 = a·s2² + b·(0.05·c2 + 0.1)² + c, H12 = a·s2² + d·c2·(0.05·c2 + 0.1) + e, H22 = k.
+    let a = g.scale(0.05, c2);
+    let k = g.constant(0.1);
+    let t1 = g.add(a, k);
+    let s22 = g.powi(s2, 2);
+    let p = g.scale(3.85e-5, s22);
+    let t12 = g.powi(t1, 2);
+    let q = g.scale(0.0154, t12);
+    let h11 = g.sum(&[p, q]);
+    let k = g.constant(6.43e-5);
+    let h11 = g.add(h11, k);
+    let r = g.mul(c2, t1);
+    let r = g.scale(7.7e-4, r);
+    let h12 = g.sum(&[p, r]);
+    let k = g.constant(1.29e-5);
+    let h12 = g.add(h12, k);
+    let h22 = g.constant(5.14e-5);
+    let nh12 = g.neg(h12);
+    let upper = emit(&g, &[h11, h12, h22], &EmitOptions::default());
+    // Copying the tokens of the one `H12` to both positions (instead of requesting the node
+    // twice) executes it twice: 2 additions and 2 multiplications more than counted.
+    let mirrored = Emitted {
+        outputs: [0, 1, 1, 2].map(|i| upper.outputs[i].clone()).to_vec(),
+        ..upper.clone()
+    };
+    let extra = token_ops(&mirrored);
+    assert_eq!((upper.ops.add, upper.ops.mul), (5, 7));
+    assert_eq!((extra.add, extra.mul), (7, 9));
+    let full = emit(&g, &[h11, h12, h12, h22], &EmitOptions::default());
+    assert_eq!(full.ops, upper.ops, "{}", body(&full));
+    assert_eq!(token_ops(&full), full.ops, "{}", body(&full));
+    assert_eq!(full.outputs[1].to_string(), full.outputs[2].to_string());
+    assert!(
+        full.stmts.len() > upper.stmts.len(),
+        "H12 is bound: {}",
+        body(&full)
+    );
+    // The same with the repeat written as a negation (free) and split into helpers.
+    for max_stmts in [800, 1] {
+        let opts = EmitOptions {
+            max_stmts,
+            ..EmitOptions::default()
+        };
+        let em = emit(&g, &[h11, h12, nh12, h12, h22, h12], &opts);
+        assert_eq!(em.ops, upper.ops, "{}", body(&em));
+        assert_eq!(token_ops(&em), em.ops, "{}", body(&em));
+    }
 }
