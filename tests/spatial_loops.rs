@@ -117,7 +117,7 @@ cog_mechanism! {
     link by      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
     link coupler { mass: 1.1, inertia: [0.0005, 0.0, 0.0001, 0.008, 0.0, 0.0082], cog: [0.15, 0.0, 0.01] }
     link rocker  { mass: 0.6, inertia: [0.002, 0.0021, 0.0003], cog: [0.0, 0.0, 0.05] }
-    link fork    { mass: 0.3, inertia: [0.0009, 0.0002, 0.0, 0.001, 0.0, 0.0001], cog: [0.01, 0.0, 0.15] }
+    link fork    { mass: 0.3, inertia: [0.0009, 0.0002, 0.0, 0.001, 0.0, 0.0005], cog: [0.01, 0.0, 0.15] }
     joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0], active }
     joint Bx: revolute { parent: crank, child: bx, xyz: [0.15, 0.0, 0.0], axis: [1.0, 0.0, 0.0] }
     joint By: revolute { parent: bx, child: by, axis: [0.0, 1.0, 0.0] }
@@ -142,7 +142,7 @@ cog_mechanism! {
     link by      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
     link coupler { mass: 1.1, inertia: [0.0005, 0.0, 0.0001, 0.008, 0.0, 0.0082], cog: [0.15, 0.0, 0.01] }
     link rocker  { mass: 0.6, inertia: [0.002, 0.0021, 0.0003], cog: [0.0, 0.0, 0.05] }
-    link fork    { mass: 0.3, inertia: [0.0009, 0.0002, 0.0, 0.001, 0.0, 0.0001], cog: [0.01, 0.0, 0.15] }
+    link fork    { mass: 0.3, inertia: [0.0009, 0.0002, 0.0, 0.001, 0.0, 0.0005], cog: [0.01, 0.0, 0.15] }
     joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0], active }
     joint Bx: revolute { parent: crank, child: bx, xyz: [0.15, 0.0, 0.0], axis: [1.0, 0.0, 0.0], active }
     joint By: revolute { parent: bx, child: by, axis: [0.0, 1.0, 0.0] }

@@ -484,7 +484,7 @@ impl<'a> Decls<'a> {
 
     /// The keyword of the registered joint or loop of this name.
     fn joint_decl(&self, name: &Ident) -> Option<&'static str> {
-        let name = crate::frontend::naming::name(&name);
+        let name = crate::frontend::naming::name(name);
         if self.joint_index.contains_key(&name) {
             Some("joint")
         } else if self.loop_index.contains_key(&name) {
@@ -531,7 +531,7 @@ fn register<'a, T>(
     item: &'a T,
 ) {
     index
-        .entry(crate::frontend::naming::name(&name))
+        .entry(crate::frontend::naming::name(name))
         .or_insert_with(|| {
             list.push(item);
             list.len() - 1
@@ -730,7 +730,7 @@ impl Values<'_> {
         if ident == PI {
             return Some(Scalar::Lit(std::f64::consts::PI));
         }
-        let name = crate::frontend::naming::name(&ident);
+        let name = crate::frontend::naming::name(ident);
         let param = self.decls.param_index.get(&name).copied();
         let joint = self.decls.joint_index.get(&name).copied();
         let is_loop = self.decls.loop_index.contains_key(&name);
@@ -844,7 +844,7 @@ impl Values<'_> {
                 if self
                     .decls
                     .loop_index
-                    .contains_key(&crate::frontend::naming::name(&ident))
+                    .contains_key(&crate::frontend::naming::name(ident))
                 {
                     cx.error_spanned_by(
                         ident,
@@ -864,19 +864,17 @@ impl Values<'_> {
                 let mut params: Vec<(&String, &usize)> = self.decls.param_index.iter().collect();
                 params.sort_by_key(|&(_, i)| *i);
                 names.extend(params.into_iter().map(|(n, _)| n.clone()));
-                let msg = match closest(
-                    &crate::frontend::naming::name(&ident),
-                    names.iter().cloned(),
-                ) {
-                    Some(guess) => format!("unknown name `{ident}`; did you mean `{guess}`?"),
-                    None if names.is_empty() => format!(
-                        "unknown name `{ident}`; there are no independent joints or parameters"
-                    ),
-                    None => format!(
-                        "unknown name `{ident}`; a `follows` formula may use: {}",
-                        names.join(", ")
-                    ),
-                };
+                let msg =
+                    match closest(&crate::frontend::naming::name(ident), names.iter().cloned()) {
+                        Some(guess) => format!("unknown name `{ident}`; did you mean `{guess}`?"),
+                        None if names.is_empty() => format!(
+                            "unknown name `{ident}`; there are no independent joints or parameters"
+                        ),
+                        None => format!(
+                            "unknown name `{ident}`; a `follows` formula may use: {}",
+                            names.join(", ")
+                        ),
+                    };
                 cx.error_spanned_by(ident, msg);
                 None
             }
@@ -1128,7 +1126,7 @@ fn check_points(values: &Values, link: &ast::Link, body: &ast::Body) -> Option<V
         };
         match values.vector(value, colon_token.span, &format!("point `{name}`")) {
             Some(at) => points.push(model::Point {
-                name: crate::frontend::naming::name(&name),
+                name: crate::frontend::naming::name(name),
                 at,
             }),
             None => ok = false,
@@ -1436,13 +1434,13 @@ fn resolve_link(
         cx.error_spanned_by(ident, msg);
         return None;
     }
-    if let Some(&i) = decls.link_index.get(&crate::frontend::naming::name(&ident)) {
+    if let Some(&i) = decls.link_index.get(&crate::frontend::naming::name(ident)) {
         return Some(End::Link(i));
     }
     if decls.recovered.may_declare(ident) {
         return None;
     }
-    let name = crate::frontend::naming::name(&ident);
+    let name = crate::frontend::naming::name(ident);
     let msg = match closest(&name, decls.link_names()) {
         Some(guess) => {
             // That link is most likely the intended child: don't also call it unconnected.

@@ -1018,7 +1018,8 @@ fn mutate_tokens(ns: &mut Vec<Node>, rng: &mut Rng) -> String {
     let mut paths = Vec::new();
     all_paths(ns, &mut Vec::new(), &mut paths);
     if paths.is_empty() {
-        let ins = respanned(*rng.pick(FOREIGN), Span::call_site());
+        let foreign: &str = rng.pick::<&str>(FOREIGN);
+        let ins = respanned(foreign, Span::call_site());
         ns.extend(ins);
         return "insert into empty".into();
     }
@@ -1601,10 +1602,10 @@ fn input_range(ts: &TokenStream) -> Option<(u32, u32)> {
     let mut r: Option<(u32, u32)> = None;
     fn go(ts: &TokenStream, r: &mut Option<(u32, u32)>) {
         for t in ts.clone() {
-            if let Some((a, b)) = span_range(t.span()) {
-                if a != 0 || b != 0 {
-                    *r = Some(r.map_or((a, b), |(x, y)| (x.min(a), y.max(b))));
-                }
+            if let Some((a, b)) = span_range(t.span())
+                && (a != 0 || b != 0)
+            {
+                *r = Some(r.map_or((a, b), |(x, y)| (x.min(a), y.max(b))));
             }
             if let TokenTree::Group(g) = t {
                 go(&g.stream(), r);
@@ -1784,7 +1785,7 @@ impl Stats {
     fn record(&mut self, case: &Case, seed: &'static str, outcome: Outcome, dt: Duration) {
         self.cases += 1;
         self.slowest.push((dt, case.label.clone()));
-        self.slowest.sort_by(|a, b| b.0.cmp(&a.0));
+        self.slowest.sort_by_key(|s| std::cmp::Reverse(s.0));
         self.slowest.truncate(5);
         let k = match self.per_seed.iter().position(|s| s.0 == seed) {
             Some(k) => k,
@@ -1889,10 +1890,10 @@ fn shrink(case: &Case, key: &str, runner: &mut Runner) -> Case {
                 }
                 let mut c = best.clone();
                 let i = *p.last().unwrap();
-                if let Node::Group(_, _, ch) = &mut holder(&mut c.tokens, p)[i] {
-                    if b <= ch.len() {
-                        ch.drain(a..b);
-                    }
+                if let Node::Group(_, _, ch) = &mut holder(&mut c.tokens, p)[i]
+                    && b <= ch.len()
+                {
+                    ch.drain(a..b);
                 }
                 if same(&c, runner, &mut budget) {
                     best = c;

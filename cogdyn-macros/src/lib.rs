@@ -1,9 +1,19 @@
 //! Procedural macro of [cogdyn](https://docs.rs/cogdyn).
 //!
 //! The macro is a thin shim: every phase is an ordinary module tested on `proc_macro2` tokens.
-//! Data flows one way: `ast` (DSL syntax) → `check` (names, tree, values; all errors with spans)
-//! → `model` (resolved mechanism) → `kin`/`dynamics` (symbolic `g_i(θ)`, `G_i`, `Ġ_i θ̇`, …, in
-//! `sym`) → `codegen` (straight-line Rust).
+//! Data flows one way ([`expand`]):
+//!
+//! 1. front end: the language is chosen ([`spatial::is_spatial`]); its syntax is parsed (`ast`,
+//!    `spatial::parse`) and checked (`check`, `spatial::build`, URDF in `spatial::urdf`) with
+//!    the shared [`frontend`] (one error context, options, value language, names);
+//! 2. model: plain data, no `syn` types (`model`, `spatial::model`);
+//! 3. symbols: `g_i(θ)`, `G_i`, `Ġ_i θ̇`, `H`, `τ`, … in the engine [`sym`] (`dynamics`,
+//!    `spatial::kin`);
+//! 4. emission: every kernel through [`emit`] (straight-line, CSE'd, documented) by the back
+//!    ends' `codegen`.
+//!
+//! No user input makes the macro panic: every problem is a compile error on its token
+//! (`fuzz_tests` checks thousands of mutated definitions).
 
 use quote::ToTokens;
 
@@ -22,15 +32,16 @@ mod value;
 
 /// Generates closed-form COG-Jacobian dynamics for a planar or spatial link mechanism.
 ///
-/// The input is spatial (3D, or a URDF import) when its first item after the header is
-/// `spatial;` or `urdf: "…";`; otherwise it is the planar language. See the `cogdyn` crate
+/// The input is spatial (3D, or a URDF import) when one of its items is `spatial;` or
+/// `urdf: "…";`; otherwise it is the planar language. See the `cogdyn` crate
 /// documentation for both languages and the generated API.
 #[proc_macro]
 pub fn cog_mechanism(input: proc_macro::TokenStream) -> proc_macro::TokenStream {
     expand(input.into()).into()
 }
 
-/// The whole macro on `proc_macro2` tokens: parse, check, generate.
+/// The whole macro on `proc_macro2` tokens: front end, model, symbols, emission; after a
+/// definition error, the errors and a fallback struct (so that uses of it add no cascade).
 fn expand(input: proc_macro2::TokenStream) -> proc_macro2::TokenStream {
     if spatial::is_spatial(&input) {
         return spatial::expand(input);

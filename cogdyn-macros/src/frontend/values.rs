@@ -193,7 +193,7 @@ impl Converter<'_> {
             cx.error_spanned_by(func, msg);
             return None;
         };
-        let name = crate::frontend::naming::name(&ident);
+        let name = crate::frontend::naming::name(ident);
         let Some(&(_, f, params)) = FUNCS.iter().find(|(n, ..)| *n == name) else {
             // Only a near miss (`sine`, `atan`): `tan` or `exp` are real functions, and
             // "did you mean `sin`?" would mislead.

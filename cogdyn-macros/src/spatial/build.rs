@@ -226,16 +226,20 @@ struct UrdfSettings<'a> {
     frames: Option<Vec<Name>>,
 }
 
-pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
-    let mut cx = Cx {
-        ctxt: Ctxt::new(),
-        params: Vec::new(),
-        recovering: !input.errors.is_empty(),
-    };
-    for e in &input.errors {
-        cx.ctxt.syn_error(e.clone());
-    }
-    let options = crate::frontend::options::header_options(&cx.ctxt, &input.attrs);
+/// What the items other than links, joints, frames and loops say.
+struct Settings<'a> {
+    gravity_expr: Option<&'a Expr>,
+    us: UrdfSettings<'a>,
+    /// Number of `link`, `joint` and `frame` items.
+    dsl_items: usize,
+    /// Where each setting (and `spatial;`, `lock`) was given, for "given twice" and misplaced
+    /// settings.
+    seen: HashMap<String, Span>,
+}
+
+/// Pass 1: parameters (collected first, so that values may refer to them wherever they are
+/// declared), gravity, the URDF settings and `spatial;`.
+fn settings<'a>(cx: &mut Cx, input: &'a Input) -> Settings<'a> {
     let mut gravity_expr: Option<&Expr> = None;
     let mut us = UrdfSettings {
         path: None,
@@ -305,7 +309,8 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
                     "tips" => us.tips = cx.names(value).unwrap_or_default(),
                     "actuated" => us.actuated = cx.names(value),
                     "frames" => us.frames = cx.names(value),
-                    _ => unreachable!("the parser accepts only these"),
+                    // The parser accepts only the keys above.
+                    _ => {}
                 }
             }
             Item::Lock { key, entries } => {
@@ -328,6 +333,30 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             Item::Loop { .. } => {}
         }
     }
+    Settings {
+        gravity_expr,
+        us,
+        dsl_items,
+        seen,
+    }
+}
+
+pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
+    let mut cx = Cx {
+        ctxt: Ctxt::new(),
+        params: Vec::new(),
+        recovering: !input.errors.is_empty(),
+    };
+    for e in &input.errors {
+        cx.ctxt.syn_error(e.clone());
+    }
+    let options = crate::frontend::options::header_options(&cx.ctxt, &input.attrs);
+    let Settings {
+        gravity_expr,
+        mut us,
+        dsl_items,
+        seen,
+    } = settings(&mut cx, input);
     // Params are collected first so that values may refer to them wherever they are declared:
     // gravity and the DSL items are converted after this loop.
     let gravity: Option<[Value; 3]> = gravity_expr.and_then(|e| {
@@ -399,29 +428,8 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
                 return Err(syn::Error::new(e.origin.span, msg));
             }
         };
-    // A moving body's inertia (its links merged) must be positive semi-definite, or `H` is not
-    // a mass matrix. Checked on the merged bodies, not per URDF link: published files carry
-    // impossible inertias on links that are fixed to the base (TIAGo's antennas), which no
-    // joint moves and which therefore cannot matter.
     if source_file.is_some() {
-        for b in &bodies {
-            if let Some(p) = merged_moments(&b.parts) {
-                let tol = 1e-6 * p[2].abs().max(p[0].abs()) + 1e-12;
-                if p[0] < -tol {
-                    return Err(syn::Error::new(
-                        input.name.span(),
-                        format!(
-                            "{}: the body moved with link `{}` has an inertia that is not positive semi-definite (principal moments {:.6e}, {:.6e}, {:.6e} about its COG): check the `<inertia>` of that link and of the links fixed to it",
-                            display_path(input),
-                            b.name,
-                            p[0],
-                            p[1],
-                            p[2]
-                        ),
-                    ));
-                }
-            }
-        }
+        check_moving_inertias(input, &bodies)?;
     }
     if joints.is_empty() {
         return Err(syn::Error::new(
@@ -429,20 +437,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             "the mechanism has no moving joint (every joint is fixed or locked)",
         ));
     }
-    // Frame names become method names (`frame_jacobian_<name>`, other characters as `_`).
-    let mut idents: HashMap<String, &str> = HashMap::new();
-    for f in &frames {
-        if let Some(other) = idents.insert(super::codegen::sanitize(&f.name), &f.name) {
-            return Err(syn::Error::new(
-                input.name.span(),
-                format!(
-                    "frames `{other}` and `{}` would both be named `{}` in method names: name only one of them",
-                    f.name,
-                    super::codegen::sanitize(&f.name)
-                ),
-            ));
-        }
-    }
+    check_frame_names(input, &frames)?;
     let mut loops = Vec::new();
     for raw in &raw_loops {
         let Some(lp) = model::Loop::resolve(raw, &places) else {
@@ -491,6 +486,51 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         loops,
         active,
     })
+}
+
+/// A moving body's inertia (its links merged) must be positive semi-definite, or `H` is not
+/// a mass matrix. Checked on the merged bodies, not per URDF link: published files carry
+/// impossible inertias on links that are fixed to the base (TIAGo's antennas), which no
+/// joint moves and which therefore cannot matter.
+fn check_moving_inertias(input: &Input, bodies: &[model::Body]) -> Result<(), syn::Error> {
+    for b in bodies {
+        if let Some(p) = merged_moments(&b.parts) {
+            let tol = 1e-6 * p[2].abs().max(p[0].abs()) + 1e-12;
+            if p[0] < -tol {
+                return Err(syn::Error::new(
+                    input.name.span(),
+                    format!(
+                        "{}: the body moved with link `{}` has an inertia that is not positive semi-definite (principal moments {:.6e}, {:.6e}, {:.6e} about its COG): check the `<inertia>` of that link and of the links fixed to it",
+                        display_path(input),
+                        b.name,
+                        p[0],
+                        p[1],
+                        p[2]
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Frame names become method names (`frame_jacobian_<name>`, other characters as `_`): no two
+/// may give the same name.
+fn check_frame_names(input: &Input, frames: &[model::Frame]) -> Result<(), syn::Error> {
+    let mut idents: HashMap<String, &str> = HashMap::new();
+    for f in frames {
+        if let Some(other) = idents.insert(super::codegen::sanitize(&f.name), &f.name) {
+            return Err(syn::Error::new(
+                input.name.span(),
+                format!(
+                    "frames `{other}` and `{}` would both be named `{}` in method names: name only one of them",
+                    f.name,
+                    super::codegen::sanitize(&f.name)
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The path as the user wrote it (for messages).
@@ -847,7 +887,19 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
         joints: Vec::new(),
         frames: Vec::new(),
     };
-    // Links.
+    dsl_links(cx, input, &mut tree);
+    dsl_joints(cx, input, &mut tree, active);
+    check_connected(cx, &tree);
+    dsl_frames(cx, input, &mut tree);
+    tree
+}
+
+fn find(tree: &Tree, n: &str) -> Option<usize> {
+    tree.links.iter().position(|l| l.name == n)
+}
+
+/// The `link` items.
+fn dsl_links(cx: &mut Cx, input: &Input, tree: &mut Tree) {
     for item in &input.items {
         let Item::Link { name, body } = item else {
             continue;
@@ -934,8 +986,10 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
             },
         });
     }
-    let find = |tree: &Tree, n: &str| tree.links.iter().position(|l| l.name == n);
-    // Joints.
+}
+
+/// The `joint` items; `active` collects the names of the actuated ones.
+fn dsl_joints(cx: &mut Cx, input: &Input, tree: &mut Tree, active: &mut Vec<String>) {
     let mut child_of: Vec<Option<String>> = vec![None; tree.links.len()];
     for item in &input.items {
         let Item::Joint { name, kind, body } = item else {
@@ -989,10 +1043,10 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
             if nm.text == "ground" && ground_ok {
                 return Some(None);
             }
-            match find(&tree, &nm.text) {
+            match find(tree, &nm.text) {
                 Some(l) => Some(Some(l)),
                 None => {
-                    let known = link_names(&tree);
+                    let known = link_names(tree);
                     cx.unknown(nm.span, "link", &nm.text, &known);
                     None
                 }
@@ -1060,7 +1114,11 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
             axis,
         });
     }
-    // Every link must hang from the ground through parents. Checked only when the joints
+}
+
+/// Every link must hang from the ground through parents.
+fn check_connected(cx: &mut Cx, tree: &Tree) {
+    // Checked only when the joints
     // are all valid: a joint with a mistake would otherwise leave its child "unconnected" too.
     let valid = cx.ok();
     for (l, link) in tree.links.iter().enumerate().filter(|_| valid) {
@@ -1093,7 +1151,10 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
             }
         }
     }
-    // Frames.
+}
+
+/// The `frame` items.
+fn dsl_frames(cx: &mut Cx, input: &Input, tree: &mut Tree) {
     for item in &input.items {
         let Item::Frame { name, body } = item else {
             continue;
@@ -1111,8 +1172,8 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
         let Some(ln) = cx.string(&e.value) else {
             continue;
         };
-        let Some(link) = find(&tree, &ln.text) else {
-            let known = link_names(&tree);
+        let Some(link) = find(tree, &ln.text) else {
+            let known = link_names(tree);
             cx.unknown(ln.span, "link", &ln.text, &known);
             continue;
         };
@@ -1126,7 +1187,6 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
             });
         }
     }
-    tree
 }
 
 /// The `loop` items, on the links of `tree` (DSL links or the URDF's).
@@ -1285,6 +1345,7 @@ fn joint_names(tree: &Tree) -> Vec<String> {
 /// principal moments must be positive and obey the triangle inequality `I1 + I2 ≥ I3` (a mass
 /// distribution's moments are sums of squared distances to the axes). Inertias with
 /// parameters are not checked.
+#[allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 fn physical_inertia(i: &[[Value; 3]; 3]) -> Option<String> {
     let mut m = [[0.0; 3]; 3];
     for r in 0..3 {
@@ -1296,15 +1357,15 @@ fn physical_inertia(i: &[[Value; 3]; 3]) -> Option<String> {
     let scale = p.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
     if p.iter().any(|&x| x <= 1e-12 * scale) {
         return Some(format!(
-            "this inertia is not positive definite (principal moments {:?})",
-            p
+            "this inertia is not positive definite (principal moments {:.4e}, {:.4e}, {:.4e})",
+            p[0], p[1], p[2]
         ));
     }
     for k in 0..3 {
         let (a, b, c) = (p[k], p[(k + 1) % 3], p[(k + 2) % 3]);
         if a + b < c * (1.0 - 1e-9) {
             return Some(format!(
-                "no rigid body has this inertia: its principal moments {a}, {b}, {c} break the triangle inequality ({a} + {b} < {c})"
+                "no rigid body has this inertia: its principal moments {a:.4e}, {b:.4e}, {c:.4e} break the triangle inequality ({a:.4e} + {b:.4e} < {c:.4e})"
             ));
         }
     }
@@ -1312,6 +1373,7 @@ fn physical_inertia(i: &[[Value; 3]; 3]) -> Option<String> {
 }
 
 /// Eigenvalues of a symmetric 3 × 3 matrix by cyclic Jacobi rotations.
+#[allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 fn principal_moments(mut m: [[f64; 3]; 3]) -> [f64; 3] {
     for _ in 0..50 {
         let off = m[0][1].abs() + m[0][2].abs() + m[1][2].abs();
@@ -1345,6 +1407,7 @@ fn principal_moments(mut m: [[f64; 3]; 3]) -> [f64; 3] {
 
 /// Principal moments (ascending) of the inertia about the common COG of numeric parts, by the
 /// parallel-axis theorem; `None` when a part uses a parameter or there is no mass.
+#[allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 fn merged_moments(parts: &[model::Part]) -> Option<[f64; 3]> {
     let mut placed = Vec::new();
     for part in parts {

@@ -9,7 +9,7 @@
 //!
 //! ```text
 //! pub struct Name;                      header, as in the planar language
-//! spatial;                              (or `urdf: "path";` first)
+//! spatial;                              (or `urdf: "path";`; any position)
 //! param g = 9.81;                       runtime parameter (a public field with a default)
 //! gravity: [0.0, 0.0, -g];              world frame; default zero (DSL) or [0, 0, −9.81] (URDF)
 //! link NAME { mass: S, inertia: [ixx, iyy, izz] | [ixx, ixy, ixz, iyy, iyz, izz], cog: [x, y, z] }
@@ -29,6 +29,15 @@
 //! lock: { j: 0.0, "j-7": 0.02 };        locked joints and their values (others at 0)
 //! frames: [tool0, …];                   named frames = URDF link frames (default: tips, or leaves)
 //! ```
+//!
+//! Values are the planar language's (`crate::frontend::values`): numbers, parameters, `PI`,
+//! `+ − * /`, `sin`, `cos`, `sqrt`, `atan2`, finite with the parameter defaults; placements and
+//! axes must not use parameters. `#[cogdyn(max_statements = N)]` on the header splits long
+//! kernels, as in the planar language. A syntax error in one item is reported and parsing
+//! resumes at the next item, so every broken item is reported in one build. DSL inertias must
+//! belong to a rigid body (positive principal moments obeying the triangle inequality); URDF
+//! inertias are taken as written, but every moving body's merged inertia must be positive
+//! semi-definite.
 //!
 //! # Closed loops
 //!
