@@ -35,6 +35,35 @@ impl Cx {
         self.ctxt.error_spanned_by(tokens, msg);
     }
 
+    /// The link named by `value` (`None` inside: the ground, where `ground_ok`); a missing
+    /// value is reported with `missing()`'s span and message, an unknown name with a
+    /// suggestion.
+    fn link_ref(
+        &mut self,
+        tree: &Tree,
+        value: Option<&Expr>,
+        ground_ok: bool,
+        missing: impl FnOnce() -> (Span, String),
+    ) -> Option<Option<usize>> {
+        let Some(value) = value else {
+            let (span, msg) = missing();
+            self.error(span, msg);
+            return None;
+        };
+        let nm = self.string(value)?;
+        if nm.text == "ground" && ground_ok {
+            return Some(None);
+        }
+        match find(tree, &nm.text) {
+            Some(l) => Some(Some(l)),
+            None => {
+                let known = link_names(tree);
+                self.unknown(nm.span, "link", &nm.text, &known);
+                None
+            }
+        }
+    }
+
     /// `unknown {what} `{name}``, with a suggestion among `known`; silent while recovering
     /// from a syntax error (the broken item may be the one that declares it).
     fn unknown(&mut self, span: Span, what: &str, name: &str, known: &[String]) {
@@ -1034,23 +1063,10 @@ fn dsl_joints(cx: &mut Cx, input: &Input, tree: &mut Tree, active: &mut Vec<Stri
                 _ => cx.error_on(&e.value, "expected `active` or `active: true`/`false`"),
             }
         }
-        let link_field = |cx: &mut Cx, key: &str, ground_ok: bool| -> Option<Option<usize>> {
-            let Some(e) = f.get(key) else {
-                cx.error(name.span(), format!("joint `{n}` needs `{key}`"));
-                return None;
-            };
-            let nm = cx.string(&e.value)?;
-            if nm.text == "ground" && ground_ok {
-                return Some(None);
-            }
-            match find(tree, &nm.text) {
-                Some(l) => Some(Some(l)),
-                None => {
-                    let known = link_names(tree);
-                    cx.unknown(nm.span, "link", &nm.text, &known);
-                    None
-                }
-            }
+        let link_field = |cx: &mut Cx, key: &str, ground_ok: bool| {
+            cx.link_ref(tree, f.get(key).map(|e| &e.value), ground_ok, || {
+                (name.span(), format!("joint `{n}` needs `{key}`"))
+            })
         };
         let parent = link_field(cx, "parent", true);
         let child = link_field(cx, "child", false).flatten();
@@ -1192,7 +1208,6 @@ fn dsl_frames(cx: &mut Cx, input: &Input, tree: &mut Tree) {
 /// The `loop` items, on the links of `tree` (DSL links or the URDF's).
 fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
     let mut out: Vec<RawLoop> = Vec::new();
-    let find = |n: &str| tree.links.iter().position(|l| l.name == n);
     for item in &input.items {
         let Item::Loop { name, kind, body } = item else {
             continue;
@@ -1227,23 +1242,10 @@ fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
             ],
             "a loop joint",
         );
-        let link = |cx: &mut Cx, key: &str, ground_ok: bool| -> Option<Option<usize>> {
-            let Some(e) = f.get(key) else {
-                cx.error(name.span(), format!("loop `{n}` needs `{key}`"));
-                return None;
-            };
-            let nm = cx.string(&e.value)?;
-            if nm.text == "ground" && ground_ok {
-                return Some(None);
-            }
-            match find(&nm.text) {
-                Some(l) => Some(Some(l)),
-                None => {
-                    let known = link_names(tree);
-                    cx.unknown(nm.span, "link", &nm.text, &known);
-                    None
-                }
-            }
+        let link = |cx: &mut Cx, key: &str, ground_ok: bool| {
+            cx.link_ref(tree, f.get(key).map(|e| &e.value), ground_ok, || {
+                (name.span(), format!("loop `{n}` needs `{key}`"))
+            })
         };
         let parent = link(cx, "parent", true);
         let child = link(cx, "child", false).flatten();

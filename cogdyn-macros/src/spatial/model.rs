@@ -11,13 +11,8 @@ use proc_macro2::Span;
 /// ([`crate::value::Scalar`]; no joint coordinates here).
 pub type Value = crate::value::Scalar;
 
-/// A runtime parameter: a public field of the generated struct.
-#[derive(Clone, Debug)]
-pub struct Param {
-    pub name: String,
-    pub default: f64,
-    pub docs: Vec<String>,
-}
+/// A runtime parameter: a public field of the generated struct (the same in both languages).
+pub use crate::model::Param;
 
 /// Mass properties of one link, in the link frame.
 #[derive(Clone, Debug)]
