@@ -576,6 +576,255 @@ fn display_path(input: &Input) -> String {
     String::new()
 }
 
+/// The URDF's root link: `root:` if given, else the one link that is nobody's child.
+fn urdf_root(
+    cx: &mut Cx,
+    tree: &Tree,
+    us: &UrdfSettings,
+    path: &Name,
+    span: Span,
+) -> Option<usize> {
+    let is_child: Vec<bool> = (0..tree.links.len())
+        .map(|l| tree.joints.iter().any(|j| j.child == l))
+        .collect();
+    let root = match &us.root {
+        Some(r) => match find(tree, &r.text) {
+            Some(i) => i,
+            None => {
+                let hint = suggest::hint(&r.text, &link_names(tree));
+                cx.error(
+                    r.span,
+                    format!("`{}` has no link `{}`{hint}", path.text, r.text),
+                );
+                return None;
+            }
+        },
+        None => {
+            let roots: Vec<usize> = (0..tree.links.len()).filter(|&l| !is_child[l]).collect();
+            match roots.as_slice() {
+                [r] => *r,
+                [] => {
+                    cx.error(span, format!("`{}` has no root link", path.text));
+                    return None;
+                }
+                many => {
+                    let names: Vec<&str> =
+                        many.iter().map(|&l| tree.links[l].name.as_str()).collect();
+                    cx.error(
+                        span,
+                        format!(
+                            "`{}` has several root links ({}): choose one with `root: \"…\";`",
+                            path.text,
+                            names.join(", ")
+                        ),
+                    );
+                    return None;
+                }
+            }
+        }
+    };
+    Some(root)
+}
+
+/// Links kept: the root's subtree, or only the paths root → tips.
+fn urdf_kept(cx: &mut Cx, tree: &Tree, us: &UrdfSettings, path: &Name, root: usize) -> Vec<bool> {
+    let parent_joint = |tree: &Tree, l: usize| tree.joints.iter().position(|j| j.child == l);
+    let n_links = tree.links.len();
+    let descends = |tree: &Tree, mut l: usize| -> bool {
+        loop {
+            if l == root {
+                return true;
+            }
+            match parent_joint(tree, l) {
+                Some(j) => l = tree.joints[j].parent.expect("file joints have parents"),
+                None => return false,
+            }
+        }
+    };
+    let mut keep: Vec<bool> = (0..n_links).map(|l| descends(tree, l)).collect();
+    if !us.tips.is_empty() {
+        let mut on_path = vec![false; n_links];
+        for t in &us.tips {
+            let Some(mut l) = find(tree, &t.text) else {
+                let hint = suggest::hint(&t.text, &link_names(tree));
+                cx.error(
+                    t.span,
+                    format!("`{}` has no link `{}`{hint}", path.text, t.text),
+                );
+                continue;
+            };
+            if !keep[l] {
+                cx.error(
+                    t.span,
+                    format!("link `{}` is not below the root link", t.text),
+                );
+                continue;
+            }
+            loop {
+                on_path[l] = true;
+                if l == root {
+                    break;
+                }
+                let j = parent_joint(tree, l).expect("below the root");
+                l = tree.joints[j].parent.expect("file joints have parents");
+            }
+        }
+        keep = on_path;
+    }
+    keep
+}
+
+/// Which joints are coordinates, locked (`lock:`) or, with `actuated:`, left out; the locked
+/// values by joint.
+fn urdf_uses(
+    cx: &mut Cx,
+    tree: &Tree,
+    us: &UrdfSettings,
+    path: &Name,
+    mimic: &[Option<urdf::Mimic>],
+    kept_file_index: &[usize],
+    has_loops: bool,
+) -> (Vec<Use>, HashMap<usize, f64>) {
+    let find_joint = |tree: &Tree, n: &str| tree.joints.iter().position(|j| j.name == n);
+    let mut uses = vec![Use::Coordinate; tree.joints.len()];
+    let mut lock_value: HashMap<usize, f64> = HashMap::new();
+    for (n, v) in &us.lock {
+        match find_joint(tree, &n.text) {
+            Some(j) if matches!(tree.joints[j].kind, RawKind::Moving(_)) => {
+                lock_value.insert(j, *v);
+            }
+            Some(_) => cx.error(
+                n.span,
+                format!("joint `{}` is fixed: nothing to lock", n.text),
+            ),
+            None => {
+                let hint = suggest::hint(&n.text, &joint_names(tree));
+                cx.error(
+                    n.span,
+                    format!(
+                        "the kept tree of `{}` has no joint `{}`{hint}",
+                        path.text, n.text
+                    ),
+                )
+            }
+        }
+    }
+    let mut chosen = vec![false; tree.joints.len()];
+    if let Some(act) = &us.actuated {
+        for n in act {
+            match find_joint(tree, &n.text) {
+                Some(j) if matches!(tree.joints[j].kind, RawKind::Moving(_)) => {
+                    if lock_value.contains_key(&j) {
+                        cx.error(
+                            n.span,
+                            format!("joint `{}` is both actuated and locked", n.text),
+                        );
+                    }
+                    let fi = kept_file_index[j];
+                    if let Some(mm) = mimic.get(fi).and_then(Option::as_ref) {
+                        cx.error(
+                            n.span,
+                            format!(
+                                "joint `{}` mimics `{}` and follows it: it cannot be actuated on its own",
+                                n.text, mm.joint
+                            ),
+                        );
+                    }
+                    chosen[j] = true;
+                }
+                Some(_) => cx.error(n.span, format!("joint `{}` is fixed", n.text)),
+                None => {
+                    let hint = suggest::hint(&n.text, &joint_names(tree));
+                    cx.error(
+                        n.span,
+                        format!(
+                            "the kept tree of `{}` has no joint `{}`{hint}",
+                            path.text, n.text
+                        ),
+                    )
+                }
+            }
+        }
+        // With loops, `actuated` names the actuators; the other joints stay passive coordinates
+        // of the cut tree (lock them with `lock`).
+        for (j, u) in uses.iter_mut().enumerate() {
+            let passive = has_loops && !lock_value.contains_key(&j);
+            if !chosen[j] && !passive {
+                *u = Use::Locked(lock_value.get(&j).copied().unwrap_or(0.0));
+            }
+        }
+    } else {
+        for (&j, &v) in &lock_value {
+            uses[j] = Use::Locked(v);
+        }
+    }
+    (uses, lock_value)
+}
+
+/// Mimic joints follow their master, `θ = multiplier·θ_master + offset` (URDF), unless locked
+/// explicitly; a mimic of a locked joint is locked at the corresponding value.
+#[allow(clippy::too_many_arguments)]
+fn apply_mimics(
+    cx: &mut Cx,
+    tree: &Tree,
+    path: &Name,
+    span: Span,
+    mimic: &[Option<urdf::Mimic>],
+    kept_file_index: &[usize],
+    lock_value: &HashMap<usize, f64>,
+    uses: &mut [Use],
+) {
+    let find_joint = |tree: &Tree, n: &str| tree.joints.iter().position(|j| j.name == n);
+    let masters = uses.to_vec();
+    for j in 0..tree.joints.len() {
+        let fi = kept_file_index[j];
+        if fi == usize::MAX || lock_value.contains_key(&j) {
+            continue;
+        }
+        let Some(mm) = &mimic[fi] else { continue };
+        let master = find_joint(tree, &mm.joint)
+            .filter(|&k| matches!(tree.joints[k].kind, RawKind::Moving(_)));
+        let is_mimic = |k: usize| mimic.get(kept_file_index[k]).is_some_and(Option::is_some);
+        match master.map(|k| (k, masters[k])) {
+            Some((k, Use::Coordinate)) if !is_mimic(k) => {
+                uses[j] = Use::Mimic {
+                    master: k,
+                    multiplier: mm.multiplier,
+                    offset: mm.offset,
+                }
+            }
+            Some((k, Use::Locked(v))) if !is_mimic(k) => {
+                uses[j] = Use::Locked(mm.multiplier * v + mm.offset)
+            }
+            Some(_) => file_error(
+                cx,
+                path,
+                span,
+                mm.line,
+                &format!(
+                    "joint `{}` mimics `{}`, which is itself a mimic joint (not supported): lock one of them",
+                    tree.joints[j].name, mm.joint
+                ),
+            ),
+            None => file_error(
+                cx,
+                path,
+                span,
+                mm.line,
+                &format!(
+                    "joint `{}` mimics `{}`, which is not a movable joint of the kept tree",
+                    tree.joints[j].name, mm.joint
+                ),
+            ),
+        }
+    }
+}
+
+/// An error of the URDF file at `line`, on the path literal.
+fn file_error(cx: &mut Cx, path: &Name, span: Span, line: usize, msg: &str) {
+    cx.error(span, format!("{}:{line}: {msg}", path.text));
+}
+
 type Built = (Tree, Vec<Use>, Vec<String>, Option<String>);
 
 fn from_urdf(
@@ -612,91 +861,8 @@ fn from_urdf(
         }
     };
     let mut tree = u.tree;
-    let find_link = |tree: &Tree, n: &str| tree.links.iter().position(|l| l.name == n);
-    // The root: given, or the one link that is nobody's child.
-    let is_child: Vec<bool> = (0..tree.links.len())
-        .map(|l| tree.joints.iter().any(|j| j.child == l))
-        .collect();
-    let root = match &us.root {
-        Some(r) => match find_link(&tree, &r.text) {
-            Some(i) => i,
-            None => {
-                let hint = suggest::hint(&r.text, &link_names(&tree));
-                cx.error(
-                    r.span,
-                    format!("`{}` has no link `{}`{hint}", path.text, r.text),
-                );
-                return None;
-            }
-        },
-        None => {
-            let roots: Vec<usize> = (0..tree.links.len()).filter(|&l| !is_child[l]).collect();
-            match roots.as_slice() {
-                [r] => *r,
-                [] => {
-                    cx.error(span, format!("`{}` has no root link", path.text));
-                    return None;
-                }
-                many => {
-                    let names: Vec<&str> =
-                        many.iter().map(|&l| tree.links[l].name.as_str()).collect();
-                    cx.error(
-                        span,
-                        format!(
-                            "`{}` has several root links ({}): choose one with `root: \"…\";`",
-                            path.text,
-                            names.join(", ")
-                        ),
-                    );
-                    return None;
-                }
-            }
-        }
-    };
-    let parent_joint = |tree: &Tree, l: usize| tree.joints.iter().position(|j| j.child == l);
-    // Links kept: the root's subtree, or only the paths root → tips.
-    let n_links = tree.links.len();
-    let descends = |tree: &Tree, mut l: usize| -> bool {
-        loop {
-            if l == root {
-                return true;
-            }
-            match parent_joint(tree, l) {
-                Some(j) => l = tree.joints[j].parent.expect("file joints have parents"),
-                None => return false,
-            }
-        }
-    };
-    let mut keep: Vec<bool> = (0..n_links).map(|l| descends(&tree, l)).collect();
-    if !us.tips.is_empty() {
-        let mut on_path = vec![false; n_links];
-        for t in &us.tips {
-            let Some(mut l) = find_link(&tree, &t.text) else {
-                let hint = suggest::hint(&t.text, &link_names(&tree));
-                cx.error(
-                    t.span,
-                    format!("`{}` has no link `{}`{hint}", path.text, t.text),
-                );
-                continue;
-            };
-            if !keep[l] {
-                cx.error(
-                    t.span,
-                    format!("link `{}` is not below the root link", t.text),
-                );
-                continue;
-            }
-            loop {
-                on_path[l] = true;
-                if l == root {
-                    break;
-                }
-                let j = parent_joint(&tree, l).expect("below the root");
-                l = tree.joints[j].parent.expect("file joints have parents");
-            }
-        }
-        keep = on_path;
-    }
+    let root = urdf_root(cx, &tree, us, path, span)?;
+    let keep = urdf_kept(cx, &tree, us, path, root);
     // Joints of the kept tree, with the root attached to the ground.
     let file_joints = std::mem::take(&mut tree.joints);
     let mut kept_file_index = Vec::new();
@@ -718,121 +884,18 @@ fn from_urdf(
         },
     );
     kept_file_index.insert(0, usize::MAX);
-    // Which joints are coordinates.
-    let find_joint = |tree: &Tree, n: &str| tree.joints.iter().position(|j| j.name == n);
-    let mut uses = vec![Use::Coordinate; tree.joints.len()];
-    let mut lock_value: HashMap<usize, f64> = HashMap::new();
-    for (n, v) in &us.lock {
-        match find_joint(&tree, &n.text) {
-            Some(j) if matches!(tree.joints[j].kind, RawKind::Moving(_)) => {
-                lock_value.insert(j, *v);
-            }
-            Some(_) => cx.error(
-                n.span,
-                format!("joint `{}` is fixed: nothing to lock", n.text),
-            ),
-            None => {
-                let hint = suggest::hint(&n.text, &joint_names(&tree));
-                cx.error(
-                    n.span,
-                    format!(
-                        "the kept tree of `{}` has no joint `{}`{hint}",
-                        path.text, n.text
-                    ),
-                )
-            }
-        }
-    }
-    let mut chosen = vec![false; tree.joints.len()];
-    if let Some(act) = &us.actuated {
-        for n in act {
-            match find_joint(&tree, &n.text) {
-                Some(j) if matches!(tree.joints[j].kind, RawKind::Moving(_)) => {
-                    if lock_value.contains_key(&j) {
-                        cx.error(
-                            n.span,
-                            format!("joint `{}` is both actuated and locked", n.text),
-                        );
-                    }
-                    let fi = kept_file_index[j];
-                    if let Some(mm) = u.mimic.get(fi).and_then(Option::as_ref) {
-                        cx.error(
-                            n.span,
-                            format!(
-                                "joint `{}` mimics `{}` and follows it: it cannot be actuated on its own",
-                                n.text, mm.joint
-                            ),
-                        );
-                    }
-                    chosen[j] = true;
-                }
-                Some(_) => cx.error(n.span, format!("joint `{}` is fixed", n.text)),
-                None => {
-                    let hint = suggest::hint(&n.text, &joint_names(&tree));
-                    cx.error(
-                        n.span,
-                        format!(
-                            "the kept tree of `{}` has no joint `{}`{hint}",
-                            path.text, n.text
-                        ),
-                    )
-                }
-            }
-        }
-        // With loops, `actuated` names the actuators; the other joints stay passive coordinates
-        // of the cut tree (lock them with `lock`).
-        for (j, u) in uses.iter_mut().enumerate() {
-            let passive = has_loops && !lock_value.contains_key(&j);
-            if !chosen[j] && !passive {
-                *u = Use::Locked(lock_value.get(&j).copied().unwrap_or(0.0));
-            }
-        }
-    } else {
-        for (&j, &v) in &lock_value {
-            uses[j] = Use::Locked(v);
-        }
-    }
-    // Mimic joints follow their master, `θ = multiplier·θ_master + offset` (URDF), unless
-    // locked explicitly; a mimic of a locked joint is locked at the corresponding value.
-    let masters = uses.clone();
-    for j in 0..tree.joints.len() {
-        let fi = kept_file_index[j];
-        if fi == usize::MAX || lock_value.contains_key(&j) {
-            continue;
-        }
-        let Some(mm) = &u.mimic[fi] else { continue };
-        let master = find_joint(&tree, &mm.joint)
-            .filter(|&k| matches!(tree.joints[k].kind, RawKind::Moving(_)));
-        let is_mimic = |k: usize| u.mimic.get(kept_file_index[k]).is_some_and(Option::is_some);
-        match master.map(|k| (k, masters[k])) {
-            Some((k, Use::Coordinate)) if !is_mimic(k) => {
-                uses[j] = Use::Mimic {
-                    master: k,
-                    multiplier: mm.multiplier,
-                    offset: mm.offset,
-                }
-            }
-            Some((k, Use::Locked(v))) if !is_mimic(k) => {
-                uses[j] = Use::Locked(mm.multiplier * v + mm.offset)
-            }
-            Some(_) => file_err(
-                cx,
-                mm.line,
-                &format!(
-                    "joint `{}` mimics `{}`, which is itself a mimic joint (not supported): lock one of them",
-                    tree.joints[j].name, mm.joint
-                ),
-            ),
-            None => file_err(
-                cx,
-                mm.line,
-                &format!(
-                    "joint `{}` mimics `{}`, which is not a movable joint of the kept tree",
-                    tree.joints[j].name, mm.joint
-                ),
-            ),
-        }
-    }
+    let (mut uses, lock_value) =
+        urdf_uses(cx, &tree, us, path, &u.mimic, &kept_file_index, has_loops);
+    apply_mimics(
+        cx,
+        &tree,
+        path,
+        span,
+        &u.mimic,
+        &kept_file_index,
+        &lock_value,
+        &mut uses,
+    );
     // Named frames: the given links, or the tips, or the leaves.
     let frame_links: Vec<(String, Option<Span>)> = match &us.frames {
         Some(names) => names
@@ -844,13 +907,13 @@ fn from_urdf(
             .iter()
             .map(|n| (n.text.clone(), Some(n.span)))
             .collect(),
-        None => (0..n_links)
+        None => (0..tree.links.len())
             .filter(|&l| keep[l] && !tree.joints.iter().any(|j| j.parent == Some(l)))
             .map(|l| (tree.links[l].name.clone(), None))
             .collect(),
     };
     for (name, s) in frame_links {
-        match find_link(&tree, &name) {
+        match find(&tree, &name) {
             Some(l) if keep[l] => tree.frames.push(RawFrame {
                 name,
                 link: l,
