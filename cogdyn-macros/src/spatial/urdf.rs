@@ -339,8 +339,28 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
         joint_lines.push(j.line);
         joint_index.insert(name.to_string(), joints.len() - 1);
     }
-    // Each link has at most one parent joint, so following parents from any link either ends
-    // at a root or runs around a cycle, which is then reported once, naming its joints.
+    check_joint_cycles(&links, &link_lines, &joints, &joint_lines, &child_of)?;
+    check_mimic_cycles(&joints, &joint_lines, &joint_index, &mimic)?;
+    Ok(Urdf {
+        robot: root.attr("name").unwrap_or("").to_string(),
+        tree: Tree {
+            links,
+            joints,
+            frames: Vec::<RawFrame>::new(),
+        },
+        mimic,
+    })
+}
+
+/// Each link has at most one parent joint, so following parents from any link either ends at a
+/// root or runs around a cycle, which is then reported once, naming its joints.
+fn check_joint_cycles(
+    links: &[RawLink],
+    link_lines: &[usize],
+    joints: &[RawJoint],
+    joint_lines: &[usize],
+    child_of: &[Option<usize>],
+) -> Result<(), UrdfError> {
     for (start, &start_line) in link_lines.iter().enumerate() {
         let mut at = start;
         let mut steps = 0;
@@ -373,7 +393,16 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
             }
         }
     }
-    // Mimic chains that come back to where they started.
+    Ok(())
+}
+
+/// Mimic chains that come back to where they started.
+fn check_mimic_cycles(
+    joints: &[RawJoint],
+    joint_lines: &[usize],
+    joint_index: &HashMap<String, usize>,
+    mimic: &[Option<Mimic>],
+) -> Result<(), UrdfError> {
     for start in 0..joints.len() {
         let mut at = start;
         let mut steps = 0;
@@ -398,15 +427,7 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
             }
         }
     }
-    Ok(Urdf {
-        robot: root.attr("name").unwrap_or("").to_string(),
-        tree: Tree {
-            links,
-            joints,
-            frames: Vec::<RawFrame>::new(),
-        },
-        mimic,
-    })
+    Ok(())
 }
 
 #[cfg(test)]
