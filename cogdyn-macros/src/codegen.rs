@@ -246,45 +246,16 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     let dof = m.dof;
     let n_links = m.links.len();
 
-    let struct_doc = doc_lines(&struct_docs(&gen_));
-    let mut fields: Vec<TokenStream> = m
-        .params
-        .iter()
-        .map(|p| {
-            let f = crate::frontend::naming::field_ident(&p.name);
-            let docs = p.docs.iter().map(|d| d.as_str());
-            let default = format!(" Default: `{:?}`.", p.default);
-            let gap = (!p.docs.is_empty()).then(|| quote!(#[doc = ""]));
-            quote!(#(#[doc = #docs])* #gap #[doc = #default] pub #f: T,)
-        })
-        .collect();
-    let mut field_defaults: Vec<TokenStream> = m
-        .params
-        .iter()
-        .map(|p| {
-            let f = crate::frontend::naming::field_ident(&p.name);
-            let v = p.default;
-            quote!(#f: T::lit(#v),)
-        })
-        .collect();
     let n_act = m.joints.iter().filter(|j| j.active).count();
-    if implicit {
-        let (f, d) = closed_fields(n_tree, n_act);
-        fields.push(f);
-        field_defaults.push(d);
-    } else if m.params.is_empty() {
-        fields.push(quote!(_scalar: ::core::marker::PhantomData<T>,));
-        field_defaults.push(quote!(_scalar: ::core::marker::PhantomData,));
-    }
-    // A `Cell` is not `Copy`.
-    let (derives, scalar_bound) = if implicit {
-        (
-            quote!(#[derive(Clone, Debug, PartialEq)]),
-            quote!(: ::core::marker::Copy),
-        )
-    } else {
-        (quote!(#[derive(Clone, Copy, Debug, PartialEq)]), quote!())
-    };
+    let shell = emit::shell(emit::Shell {
+        attrs,
+        doc: doc_lines(&struct_docs(&gen_)),
+        vis,
+        name: &name,
+        params: &m.params,
+        extra: implicit.then(|| closed_fields(n_tree, n_act)),
+        closed: implicit,
+    });
     let joint_names = m.joints.iter().map(|j| j.name.as_str());
     let link_names = m.links.iter().map(|l| l.name.as_str());
     let active = m.joints.iter().map(|j| j.active);
@@ -306,34 +277,11 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         return Err(fold_error(fault, m.name_span));
     }
     let helpers = &gen_.helpers;
-    let cost_entries = gen_.costs.iter().map(|(f, o)| {
-        let (a, mu, d, t, s) = (o.add, o.mul, o.div, o.trig, o.sqrt);
-        quote!(::cogdyn::OpCount { function: #f, add: #a, mul: #mu, div: #d, trig: #t, sqrt: #s })
-    });
-    let n_costs = gen_.costs.len();
+    let costs = emit::cost_table(&gen_.costs);
     let independent_names = m.independent.iter().map(|&j| m.joints[j].name.as_str());
 
     Ok(quote! {
-        #attrs
-        #struct_doc
-        #derives
-        #vis struct #name<T #scalar_bound = f64> {
-            #(#fields)*
-        }
-
-        impl<T: ::cogdyn::Real> ::core::default::Default for #name<T> {
-            /// Every parameter at its declared default.
-            fn default() -> Self {
-                Self { #(#field_defaults)* }
-            }
-        }
-
-        impl #name<f64> {
-            /// The mechanism in `f64` with every parameter at its default.
-            pub fn new() -> Self {
-                Self::default()
-            }
-        }
+        #shell
 
         // Folded constants such as `0.7853981633974483` (π/4) are exact, not approximations.
         #[allow(clippy::too_many_arguments, clippy::neg_multiply, clippy::possible_missing_comma, clippy::approx_constant)]
@@ -352,8 +300,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             pub const LINK_NAMES: [&'static str; #n_links] = [#(#link_names),*];
             /// Which tree joints are actuated.
             pub const ACTIVE: [bool; #n_tree] = [#(#active),*];
-            /// Operation counts of every generated kernel (what the emitted code executes).
-            pub const OPERATION_COUNTS: [::cogdyn::OpCount; #n_costs] = [#(#cost_entries),*];
+            #costs
 
             #methods
             #closed

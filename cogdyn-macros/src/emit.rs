@@ -10,6 +10,7 @@
 use proc_macro2::{Ident, TokenStream};
 use quote::quote;
 
+use crate::model::Param;
 use crate::sym::{NodeId, OpCount};
 
 /// The inputs of a kernel, after `&self`: the coordinates and their derivatives.
@@ -157,4 +158,86 @@ pub fn matrix(rows: usize, cols: usize, outs: &[TokenStream]) -> TokenStream {
 /// A column vector built from its outputs.
 pub fn vector(outs: &[TokenStream]) -> TokenStream {
     matrix(outs.len(), 1, outs)
+}
+
+/// The generated struct and its constructors, the same for every mechanism: one public field
+/// per runtime parameter (its declared name, documented with its default), the back end's
+/// `extra` fields (a closed mechanism's options), `Default` with every parameter at its
+/// default, and `new()` in `f64`. `closed`: the struct holds a `Cell` (the loop-closure warm
+/// start), so it is not `Copy`.
+pub struct Shell<'a> {
+    pub attrs: &'a TokenStream,
+    pub doc: TokenStream,
+    pub vis: &'a TokenStream,
+    pub name: &'a Ident,
+    pub params: &'a [Param],
+    pub extra: Option<(TokenStream, TokenStream)>,
+    pub closed: bool,
+}
+
+/// The struct, `Default` and `new()` of a [`Shell`].
+pub fn shell(s: Shell) -> TokenStream {
+    let mut fields = Vec::new();
+    let mut defaults = Vec::new();
+    for p in s.params {
+        let f = crate::frontend::naming::field_ident(&p.name);
+        let docs = p.docs.iter().map(|d| d.as_str());
+        let gap = (!p.docs.is_empty()).then(|| quote!(#[doc = ""]));
+        let default = format!(" Default: `{:?}`.", p.default);
+        let v = p.default;
+        fields.push(quote!(#(#[doc = #docs])* #gap #[doc = #default] pub #f: T,));
+        defaults.push(quote!(#f: T::lit(#v),));
+    }
+    if let Some((f, d)) = s.extra {
+        fields.push(f);
+        defaults.push(d);
+    } else if s.params.is_empty() {
+        fields.push(quote!(_scalar: ::core::marker::PhantomData<T>,));
+        defaults.push(quote!(_scalar: ::core::marker::PhantomData,));
+    }
+    let (derives, bound) = if s.closed {
+        // A `Cell` is not `Copy`.
+        (
+            quote!(#[derive(Clone, Debug, PartialEq)]),
+            quote!(: ::core::marker::Copy),
+        )
+    } else {
+        (quote!(#[derive(Clone, Copy, Debug, PartialEq)]), quote!())
+    };
+    let (attrs, doc, vis, name) = (s.attrs, s.doc, s.vis, s.name);
+    quote! {
+        #attrs
+        #doc
+        #derives
+        #vis struct #name<T #bound = f64> {
+            #(#fields)*
+        }
+
+        impl<T: ::cogdyn::Real> ::core::default::Default for #name<T> {
+            /// Every parameter at its declared default.
+            fn default() -> Self {
+                Self { #(#defaults)* }
+            }
+        }
+
+        impl #name<f64> {
+            /// The mechanism in `f64` with every parameter at its default.
+            pub fn new() -> Self {
+                Self::default()
+            }
+        }
+    }
+}
+
+/// `OPERATION_COUNTS`: what every emitted kernel executes.
+pub fn cost_table(costs: &[(String, OpCount)]) -> TokenStream {
+    let n = costs.len();
+    let entries = costs.iter().map(|(f, o)| {
+        let (a, mu, d, t, s) = (o.add, o.mul, o.div, o.trig, o.sqrt);
+        quote!(::cogdyn::OpCount { function: #f, add: #a, mul: #mu, div: #d, trig: #t, sqrt: #s })
+    });
+    quote! {
+        /// Operation counts of every generated kernel (what the emitted code executes).
+        pub const OPERATION_COUNTS: [::cogdyn::OpCount; #n] = [#(#entries),*];
+    }
 }

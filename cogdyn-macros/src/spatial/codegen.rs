@@ -641,25 +641,17 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
     let n = m.coordinates.len();
     let nb = m.bodies.len();
     let nf = m.frames.len();
-    let struct_doc = doc_lines(&struct_docs(g));
-    let mut fields: Vec<TokenStream> = Vec::new();
-    let mut defaults: Vec<TokenStream> = Vec::new();
-    for p in &m.params {
-        let f = crate::frontend::naming::field_ident(&p.name);
-        let docs = p.docs.iter().map(|d| d.as_str());
-        let default = format!(" Default: `{:?}`.", p.default);
-        let v = p.default;
-        fields.push(quote!(#(#[doc = #docs])* #[doc = ""] #[doc = #default] pub #f: T,));
-        defaults.push(quote!(#f: T::lit(#v),));
-    }
-    if let Some(c) = &closed {
-        let (f, d) = crate::codegen::closed_fields(n, c.actuated.len());
-        fields.push(f);
-        defaults.push(d);
-    } else if m.params.is_empty() {
-        fields.push(quote!(_scalar: ::core::marker::PhantomData<T>,));
-        defaults.push(quote!(_scalar: ::core::marker::PhantomData,));
-    }
+    let shell = emit::shell(emit::Shell {
+        attrs,
+        doc: doc_lines(&struct_docs(g)),
+        vis,
+        name: &name,
+        params: &m.params,
+        extra: closed
+            .as_ref()
+            .map(|c| crate::codegen::closed_fields(n, c.actuated.len())),
+        closed: closed.is_some(),
+    });
     let joint_names = m.coordinates.iter().map(String::as_str);
     let body_joints = m.joints.iter().map(|j| j.name.as_str());
     let link_names = m.bodies.iter().map(|b| b.name.as_str());
@@ -673,11 +665,7 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
         None => quote!(::core::option::Option::None),
     });
     let prismatic = m.joints.iter().map(|j| j.kind == JointKind::Prismatic);
-    let costs = g.costs.iter().map(|(f, o)| {
-        let (a, mu, d, t, s) = (o.add, o.mul, o.div, o.trig, o.sqrt);
-        quote!(::cogdyn::OpCount { function: #f, add: #a, mul: #mu, div: #d, trig: #t, sqrt: #s })
-    });
-    let n_costs = g.costs.len();
+    let costs = emit::cost_table(&g.costs);
     let helpers = &g.helpers;
     let include = m.source_file.as_ref().map(|path| {
         quote! {
@@ -685,15 +673,6 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
             const _: &[u8] = include_bytes!(#path);
         }
     });
-    let (derives, bound) = if closed.is_some() {
-        // A `Cell` is not `Copy`.
-        (
-            quote!(#[derive(Clone, Debug, PartialEq)]),
-            quote!(: ::core::marker::Copy),
-        )
-    } else {
-        (quote!(#[derive(Clone, Copy, Debug, PartialEq)]), quote!())
-    };
     let (methods, dof_items, mechanism_impl) = match closed {
         None => (
             methods,
@@ -751,28 +730,9 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
         }
     };
     quote! {
-        #attrs
-        #struct_doc
-        #derives
-        #vis struct #name<T #bound = f64> {
-            #(#fields)*
-        }
+        #shell
 
         #include
-
-        impl<T: ::cogdyn::Real> ::core::default::Default for #name<T> {
-            /// Every parameter at its declared default.
-            fn default() -> Self {
-                Self { #(#defaults)* }
-            }
-        }
-
-        impl #name<f64> {
-            /// The mechanism in `f64` with every parameter at its default.
-            pub fn new() -> Self {
-                Self::default()
-            }
-        }
 
         #[allow(clippy::too_many_arguments, clippy::neg_multiply, clippy::possible_missing_comma, clippy::approx_constant, clippy::excessive_precision, clippy::unnecessary_cast)]
         impl<T: ::cogdyn::Real> #name<T> {
@@ -796,8 +756,7 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
             /// (joint `k` is on body `i`'s path from the ground). Independent branches give
             /// zero blocks.
             pub const COG_JACOBIAN_STRUCTURE: [[bool; #n]; #nb] = [#(#structure),*];
-            /// Operation counts of every generated kernel.
-            pub const OPERATION_COUNTS: [::cogdyn::OpCount; #n_costs] = [#(#costs),*];
+            #costs
 
             #methods
             #(#helpers)*
