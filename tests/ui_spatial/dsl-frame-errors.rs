@@ -1,0 +1,12 @@
+use cogdyn::cog_mechanism;
+
+cog_mechanism! {
+    pub struct Arm;
+    spatial;
+    link upper { mass: 1.0, inertia: [0.1, 0.1, 0.1] }
+    joint shoulder: revolute { parent: ground, child: upper, axis: [0.0, 0.0, 1.0] }
+    frame tip { xyz: [0.0, 0.0, 0.5] }
+    frame tool { link: uper }
+}
+
+fn main() {}

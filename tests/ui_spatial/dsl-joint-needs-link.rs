@@ -1,0 +1,12 @@
+use cogdyn::cog_mechanism;
+
+cog_mechanism! {
+    pub struct Arm;
+    spatial;
+    link upper { mass: 1.0, inertia: [0.1, 0.1, 0.1] }
+    link lower { mass: 1.0, inertia: [0.1, 0.1, 0.1] }
+    joint shoulder: revolute { child: upper, axis: [0.0, 0.0, 1.0] }
+    joint elbow: revolute { parent: upper, axis: [0.0, 1.0, 0.0] }
+}
+
+fn main() {}

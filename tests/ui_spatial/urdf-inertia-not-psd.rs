@@ -1,0 +1,9 @@
+use cogdyn::cog_mechanism;
+
+cog_mechanism! {
+    pub struct Robot;
+    // trybuild compiles this file from target/tests/trybuild/cogdyn/.
+    urdf: "../../../../tests/ui_spatial/urdf-inertia-not-psd.urdf";
+}
+
+fn main() {}

@@ -1,0 +1,12 @@
+use cogdyn::cog_mechanism;
+
+cog_mechanism! {
+    pub struct Robot;
+    // trybuild compiles this file from target/tests/trybuild/cogdyn/.
+    urdf: "../../../../tests/ui_spatial/urdf-chain.urdf";
+    root: "a";
+    tips: [tol, base, b];
+    frames: [b];
+}
+
+fn main() {}

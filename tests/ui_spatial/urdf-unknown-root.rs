@@ -1,0 +1,9 @@
+use cogdyn::cog_mechanism;
+
+cog_mechanism! {
+    pub struct Robot;
+    urdf: "../../../../models/puma560.urdf";
+    root: "bsae";
+}
+
+fn main() {}

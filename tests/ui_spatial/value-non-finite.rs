@@ -1,0 +1,11 @@
+use cogdyn::cog_mechanism;
+
+cog_mechanism! {
+    pub struct Arm;
+    spatial;
+    param l = 0.0;
+    link upper { mass: 1.0, inertia: [0.1, 0.1, 0.1], cog: [1.0 / l, 0.0, 0.0] }
+    joint shoulder: revolute { parent: ground, child: upper, xyz: [1.0 / 0.0, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+}
+
+fn main() {}
