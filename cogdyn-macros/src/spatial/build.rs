@@ -117,7 +117,12 @@ impl Cx {
             names: &names,
         }
         .scalar(e)?;
-        let x = v.eval_with(&|i| Some(params[i].default), &|_| None);
+        // A parameter whose default is broken (NaN, reported at the parameter) evaluates to
+        // `None`: no second error here.
+        let x = v.eval_with(
+            &|i| Some(params[i].default).filter(|d| d.is_finite()),
+            &|_| None,
+        );
         if let Some(x) = x
             && !x.is_finite()
         {
@@ -138,6 +143,14 @@ impl Cx {
 
     /// A finite number (no parameters): placements and axes are fixed at compile time.
     fn number(&mut self, e: &Expr) -> Option<f64> {
+        self.number_of(
+            e,
+            "placements and axes must be numbers (parameters are allowed in masses, inertias, COGs and gravity)",
+        )
+    }
+
+    /// A finite number; `why` is the message when the value uses a parameter.
+    fn number_of(&mut self, e: &Expr, why: &str) -> Option<f64> {
         let v = self.value(e)?;
         match v.number() {
             Some(x) if x.is_finite() => Some(x),
@@ -146,10 +159,7 @@ impl Cx {
                 None
             }
             None => {
-                self.error_on(
-                    e,
-                    "placements and axes must be numbers (parameters are allowed in masses, inertias, COGs and gravity)",
-                );
+                self.error_on(e, why);
                 None
             }
         }
@@ -300,10 +310,16 @@ fn settings<'a>(cx: &mut Cx, input: &'a Input) -> Settings<'a> {
                     );
                     continue;
                 }
-                let default = cx.value(value).and_then(|v| v.number());
-                let Some(default) = default else {
-                    cx.error_on(value, "a parameter's default must be a number");
-                    continue;
+                // A broken default is reported once; the parameter is still declared (with a
+                // NaN default that silences the value checks using it), so its uses are not
+                // "unknown parameter" too.
+                let default = match cx.value(value).map(|v| v.number()) {
+                    Some(Some(x)) => x,
+                    Some(None) => {
+                        cx.error_on(value, "a parameter's default must be a number");
+                        f64::NAN
+                    }
+                    None => f64::NAN,
                 };
                 let docs = attrs
                     .iter()
@@ -347,7 +363,10 @@ fn settings<'a>(cx: &mut Cx, input: &'a Input) -> Settings<'a> {
                     cx.error(key.span(), "`lock` is given twice");
                 }
                 for (n, v) in entries {
-                    if let Some(x) = cx.number(v) {
+                    if let Some(x) = cx.number_of(
+                        v,
+                        "a locked joint's value must be a number (it is fixed at compile time)",
+                    ) {
                         us.lock.push((
                             Name {
                                 text: n.text.clone(),
@@ -429,7 +448,8 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
                 );
             }
         }
-        if dsl_items == 0 {
+        // `urdf:` given but not a path is reported already.
+        if dsl_items == 0 && !seen.contains_key("urdf") {
             cx.error(
                 input.name.span(),
                 "a spatial mechanism needs `link` and `joint` items, or `urdf: \"path\";`",
@@ -458,7 +478,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             }
         };
     if source_file.is_some() {
-        check_moving_inertias(input, &bodies)?;
+        check_moving_inertias(input, &tree, &bodies)?;
     }
     if joints.is_empty() {
         return Err(syn::Error::new(
@@ -521,15 +541,25 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
 /// a mass matrix. Checked on the merged bodies, not per URDF link: published files carry
 /// impossible inertias on links that are fixed to the base (TIAGo's antennas), which no
 /// joint moves and which therefore cannot matter.
-fn check_moving_inertias(input: &Input, bodies: &[model::Body]) -> Result<(), syn::Error> {
+fn check_moving_inertias(
+    input: &Input,
+    tree: &Tree,
+    bodies: &[model::Body],
+) -> Result<(), syn::Error> {
     for b in bodies {
         if let Some(p) = merged_moments(&b.parts) {
             let tol = 1e-6 * p[2].abs().max(p[0].abs()) + 1e-12;
             if p[0] < -tol {
+                // At the path literal, with the line of the moved link (where its inertia is).
+                let link = tree.links.iter().find(|l| l.name == b.name);
+                let span = link.map_or(input.name.span(), |l| l.origin.span);
+                let at = link
+                    .and_then(|l| l.origin.line)
+                    .map_or(String::new(), |line| format!(":{line}"));
                 return Err(syn::Error::new(
-                    input.name.span(),
+                    span,
                     format!(
-                        "{}: the body moved with link `{}` has an inertia that is not positive semi-definite (principal moments {:.6e}, {:.6e}, {:.6e} about its COG): check the `<inertia>` of that link and of the links fixed to it",
+                        "{}{at}: the body moved with link `{}` has an inertia that is not positive semi-definite (principal moments {:.6e}, {:.6e}, {:.6e} about its COG): check the `<inertia>` of that link and of the links fixed to it",
                         display_path(input),
                         b.name,
                         p[0],
@@ -1418,7 +1448,8 @@ fn physical_inertia(i: &[[Value; 3]; 3]) -> Option<String> {
             m[r][c] = i[r][c].number()?;
         }
     }
-    let p = principal_moments(m);
+    let mut p = principal_moments(m);
+    p.sort_by(f64::total_cmp);
     let scale = p.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
     if p.iter().any(|&x| x <= 1e-12 * scale) {
         return Some(format!(
