@@ -401,11 +401,11 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
         let (s2, c2) = th2.sin_cos();
         let t1 = T::lit(0.05) * c2 + T::lit(0.1);
         let t2 = T::lit(3.850000000000001e-5) * s2 * s2;
-        let t3 = t2 + T::lit(0.0007700000000000001) * c2 * t1 + T::lit(1.29e-5);
+        let h12 = t2 + T::lit(0.0007700000000000001) * c2 * t1 + T::lit(1.29e-5);
         ::cogdyn::nalgebra::SMatrix::<T, 2, 2>::from_array_storage(
             ::cogdyn::nalgebra::ArrayStorage([
-                [t2 + T::lit(0.0154) * t1 * t1 + T::lit(6.43e-5), t3],
-                [t3, T::lit(5.140000000000001e-5)],
+                [t2 + T::lit(0.0154) * t1 * t1 + T::lit(6.43e-5), h12],
+                [h12, T::lit(5.140000000000001e-5)],
             ]),
         )
     }

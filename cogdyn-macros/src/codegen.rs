@@ -58,7 +58,7 @@ impl Names {
 /// `t12`, `s1`, `c1_10`, … are the emitter's.
 fn looks_like_temporary(name: &str) -> bool {
     let mut chars = name.chars();
-    matches!(chars.next(), Some('t' | 's' | 'c'))
+    matches!(chars.next(), Some('t' | 's' | 'c' | 'h'))
         && !chars.as_str().is_empty()
         && chars
             .as_str()
@@ -1116,15 +1116,23 @@ fn dynamics_kernels(g: &mut Gen) -> Vec<emit::Kernel> {
     let n = g.sym.coords.len();
     // H = GᵀMG, upper triangle mirrored.
     let upper = g.sym.mass_matrix_upper();
-    let mut full = vec![g.sym.g.zero(); n * n];
+    // The upper triangle row by row, structural zeros included, in the order of `upper`.
+    let zero = g.sym.g.zero();
+    let full: Vec<NodeId> = (0..n)
+        .flat_map(|r| (r..n).map(move |c| (r, c)))
+        .map(|rc| {
+            upper
+                .iter()
+                .find(|(at, _)| *at == rc)
+                .map_or(zero, |&(_, e)| e)
+        })
+        .collect();
     let mut h_doc = vec![
         "Mass matrix `H(θ) = GᵀMG = Σ_i G_iᵀ M_i G_i` (eq. 17), symmetric positive definite."
             .to_string(),
         String::new(),
     ];
     for &((r, c), e) in &upper {
-        full[r * n + c] = e;
-        full[c * n + r] = e;
         h_doc.push(format!("- `H{}{} = {}`", r + 1, c + 1, g.formula(e)));
     }
     let tau = g.sym.inverse_dynamics();
@@ -1140,7 +1148,7 @@ fn dynamics_kernels(g: &mut Gen) -> Vec<emit::Kernel> {
         doc,
     };
     vec![
-        kernel("mass_matrix", Args::Q, full, Shape::Matrix(n, n), h_doc),
+        kernel("mass_matrix", Args::Q, full, Shape::Symmetric(n), h_doc),
         kernel(
             "bias",
             Args::QQd,

@@ -35,6 +35,10 @@ pub enum Shape {
     Coordinates,
     /// A matrix `rows × cols`.
     Matrix(usize, usize),
+    /// A symmetric `n × n` matrix from its upper triangle, row by row (`(0,0), (0,1), …,
+    /// (1,1), …`): each entry is computed once, and an off-diagonal one bound to a local
+    /// `h{r}{c}` (1-based) that both of its places read, so the code executes what is counted.
+    Symmetric(usize),
     /// `[item; count]` of `rows × cols` items (one per body, say), each a vector when `cols` is 1.
     Array {
         count: usize,
@@ -89,6 +93,7 @@ pub fn method(b: &mut impl Backend, k: Kernel) -> TokenStream {
         Args::QQd => quote!(q: &#vec_n, qd: &#vec_n),
         Args::QQdQdd => quote!(q: &#vec_n, qd: &#vec_n, qdd: &#vec_n),
     };
+    let mut body = body;
     let (ret, result) = match k.shape {
         Shape::Scalar => {
             let x = outs.first().cloned().unwrap_or_else(|| quote!(T::lit(0.0)));
@@ -100,9 +105,34 @@ pub fn method(b: &mut impl Backend, k: Kernel) -> TokenStream {
             quote!(::cogdyn::nalgebra::SMatrix<T, #r, #c>),
             matrix(r, c, &outs),
         ),
+        Shape::Symmetric(n) => {
+            let mut full = vec![quote!(T::lit(0.0)); n * n];
+            let mut it = outs.iter();
+            for r in 0..n {
+                for c in r..n {
+                    let Some(o) = it.next() else { break };
+                    let single = o.clone().into_iter().count() == 1;
+                    let e = if r == c || single || o.to_string().starts_with("T :: lit") {
+                        o.clone()
+                    } else {
+                        let h = quote::format_ident!("h{}{}", r + 1, c + 1);
+                        body.extend(quote!(let #h = #o;));
+                        quote!(#h)
+                    };
+                    full[r * n + c] = e.clone();
+                    full[c * n + r] = e;
+                }
+            }
+            (
+                quote!(::cogdyn::nalgebra::SMatrix<T, #n, #n>),
+                matrix(n, n, &full),
+            )
+        }
         Shape::Array { count, rows, cols } => {
             let item = if cols == 1 {
                 vector_type(rows)
+            } else if (rows, cols) == (3, 3) {
+                quote!(::cogdyn::nalgebra::Matrix3<T>)
             } else {
                 quote!(::cogdyn::nalgebra::SMatrix<T, #rows, #cols>)
             };

@@ -346,7 +346,17 @@ fn motion_kernels(g: &mut Gen) -> Vec<Kernel> {
         .flat_map(|i| v6(&mo.acc_cog[i], &mo.omega_dot[i]))
         .collect();
     let upper = g.s.mass_matrix_upper();
-    let mut full = vec![g.s.g.zero(); n * n];
+    // The upper triangle row by row, structural zeros included, in the order of `upper`.
+    let zero = g.s.g.zero();
+    let full: Vec<NodeId> = (0..n)
+        .flat_map(|r| (r..n).map(move |c| (r, c)))
+        .map(|rc| {
+            upper
+                .iter()
+                .find(|(at, _)| *at == rc)
+                .map_or(zero, |&(_, e)| e)
+        })
+        .collect();
     let mut h_doc = vec![
         "Mass matrix `H(θ) = Σ_i G_iᵀ M_i G_i`, `M_i = diag(m_i 1, R_i I_i R_iᵀ)`, symmetric positive definite.".to_string(),
         String::new(),
@@ -356,8 +366,6 @@ fn motion_kernels(g: &mut Gen) -> Vec<Kernel> {
         h_doc.push(String::new());
     }
     for &((r, c), e) in &upper {
-        full[r * n + c] = e;
-        full[c * n + r] = e;
         if n <= 3 {
             h_doc.push(format!("- `H{}{} = {}`", r + 1, c + 1, g.formula(e)));
         }
@@ -387,7 +395,7 @@ fn motion_kernels(g: &mut Gen) -> Vec<Kernel> {
                 "velocity-product terms `ω̇_p × r + ω_p × (ω_p × r)`, `ω_p × z_i θ̇_i`, ….".into(),
             ],
         ),
-        kernel("mass_matrix", Args::Q, full, Shape::Matrix(n, n), h_doc),
+        kernel("mass_matrix", Args::Q, full, Shape::Symmetric(n), h_doc),
         kernel(
             "inverse_dynamics",
             Args::QQdQdd,
