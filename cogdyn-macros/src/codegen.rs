@@ -1116,17 +1116,7 @@ fn dynamics_kernels(g: &mut Gen) -> Vec<emit::Kernel> {
     let n = g.sym.coords.len();
     // H = GᵀMG, upper triangle mirrored.
     let upper = g.sym.mass_matrix_upper();
-    // The upper triangle row by row, structural zeros included, in the order of `upper`.
-    let zero = g.sym.g.zero();
-    let full: Vec<NodeId> = (0..n)
-        .flat_map(|r| (r..n).map(move |c| (r, c)))
-        .map(|rc| {
-            upper
-                .iter()
-                .find(|(at, _)| *at == rc)
-                .map_or(zero, |&(_, e)| e)
-        })
-        .collect();
+    let full = emit::upper_triangle(n, &upper, g.sym.g.zero());
     let mut h_doc = vec![
         "Mass matrix `H(θ) = GᵀMG = Σ_i G_iᵀ M_i G_i` (eq. 17), symmetric positive definite."
             .to_string(),
@@ -1140,13 +1130,7 @@ fn dynamics_kernels(g: &mut Gen) -> Vec<emit::Kernel> {
     let grav = g.sym.gravity_torques(&tau);
     let ke = g.sym.kinetic_energy();
     let pe = g.sym.potential_energy();
-    let kernel = |name: &str, args, outputs: Vec<NodeId>, shape, doc: Vec<String>| emit::Kernel {
-        name: name.into(),
-        args,
-        outputs,
-        shape,
-        doc,
-    };
+    let kernel = emit::Kernel::new;
     vec![
         kernel("mass_matrix", Args::Q, full, Shape::Symmetric(n), h_doc),
         kernel(

@@ -59,6 +59,24 @@ pub struct Kernel {
     pub doc: Vec<String>,
 }
 
+impl Kernel {
+    pub fn new(
+        name: &str,
+        args: Args,
+        outputs: Vec<NodeId>,
+        shape: Shape,
+        doc: Vec<String>,
+    ) -> Self {
+        Kernel {
+            name: name.into(),
+            args,
+            outputs,
+            shape,
+            doc,
+        }
+    }
+}
+
 /// What a kinematics back end provides to the emitter.
 pub trait Backend {
     /// The straight-line body computing `outputs` (inputs bound, temporaries CSE'd; helper
@@ -270,4 +288,18 @@ pub fn cost_table(costs: &[(String, OpCount)]) -> TokenStream {
         /// Operation counts of every generated kernel (what the emitted code executes).
         pub const OPERATION_COUNTS: [::cogdyn::OpCount; #n] = [#(#entries),*];
     }
+}
+
+/// The outputs of a [`Shape::Symmetric`] kernel: the upper triangle row by row from sparse
+/// `((row, col), node)` entries, structural zeros (absent entries) as `zero`.
+pub fn upper_triangle(n: usize, entries: &[((usize, usize), NodeId)], zero: NodeId) -> Vec<NodeId> {
+    (0..n)
+        .flat_map(|r| (r..n).map(move |c| (r, c)))
+        .map(|rc| {
+            entries
+                .iter()
+                .find(|(at, _)| *at == rc)
+                .map_or(zero, |&(_, e)| e)
+        })
+        .collect()
 }

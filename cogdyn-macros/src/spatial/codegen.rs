@@ -346,17 +346,7 @@ fn motion_kernels(g: &mut Gen) -> Vec<Kernel> {
         .flat_map(|i| v6(&mo.acc_cog[i], &mo.omega_dot[i]))
         .collect();
     let upper = g.s.mass_matrix_upper();
-    // The upper triangle row by row, structural zeros included, in the order of `upper`.
-    let zero = g.s.g.zero();
-    let full: Vec<NodeId> = (0..n)
-        .flat_map(|r| (r..n).map(move |c| (r, c)))
-        .map(|rc| {
-            upper
-                .iter()
-                .find(|(at, _)| *at == rc)
-                .map_or(zero, |&(_, e)| e)
-        })
-        .collect();
+    let full = emit::upper_triangle(n, &upper, g.s.g.zero());
     let mut h_doc = vec![
         "Mass matrix `H(θ) = Σ_i G_iᵀ M_i G_i`, `M_i = diag(m_i 1, R_i I_i R_iᵀ)`, symmetric positive definite.".to_string(),
         String::new(),
@@ -370,13 +360,7 @@ fn motion_kernels(g: &mut Gen) -> Vec<Kernel> {
             h_doc.push(format!("- `H{}{} = {}`", r + 1, c + 1, g.formula(e)));
         }
     }
-    let kernel = |name: &str, args, outputs: Vec<NodeId>, shape, doc: Vec<String>| Kernel {
-        name: name.into(),
-        args,
-        outputs,
-        shape,
-        doc,
-    };
+    let kernel = Kernel::new;
     let tau = g.s.rnea(true, true, true, &[]);
     let bias = g.s.rnea(true, false, true, &[]);
     let grav = g.s.rnea(false, false, true, &[]);
