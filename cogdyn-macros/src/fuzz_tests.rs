@@ -243,50 +243,8 @@ const URDF_LOOP: &str = r#"
     }
 "#;
 
-/// The cut tree of the planar four-bar (as `tests/fixtures/urdf/four_bar_tree.urdf`).
-const FOUR_BAR_URDF: &str = r#"<?xml version="1.0"?>
-<robot name="four_bar_tree">
-  <link name="base"/>
-  <link name="crank">
-    <inertial>
-      <origin xyz="0.1 0 0"/>
-      <mass value="0.628"/>
-      <inertia ixx="1e-4" ixy="0" ixz="0" iyy="2.2e-3" iyz="0" izz="2.11e-3"/>
-    </inertial>
-  </link>
-  <link name="coupler">
-    <inertial>
-      <origin xyz="0.1 0 0"/>
-      <mass value="0.628"/>
-      <inertia ixx="2e-4" ixy="0" ixz="0" iyy="2.3e-3" iyz="0" izz="2.11e-3"/>
-    </inertial>
-  </link>
-  <link name="rocker">
-    <inertial>
-      <origin xyz="0.1 0 0"/>
-      <mass value="0.628"/>
-      <inertia ixx="3e-4" ixy="0" ixz="0" iyy="2.4e-3" iyz="0" izz="2.11e-3"/>
-    </inertial>
-  </link>
-  <joint name="A" type="continuous">
-    <parent link="base"/>
-    <child link="crank"/>
-    <axis xyz="0 0 1"/>
-  </joint>
-  <joint name="B" type="continuous">
-    <parent link="crank"/>
-    <child link="coupler"/>
-    <origin xyz="0.2 0 0"/>
-    <axis xyz="0 0 1"/>
-  </joint>
-  <joint name="D" type="continuous">
-    <parent link="base"/>
-    <child link="rocker"/>
-    <origin xyz="0.2 0 0"/>
-    <axis xyz="0 0 1"/>
-  </joint>
-</robot>
-"#;
+/// The cut tree of the planar four-bar: the fixture `tests/spatial_loops.rs` imports.
+const FOUR_BAR_URDF: &str = include_str!("../../tests/fixtures/urdf/four_bar_tree.urdf");
 
 /// What a hand-written case must give.
 #[derive(Clone, Copy, PartialEq, Debug)]
