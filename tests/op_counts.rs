@@ -94,17 +94,17 @@ const PANDA: &[Pinned] = &[
     ("link_origins", 44, 61, 0, 6, 0),
     ("cog_jacobians", 287, 294, 0, 7, 0),
     ("cog_acceleration_biases", 410, 462, 0, 7, 0),
-    ("mass_matrix", 973, 830, 0, 7, 0),
-    ("inverse_dynamics", 1078, 955, 0, 7, 0),
-    ("bias", 979, 922, 0, 7, 0),
-    ("gravity_torques", 104, 151, 0, 7, 0),
+    ("mass_matrix", 234, 268, 0, 6, 0),
+    ("inverse_dynamics", 437, 477, 0, 6, 0),
+    ("bias", 411, 476, 0, 6, 0),
+    ("gravity_torques", 103, 144, 0, 6, 0),
     ("kinetic_energy", 308, 398, 0, 7, 0),
     ("potential_energy", 45, 57, 0, 6, 0),
     ("frame_position_panda_hand_tcp", 35, 67, 0, 6, 0),
     ("frame_rotation_panda_hand_tcp", 34, 80, 0, 7, 0),
     ("frame_jacobian_panda_hand_tcp", 74, 112, 0, 6, 0),
     ("frame_acceleration_bias_panda_hand_tcp", 201, 277, 0, 6, 0),
-    ("inverse_dynamics_with_wrenches", 1144, 967, 0, 7, 0),
+    ("inverse_dynamics_with_wrenches", 495, 572, 0, 7, 0),
 ];
 
 fn print(model: &str, counts: &[OpCount]) {

@@ -350,7 +350,7 @@ fn motion_kernels(g: &mut Gen) -> Vec<Kernel> {
     let mut h_doc = vec![
         "Mass matrix `H(θ) = Σ_i G_iᵀ M_i G_i`, `M_i = diag(m_i 1, R_i I_i R_iᵀ)`, symmetric positive definite.".to_string(),
         String::new(),
-        "Computed from composite inertias about the world origin: `H_kl = S_kᵀ I_l^c S_l`, `I_l^c` the inertia of everything distal to joint `l`, `S_k = [p_k × z_k; z_k]` (revolute) or `[z_k; 0]` (prismatic).".to_string(),
+        "Computed from composite inertias in link frames: `I_l^c`, the inertia of everything distal to joint `l` about body `l`'s origin, summed child to parent (`h' = ᵖR h + m r`, `Ī' = ᵖR Ī ᵖRᵀ + m (|r|² 1 − r rᵀ) + 2 (r·h') 1 − h' rᵀ − r h'ᵀ`); `F = I_l^c S_l` carried back to the root, `H_kl = S_kᵀ F`, with `S = [e_z; 0]` (revolute) or `[0; e_z]` (prismatic) in frames whose `z` is the joint axis. The root joint's angle does not enter `H`.".to_string(),
     ];
     if n <= 3 {
         h_doc.push(String::new());
@@ -385,7 +385,11 @@ fn motion_kernels(g: &mut Gen) -> Vec<Kernel> {
             Args::QQdQdd,
             tau,
             Shape::Coordinates,
-            vec!["Inverse dynamics `τ = Σ_i G_iᵀ F_i`, `F_i = [m_i (c̈_i − g); I_w ω̇_i + ω_i × I_w ω_i]`, accelerations by the parent-first recursion and the sum re-associated backward over distal bodies (no `H`).".into()],
+            vec![
+                "Inverse dynamics `τ = H θ̈ + B = Σ_i G_iᵀ F_i`, `F_i = [m_i (c̈_i − g); I_w ω̇_i + ω_i × I_w ω_i]` (no `H`).".into(),
+                String::new(),
+                "Computed by the Newton–Euler recursion in link frames whose `z` is the joint axis (`ᵖR_i = E_i R_z(θ_i)`, constant inertias): parent-first `ω_i = ᵖR_iᵀ ω_p + e_z θ̇_i`, `ω̇_i = ᵖR_iᵀ ω̇_p + e_z θ̈_i + (ᵖR_iᵀ ω_p) × e_z θ̇_i`, `a_i = ᵖR_iᵀ (a_p + ω̇_p × r_i + ω_p × (ω_p × r_i))` from `a_ground = −g`; per body `f_i = m_i a_i + ω̇_i × h_i + ω_i × (ω_i × h_i)`, `n_i = Ī_i ω̇_i + ω_i × Ī_i ω_i + h_i × a_i` (`h = m c`, `Ī` about the origin); child to parent `f_p += ᵖR_i f_i`, `n_p += ᵖR_i n_i + r_i × ᵖR_i f_i`; `τ_i = e_z · n_i` (revolute) or `e_z · f_i` (prismatic).".into(),
+            ],
         ),
         kernel(
             "bias",

@@ -87,6 +87,9 @@ pub struct Symbolic {
     pub joint_q: Vec<NodeId>,
     pub joint_qd: Vec<NodeId>,
     pub joint_qdd: Vec<NodeId>,
+    /// Per body: the aligned-frame constants of the link-frame recursions
+    /// ([`super::link_frame`]).
+    pub local: Vec<super::link_frame::LocalBody>,
 }
 
 /// Rust name of the local variable of coordinate `k` (`q1`, `qd1`, `qdd1`).
@@ -137,6 +140,7 @@ impl Symbolic {
             joint_q: Vec::new(),
             joint_qd: Vec::new(),
             joint_qdd: Vec::new(),
+            local: Vec::new(),
         };
         for j in &m.joints {
             let c = s.coords[j.coordinate];
@@ -178,6 +182,8 @@ impl Symbolic {
             };
             let pos = s.vadd(&ppos, &offset);
             let (mass, com, inertia) = s.merge(&m.bodies[k].parts);
+            let local = s.local_body(k, &joint.placement, joint.axis, (mass, com, inertia));
+            s.local.push(local);
             let rho = s.mat_vec(&rot, &com);
             let cog = s.vadd(&pos, &rho);
             s.bodies.push(BodySym {
@@ -504,6 +510,7 @@ impl Symbolic {
     /// Per-body force `f_i = m_i a_ci` and moment about the COG
     /// `n_i = I_w ω̇_i + ω_i × I_w ω_i = R (I α + w × I w)` with `w = Rᵀ ω_i`, `α = Rᵀ ω̇_i`
     /// (one rotation back instead of two).
+    #[cfg(test)]
     pub fn body_wrenches(&mut self, mo: &Motion) -> Vec<(V3, V3)> {
         (0..self.bodies.len())
             .map(|i| {
@@ -523,6 +530,7 @@ impl Symbolic {
     /// `τ = Σ_i G_iᵀ [f_i; n_i]` by the backward sum over distal bodies, with `f_i` acting at
     /// the COG and `n_i` a moment. `extra[i]`, if given, adds a force and a moment about the
     /// body origin `p_i` (external wrenches moved there).
+    #[cfg(test)]
     pub fn backward(&mut self, wrenches: &[(V3, V3)], extra: &[(V3, V3)]) -> Vec<NodeId> {
         let n = self.bodies.len();
         let mut force: Vec<V3> = Vec::with_capacity(n);
@@ -562,8 +570,23 @@ impl Symbolic {
     }
 
     /// `τ(θ, θ̇, θ̈)` with optional velocity, acceleration and gravity, plus external wrenches
-    /// (force, moment about the body origin) per body.
+    /// (force, moment about the body origin, world frame) per body: the link-frame recursion
+    /// ([`super::link_frame`]), mimic joints summed into their coordinates.
     pub fn rnea(
+        &mut self,
+        qd: bool,
+        qdd: bool,
+        gravity: bool,
+        external: &[(V3, V3)],
+    ) -> Vec<NodeId> {
+        let tau = self.rnea_local(qd, qdd, gravity, external);
+        self.contract(&tau)
+    }
+
+    /// [`Self::rnea`] by the world-frame form `Σ_i G_iᵀ F_i` (the paper's, re-associated as a
+    /// backward sum): the unit tests' reference for the link-frame recursion.
+    #[cfg(test)]
+    pub fn rnea_world(
         &mut self,
         qd: bool,
         qdd: bool,
@@ -618,7 +641,8 @@ impl Symbolic {
     /// ```
     // Symmetric 3 × 3 blocks read best with explicit indices.
     #[allow(clippy::needless_range_loop)]
-    pub fn mass_matrix_upper(&mut self) -> Vec<((usize, usize), NodeId)> {
+    #[cfg(test)]
+    pub fn mass_matrix_upper_world(&mut self) -> Vec<((usize, usize), NodeId)> {
         let n = self.bodies.len();
         let zero = self.g.zero();
         // Per body: mass, first moment, rotational inertia about the world origin (symmetric).
@@ -698,6 +722,13 @@ impl Symbolic {
             }
         }
         self.contract_matrix(&entries)
+    }
+
+    /// Upper triangle of `H` as `((k, l), node)`, `k ≤ l`, sorted, per coordinate: composite
+    /// inertias in link frames ([`super::link_frame`]).
+    pub fn mass_matrix_upper(&mut self) -> Vec<((usize, usize), NodeId)> {
+        let body = self.mass_matrix_local();
+        self.contract_matrix(&body)
     }
 
     /// `Kᵀ H_body K` for the body-level upper triangle `((a, b), node)`, `a` on the path of

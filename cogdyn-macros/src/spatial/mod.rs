@@ -87,6 +87,7 @@
 mod build;
 mod codegen;
 mod kin;
+mod link_frame;
 mod model;
 mod parse;
 mod urdf;

@@ -384,3 +384,96 @@ fn inertias_must_be_physical() {
         "{e:?}"
     );
 }
+
+/// The link-frame recursions (`τ`, `H`) equal the world-frame forms `Σ G_iᵀ F_i` and
+/// `Σ G_iᵀ M_i G_i`, numerically, on a branched tree with every kind of axis: ±x, ±y, −z, a
+/// skew axis, prismatic joints along skew and coordinate axes, rotated joint frames, off-axis
+/// COGs, full inertias, a parametric mass, gravity, and external wrenches on every body.
+#[test]
+fn link_frame_recursions_equal_the_world_forms() {
+    let input = quote! {
+        pub struct T;
+        spatial;
+        param m2 = 1.3;
+        gravity: [0.3, -1.2, -9.81];
+        link a { mass: 2.0, inertia: [0.02, 0.001, -0.002, 0.03, 0.0015, 0.025], cog: [0.1, 0.02, -0.03] }
+        link b { mass: m2, inertia: [0.01, 0.012, 0.015], cog: [0.0, 0.2, 0.05] }
+        link c { mass: 0.7, inertia: [0.003, 0.0002, 0.0001, 0.004, -0.0003, 0.005], cog: [0.05, -0.01, 0.1] }
+        link d { mass: 0.4, inertia: [0.001, 0.002, 0.0025], cog: [0.0, 0.0, 0.07] }
+        link e { mass: 0.9, inertia: [0.004, 0.005, 0.006], cog: [0.02, 0.03, 0.04] }
+        link f { mass: 0.3, inertia: [0.0005, 0.0007, 0.0009], cog: [-0.01, 0.02, 0.0] }
+        link h { mass: 0.5, inertia: [0.001, 0.0015, 0.002], cog: [0.03, 0.0, -0.02] }
+        joint ja: revolute { parent: ground, child: a, xyz: [0.1, -0.2, 0.3], rpy: [0.2, -0.1, 0.4], axis: [0.0, -1.0, 0.0] }
+        joint jb: prismatic { parent: a, child: b, xyz: [0.3, 0.0, 0.1], rpy: [PI / 2.0, 0.0, 0.0], axis: [0.36, 0.48, 0.8] }
+        joint jc: revolute { parent: b, child: c, xyz: [0.0, 0.25, 0.0], rpy: [0.0, PI / 2.0, 0.3], axis: [1.0, 0.0, 0.0] }
+        joint jd: revolute { parent: c, child: d, xyz: [0.1, 0.1, 0.0], axis: [0.0, 0.6, 0.8] }
+        joint je: prismatic { parent: a, child: e, xyz: [-0.1, 0.2, 0.0], rpy: [0.0, 0.0, -PI / 2.0], axis: [-1.0, 0.0, 0.0] }
+        joint jf: revolute { parent: e, child: f, xyz: [0.0, 0.0, 0.2], axis: [0.0, 0.0, -1.0] }
+        joint jh: revolute { parent: ground, child: h, xyz: [0.5, 0.0, 0.0], axis: [0.0, 1.0, 0.0] }
+    };
+    let parsed: super::parse::Input = syn::parse2(input).unwrap();
+    let m = super::build::build(&parsed).unwrap_or_else(|e| panic!("{e}"));
+    let mut s = super::kin::Symbolic::build(&m);
+    let nb = s.bodies.len();
+    // External wrenches: symbols, world frame, about each body origin.
+    let ext: Vec<_> = (0..nb)
+        .map(|i| {
+            let f = [0, 1, 2].map(|r| s.g.var(&format!("f{i}_{r}"), "f", None));
+            let n = [0, 1, 2].map(|r| s.g.var(&format!("n{i}_{r}"), "n", None));
+            (f, n)
+        })
+        .collect();
+    let mut values = vec![(s.params[0], 1.3)];
+    for (k, c) in s.coords.iter().enumerate() {
+        values.push((c.q, 0.4 - 0.37 * k as f64));
+        values.push((c.qd, -0.6 + 0.29 * k as f64));
+        values.push((c.qdd, 0.8 - 0.23 * k as f64));
+    }
+    for (i, (f, n)) in ext.iter().enumerate() {
+        for r in 0..3 {
+            values.push((f[r], 0.5 - 0.1 * (i + r) as f64));
+            values.push((n[r], -0.2 + 0.07 * (i * r) as f64));
+        }
+    }
+    let close = |x: f64, y: f64, what: &str| {
+        assert!(
+            (x - y).abs() < 1e-12 * y.abs().max(1.0),
+            "{what}: {x} vs {y}"
+        );
+    };
+    for (qd, qdd, grav, with_ext) in [
+        (true, true, true, true),
+        (true, true, true, false),
+        (true, false, true, false),
+        (false, false, true, false),
+        (true, false, false, false),
+        (false, true, false, false),
+    ] {
+        let external = if with_ext { ext.clone() } else { Vec::new() };
+        let a = s.rnea(qd, qdd, grav, &external);
+        let b = s.rnea_world(qd, qdd, grav, &external);
+        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+            let what = format!(
+                "τ{} (θ̇ {qd}, θ̈ {qdd}, g {grav}, wrenches {with_ext})",
+                k + 1
+            );
+            close(s.g.eval(*x, &values), s.g.eval(*y, &values), &what);
+        }
+    }
+    let a = s.mass_matrix_upper();
+    let b = s.mass_matrix_upper_world();
+    assert_eq!(a.len(), b.len());
+    for (((ka, la), ea), ((kb, lb), eb)) in a.iter().zip(&b) {
+        assert_eq!((ka, la), (kb, lb));
+        close(
+            s.g.eval(*ea, &values),
+            s.g.eval(*eb, &values),
+            &format!("H{ka}{la}"),
+        );
+    }
+    // In link frames the root joints' angles never enter `H`.
+    let roots: Vec<_> = [0, 6].map(|k| s.coords[k].q).to_vec();
+    for (_, e) in &a {
+        assert!(s.g.free_vars(*e).iter().all(|v| !roots.contains(v)));
+    }
+}
