@@ -12,13 +12,16 @@
 //! same loop as `scripts/pinocchio_bench.cpp`; `std::hint::black_box` on every input and result.
 //! The models and states are `benches/common/mod.rs` (the criterion benchmarks use them too).
 //!
-//! Models: two_link and panda (open chains: any `cogdyn::Mechanism`), four_bar and five_bar
+//! Models: two_link, panda and the synthetic scaling models chain8, chain16, chain32, tree31
+//! (`benches/common/synthetic.rs`; open chains: any `cogdyn::Mechanism`), four_bar and five_bar
 //! (closed loops). Adding an open chain is one `tree_model!` line in `models()` below (with its
 //! gravity vector, as the C++ side must set it) plus a row in the script's `MODELS` table; its
 //! states file names the coordinates (`joints=`), which the C++ side checks against its model.
 
 #[path = "../benches/common/mod.rs"]
 mod common;
+#[path = "../benches/common/synthetic.rs"]
+mod synthetic;
 
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -277,6 +280,30 @@ fn models() -> Vec<(&'static str, Writer, Runner)> {
         common::panda_states,
         common::SPATIAL_GRAVITY
     );
+    tree_model!(
+        "chain8",
+        synthetic::Chain8::new(),
+        synthetic::states,
+        common::SPATIAL_GRAVITY
+    );
+    tree_model!(
+        "chain16",
+        synthetic::Chain16::new(),
+        synthetic::states,
+        common::SPATIAL_GRAVITY
+    );
+    tree_model!(
+        "chain32",
+        synthetic::Chain32::new(),
+        synthetic::states,
+        common::SPATIAL_GRAVITY
+    );
+    tree_model!(
+        "tree31",
+        synthetic::Tree31::new(),
+        synthetic::states,
+        common::SPATIAL_GRAVITY
+    );
     loop_model!(
         "four_bar",
         common::four_bar(),
@@ -300,7 +327,7 @@ type Runner = Box<dyn Fn(&mut Timer)>;
 fn usage() -> ! {
     eprintln!(
         "usage: bench_timing states DIR | bench_timing time SAMPLES OUT.csv [MODEL...]\n\
-         models: two_link four_bar five_bar panda"
+         models: two_link four_bar five_bar panda chain8 chain16 chain32 tree31"
     );
     std::process::exit(2);
 }

@@ -27,12 +27,18 @@ OUT=target/peer-bench
 #
 # panda: the 7-DOF Franka Panda from models/panda.urdf, the file cogdyn's `urdf:` reads
 # (byte-for-byte example-robot-data's, which the `pin` wheel also ships), fingers locked at 0.
+# chain8/16/32, tree31: the synthetic scaling models (scripts/make_tree_urdf.py writes the files;
+# benches/common/synthetic.rs reads the same ones).
 # A URDF row switches the C++ build to the URDF-enabled variant (PINOCCHIO_BENCH_URDF).
 MODELS=(
   "two_link two_link"
   "four_bar four_bar"
   "five_bar five_bar"
   "panda    panda=urdf:models/panda.urdf:panda_finger_joint1,panda_finger_joint2"
+  "chain8   chain8=urdf:models/chain8.urdf"
+  "chain16  chain16=urdf:models/chain16.urdf"
+  "chain32  chain32=urdf:models/chain32.urdf"
+  "tree31   tree31=urdf:models/tree31.urdf"
 )
 # ---------------------------------------------------------------------------------------------
 

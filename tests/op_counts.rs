@@ -36,6 +36,8 @@ const TWO_LINK: &[Pinned] = &[
     ("point_tip", 3, 2, 0, 2, 0),
     ("point_jacobian_tip", 3, 4, 0, 2, 0),
     ("point_acceleration_bias_tip", 6, 14, 0, 2, 0),
+    ("mass_matrix_and_bias", 16, 33, 0, 3, 0),
+    ("solve_mass_matrix", 3, 6, 2, 0, 0),
 ];
 
 /// `FourBar::OPERATION_COUNTS`: (function, add, mul, div, trig, sqrt).
@@ -59,6 +61,8 @@ const FOUR_BAR: &[Pinned] = &[
     ("tree_loop_residual", 6, 4, 0, 3, 0),
     ("tree_loop_jacobian", 3, 6, 0, 3, 0),
     ("tree_loop_bias", 8, 17, 0, 3, 0),
+    ("tree_mass_matrix_and_bias", 18, 41, 0, 4, 0),
+    ("tree_solve_mass_matrix", 3, 7, 3, 0, 0),
 ];
 
 /// `FiveBar::OPERATION_COUNTS`: (function, add, mul, div, trig, sqrt).
@@ -85,6 +89,8 @@ const FIVE_BAR: &[Pinned] = &[
     ("tree_loop_residual", 9, 8, 0, 4, 0),
     ("tree_loop_jacobian", 6, 10, 0, 4, 0),
     ("tree_loop_bias", 14, 30, 0, 4, 0),
+    ("tree_mass_matrix_and_bias", 32, 65, 0, 6, 0),
+    ("tree_solve_mass_matrix", 6, 12, 4, 0, 0),
 ];
 
 /// `Panda::OPERATION_COUNTS` (fingers locked): (function, add, mul, div, trig, sqrt).
@@ -105,6 +111,8 @@ const PANDA: &[Pinned] = &[
     ("frame_jacobian_panda_hand_tcp", 74, 112, 0, 6, 0),
     ("frame_acceleration_bias_panda_hand_tcp", 201, 277, 0, 6, 0),
     ("inverse_dynamics_with_wrenches", 495, 572, 0, 7, 0),
+    ("mass_matrix_and_bias", 645, 744, 0, 6, 0),
+    ("solve_mass_matrix", 98, 126, 7, 0, 0),
 ];
 
 fn print(model: &str, counts: &[OpCount]) {

@@ -225,3 +225,50 @@ fn wrench_sign_by_hand() {
     let tau = rod.inverse_dynamics_with_wrenches(&zero, &zero, &zero, &twist);
     assert!((tau[0] - (weight + 3.0)).abs() < 1e-12);
 }
+
+/// `forward_dynamics` runs on `mass_matrix_and_bias` and the unrolled tree solve: both agree
+/// with the separate kernels and with nalgebra's Cholesky; the branch's structural zeros are
+/// exact; a matrix that is not positive definite and a non-finite torque are typed errors.
+#[test]
+fn one_pass_forward_dynamics_and_the_tree_solve() {
+    use cogdyn::DynamicsError;
+    let m = Tree4::new();
+    let mut rng = Rng(0x5EED_F00D);
+    for _ in 0..20 {
+        let (q, qd, rhs) = (
+            rng.vector::<4>(2.0),
+            rng.vector::<4>(3.0),
+            rng.vector::<4>(5.0),
+        );
+        let h = m.mass_matrix(&q);
+        let (h2, b2) = m.mass_matrix_and_bias(&q, &qd);
+        assert_close(&h2, &h, 1e-13, "H of the one-pass kernel");
+        assert_close(&b2, &m.bias(&q, &qd), 1e-13, "B of the one-pass kernel");
+        // `branch` hangs off `base`: no coupling with `pitch` and `extend`.
+        assert_eq!((h[(1, 3)], h[(2, 3)]), (0.0, 0.0));
+        let x = m.solve_mass_matrix(&h, &rhs).unwrap();
+        let want = h.cholesky().expect("H is positive definite").solve(&rhs);
+        assert_close(&x, &want, 1e-12, "unrolled LTDL solve vs Cholesky");
+        let tau = rng.vector::<4>(5.0);
+        let qdd = m.forward_dynamics(&q, &qd, &tau).unwrap();
+        assert_close(
+            &m.inverse_dynamics(&q, &qd, &qdd),
+            &tau,
+            1e-11,
+            "round trip",
+        );
+        assert!(matches!(
+            m.solve_mass_matrix(&(-h), &rhs),
+            Err(DynamicsError::NotPositiveDefinite { pivot: 3 })
+        ));
+        let mut bad = tau;
+        bad[2] = f64::NAN;
+        assert!(matches!(
+            m.forward_dynamics(&q, &qd, &bad),
+            Err(DynamicsError::NonFinite {
+                argument: "qdd",
+                ..
+            })
+        ));
+    }
+}

@@ -58,7 +58,7 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
     #[doc = r" Which tree joints are actuated."]
     pub const ACTIVE: [bool; 2] = [true, true];
     #[doc = r" Operation counts of every generated kernel (what the emitted code executes)."]
-    pub const OPERATION_COUNTS: [::cogdyn::OpCount; 13] = [
+    pub const OPERATION_COUNTS: [::cogdyn::OpCount; 15] = [
         ::cogdyn::OpCount {
             function: "cog_pose_link1",
             add: 0,
@@ -145,6 +145,22 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
             mul: 33,
             div: 0,
             trig: 2,
+            sqrt: 0,
+        },
+        ::cogdyn::OpCount {
+            function: "mass_matrix_and_bias",
+            add: 16,
+            mul: 33,
+            div: 0,
+            trig: 3,
+            sqrt: 0,
+        },
+        ::cogdyn::OpCount {
+            function: "solve_mass_matrix",
+            add: 3,
+            mul: 6,
+            div: 2,
+            trig: 0,
             sqrt: 0,
         },
         ::cogdyn::OpCount {
@@ -513,11 +529,108 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
             ]]),
         )
     }
-    #[doc = r" Forward dynamics `θ̈ = H⁻¹(τ − B)` (eq. 20), by a Cholesky factorisation of `H` (no inverse)."]
+    #[doc = " `(H(θ), B(θ, θ\u{307}))` in one pass: the same numbers as `mass_matrix` and `bias`, with"]
+    #[doc = " their shared kinematics (sines, rotations, velocities) computed once."]
+    #[doc = " "]
+    #[doc = " Cost: 16 additions, 33 multiplications, 0 divisions, 3 trigonometric and 0 square-root calls."]
+    #[inline]
+    #[allow(unused_variables)]
+    pub fn mass_matrix_and_bias(
+        &self,
+        q: &::cogdyn::nalgebra::SVector<T, 2>,
+        qd: &::cogdyn::nalgebra::SVector<T, 2>,
+    ) -> (
+        ::cogdyn::nalgebra::SMatrix<T, 2, 2>,
+        ::cogdyn::nalgebra::SVector<T, 2>,
+    ) {
+        let th1 = q[0];
+        let dth1 = qd[0];
+        let th2 = q[1];
+        let dth2 = qd[1];
+        let g = self.g;
+        let (s1, c1) = th1.sin_cos();
+        let t1 = dth1 * dth1;
+        let t2 = s1 * t1;
+        let (s12, c12) = (th1 + th2).sin_cos();
+        let t3 = dth1 + dth2;
+        let (s2, c2) = th2.sin_cos();
+        let t4 = T::lit(0.05) * c2 + T::lit(0.1);
+        let t5 = T::lit(3.850000000000001e-5) * s2 * s2;
+        let t6 = T::lit(0.0154) * g;
+        let t7 = t3 * t3;
+        let t8 = -T::lit(0.1) * c1 * t1 - T::lit(0.05) * c12 * t7;
+        let t9 = t6 + T::lit(0.0154) * (-T::lit(0.1) * t2 - T::lit(0.05) * s12 * t7);
+        let t10 = T::lit(0.05) * c12 * t9 - T::lit(0.0007700000000000001) * s12 * t8;
+        let h12 = t5 + T::lit(0.0007700000000000001) * c2 * t4 + T::lit(1.29e-5);
+        (
+            ::cogdyn::nalgebra::SMatrix::<T, 2, 2>::from_array_storage(
+                ::cogdyn::nalgebra::ArrayStorage([
+                    [t5 + T::lit(0.0154) * t4 * t4 + T::lit(6.43e-5), h12],
+                    [h12, T::lit(5.140000000000001e-5)],
+                ]),
+            ),
+            ::cogdyn::nalgebra::SMatrix::<T, 2, 1>::from_array_storage(
+                ::cogdyn::nalgebra::ArrayStorage([[
+                    t10 + T::lit(0.05) * c1 * (t6 - T::lit(0.0007700000000000001) * t2)
+                        + T::lit(3.850000000000001e-5) * s1 * c1 * t1
+                        + T::lit(0.1) * c1 * t9
+                        - T::lit(0.0015400000000000001) * s1 * t8,
+                    t10,
+                ]]),
+            ),
+        )
+    }
+    #[doc = " Solves `H x = b` for the mass matrix's structure, unrolled: `H = Lᵀ D L` eliminated from"]
+    #[doc = " the last row up (Featherstone's `LTDL`), then `Lᵀ y = b`, `x = L⁻¹ D⁻¹ y`."]
+    #[doc = " This mechanism's `H` has no structural zeros (a chain): the solve is dense."]
+    #[doc = " "]
+    #[doc = " # Errors"]
+    #[doc = " [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) with the row `k` whose"]
+    #[doc = " pivot `d_k` is not positive and finite (rows are eliminated from the last one up)."]
+    #[doc = " "]
+    #[doc = " Cost: 3 additions, 6 multiplications, 2 divisions, 0 trigonometric and 0 square-root calls."]
+    #[inline]
+    pub fn solve_mass_matrix(
+        &self,
+        h: &::cogdyn::nalgebra::SMatrix<T, 2, 2>,
+        rhs: &::cogdyn::nalgebra::SVector<T, 2>,
+    ) -> ::core::result::Result<::cogdyn::nalgebra::SVector<T, 2>, ::cogdyn::DynamicsError> {
+        let a1_1 = h[(0, 0)];
+        let a2_1 = h[(1, 0)];
+        let a2_2 = h[(1, 1)];
+        let d2 = a2_2;
+        if !(d2 > T::lit(0.0) && d2.is_finite()) {
+            return ::core::result::Result::Err(::cogdyn::DynamicsError::NotPositiveDefinite {
+                pivot: 1,
+            });
+        }
+        let r2 = T::lit(1.0) / d2;
+        let l2_1 = a2_1 * r2;
+        let a1_1 = a1_1 - l2_1 * a2_1;
+        let d1 = a1_1;
+        if !(d1 > T::lit(0.0) && d1.is_finite()) {
+            return ::core::result::Result::Err(::cogdyn::DynamicsError::NotPositiveDefinite {
+                pivot: 0,
+            });
+        }
+        let r1 = T::lit(1.0) / d1;
+        let y2 = rhs[1];
+        let y1 = rhs[0] - l2_1 * y2;
+        let x1 = y1 * r1;
+        let x2 = y2 * r2 - l2_1 * x1;
+        ::core::result::Result::Ok(::cogdyn::nalgebra::SMatrix::<T, 2, 1>::from_array_storage(
+            ::cogdyn::nalgebra::ArrayStorage([[x1, x2]]),
+        ))
+    }
+    #[doc = r" Forward dynamics `θ̈ = H⁻¹(τ − B)` (eq. 20): `H` and `B` from one pass"]
+    #[doc = r" (`mass_matrix_and_bias`), then the unrolled `L D Lᵀ` solve of `solve_mass_matrix`"]
+    #[doc = r" (no inverse)."]
     #[doc = r""]
     #[doc = r" # Errors"]
     #[doc = r" [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) when `H` is not"]
-    #[doc = r" positive definite (e.g. a non-physical parameter set at run time)."]
+    #[doc = r" positive definite (e.g. a non-physical parameter set at run time, or a non-finite"]
+    #[doc = r#" `q`); [`DynamicsError::NonFinite`](::cogdyn::DynamicsError) naming `"qdd"` when the"#]
+    #[doc = r" result is not finite (a non-finite `qd` or `tau`), never `Ok` with a non-finite entry."]
     #[inline]
     pub fn forward_dynamics(
         &self,
@@ -525,9 +638,10 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
         qd: &::cogdyn::nalgebra::SVector<T, 2>,
         tau: &::cogdyn::nalgebra::SVector<T, 2>,
     ) -> ::core::result::Result<::cogdyn::nalgebra::SVector<T, 2>, ::cogdyn::DynamicsError> {
-        let h = self.mass_matrix(q);
-        let rhs = tau - self.bias(q, qd);
-        ::cogdyn::solve_spd(&h, &rhs)
+        let (h, b) = self.mass_matrix_and_bias(q, qd);
+        let qdd = self.solve_mass_matrix(&h, &(tau - b))?;
+        ::cogdyn::check_finite("qdd", &qdd)?;
+        ::core::result::Result::Ok(qdd)
     }
     #[doc = " Kinetic energy `T = ½ θ\u{307}ᵀ H θ\u{307} = ½ Σ_i (m_i |ṗ_i|² + I_i φ\u{307}_i²)`."]
     #[doc = " "]

@@ -223,6 +223,10 @@ impl emit::Backend for Gen<'_> {
         let n = self.sym.coords.len();
         quote!(::cogdyn::nalgebra::SVector<T, #n>)
     }
+
+    fn record_cost(&mut self, function: String, ops: OpCount) {
+        self.costs.push((function, ops));
+    }
 }
 
 pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
@@ -991,10 +995,16 @@ fn methods(g: &mut Gen) -> TokenStream {
     let mut out = link_methods(g);
     let mut kernels = dynamics_kernels(g);
     let energies = kernels.split_off(4);
+    let n = g.sym.coords.len();
+    let (upper, bias) = (
+        emit::outputs_of(&kernels, "mass_matrix"),
+        emit::outputs_of(&kernels, "bias"),
+    );
     for k in kernels {
         out.extend(emit::method(g, k));
     }
-    out.extend(forward_dynamics(g));
+    let nonzero = emit::nonzero_upper(&g.sym.g, n, &upper);
+    out.extend(emit::forward_dynamics(g, n, upper, &nonzero, bias));
     for k in energies {
         out.extend(emit::method(g, k));
     }
@@ -1175,28 +1185,6 @@ fn dynamics_kernels(g: &mut Gen) -> Vec<emit::Kernel> {
             vec![format!("Potential energy `V = −Σ_i m_i g·p_i = {}`.", g.formula(pe))],
         ),
     ]
-}
-
-/// `θ̈ = H⁻¹(τ − B)` (eq. 20) from the `H` and `B` kernels.
-fn forward_dynamics(g: &Gen) -> TokenStream {
-    let vec_n = emit::Backend::coordinates_type(g);
-    let [f, f_mass_matrix, f_bias] =
-        ["forward_dynamics", "mass_matrix", "bias"].map(|f| g.fident(f));
-    quote! {
-        /// Forward dynamics `θ̈ = H⁻¹(τ − B)` (eq. 20), by a Cholesky factorisation of `H` (no inverse).
-        ///
-        /// # Errors
-        /// [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) when `H` is not
-        /// positive definite (e.g. a non-physical parameter set at run time).
-        #[inline]
-        pub fn #f(&self, q: &#vec_n, qd: &#vec_n, tau: &#vec_n)
-            -> ::core::result::Result<#vec_n, ::cogdyn::DynamicsError>
-        {
-            let h = self.#f_mass_matrix(q);
-            let rhs = tau - self.#f_bias(q, qd);
-            ::cogdyn::solve_spd(&h, &rhs)
-        }
-    }
 }
 
 /// Named points: position, Jacobian `J` (for `Jᵀf_e`, eq. 19) and `J̇θ̇`.

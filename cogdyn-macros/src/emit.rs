@@ -39,6 +39,9 @@ pub enum Shape {
     /// (1,1), …`): each entry is computed once, and an off-diagonal one bound to a local
     /// `h{r}{c}` (1-based) that both of its places read, so the code executes what is counted.
     Symmetric(usize),
+    /// `(H, v)`: a [`Shape::Symmetric`] `n × n` matrix (its upper triangle first) and a
+    /// [`Shape::Coordinates`] vector, from one body so that both share their kinematics.
+    SymmetricAndCoordinates(usize),
     /// `[item; count]` of `rows × cols` items (one per body, say), each a vector when `cols` is 1.
     Array {
         count: usize,
@@ -93,6 +96,9 @@ pub trait Backend {
 
     /// The type of the coordinate vectors, `SVector<T, N>`.
     fn coordinates_type(&self) -> TokenStream;
+
+    /// Adds a method that is not a kernel of the symbolic engine to the cost table.
+    fn record_cost(&mut self, function: String, ops: OpCount);
 }
 
 /// Emits one kernel as a `pub fn` of the generated `impl`.
@@ -123,27 +129,17 @@ pub fn method(b: &mut impl Backend, k: Kernel) -> TokenStream {
             quote!(::cogdyn::nalgebra::SMatrix<T, #r, #c>),
             matrix(r, c, &outs),
         ),
-        Shape::Symmetric(n) => {
-            let mut full = vec![quote!(T::lit(0.0)); n * n];
-            let mut it = outs.iter();
-            for r in 0..n {
-                for c in r..n {
-                    let Some(o) = it.next() else { break };
-                    let single = o.clone().into_iter().count() == 1;
-                    let e = if r == c || single || o.to_string().starts_with("T :: lit") {
-                        o.clone()
-                    } else {
-                        let h = quote::format_ident!("h{}{}", r + 1, c + 1);
-                        body.extend(quote!(let #h = #o;));
-                        quote!(#h)
-                    };
-                    full[r * n + c] = e.clone();
-                    full[c * n + r] = e;
-                }
-            }
+        Shape::Symmetric(n) => (
+            quote!(::cogdyn::nalgebra::SMatrix<T, #n, #n>),
+            symmetric(n, &outs, &mut body),
+        ),
+        Shape::SymmetricAndCoordinates(n) => {
+            let split = n * (n + 1) / 2;
+            let h = symmetric(n, &outs[..split], &mut body);
+            let v = vector(&outs[split..]);
             (
-                quote!(::cogdyn::nalgebra::SMatrix<T, #n, #n>),
-                matrix(n, n, &full),
+                quote!((::cogdyn::nalgebra::SMatrix<T, #n, #n>, #vec_n)),
+                quote!((#h, #v)),
             )
         }
         Shape::Array { count, rows, cols } => {
@@ -164,6 +160,30 @@ pub fn method(b: &mut impl Backend, k: Kernel) -> TokenStream {
         #[allow(unused_variables)]
         pub fn #f(&self, #args) -> #ret { #body #result }
     }
+}
+
+/// A symmetric matrix from its upper triangle, row by row: an off-diagonal entry that is more
+/// than a name or a literal is bound once to `h{r}{c}` (1-based) in `body`, which both of its
+/// places read, so that the code executes what is counted.
+fn symmetric(n: usize, upper: &[TokenStream], body: &mut TokenStream) -> TokenStream {
+    let mut full = vec![quote!(T::lit(0.0)); n * n];
+    let mut it = upper.iter();
+    for r in 0..n {
+        for c in r..n {
+            let Some(o) = it.next() else { break };
+            let single = o.clone().into_iter().count() == 1;
+            let e = if r == c || single || o.to_string().starts_with("T :: lit") {
+                o.clone()
+            } else {
+                let h = quote::format_ident!("h{}{}", r + 1, c + 1);
+                body.extend(quote!(let #h = #o;));
+                quote!(#h)
+            };
+            full[r * n + c] = e.clone();
+            full[c * n + r] = e;
+        }
+    }
+    matrix(n, n, &full)
 }
 
 /// `Vector2<T>` … `Vector6<T>` where nalgebra names them, `SVector<T, n>` otherwise.
@@ -302,4 +322,229 @@ pub fn upper_triangle(n: usize, entries: &[((usize, usize), NodeId)], zero: Node
                 .map_or(zero, |&(_, e)| e)
         })
         .collect()
+}
+
+/// An unrolled solve of `H x = b` for a symmetric positive definite `H` whose structural
+/// zeros are known at compile time, by the factorisation `H = Lᵀ D L` eliminated from the
+/// last row up (Featherstone's `LTDL`): for a tree numbered parent-first, the zeros that
+/// branches put in `H` stay zero in `L` (no fill-in), and every operation on them is skipped.
+/// Any other pattern is handled too (its fill-in is tracked).
+///
+/// `nonzero` lists the upper-triangle entries `(r, c)`, `r ≤ c`, that may be non-zero; only
+/// those entries of `h` are read. Returns the method and what it executes.
+pub fn spd_solver(
+    name: &Ident,
+    n: usize,
+    nonzero: &[(usize, usize)],
+    vec_n: &TokenStream,
+) -> (TokenStream, OpCount) {
+    use quote::format_ident;
+    let mut ops = OpCount::default();
+    // Lower-triangle pattern: `(row, col)`, `row ≥ col`.
+    let mut pattern = std::collections::BTreeSet::new();
+    for &(r, c) in nonzero {
+        pattern.insert((c.max(r), c.min(r)));
+    }
+    let a = |i: usize, j: usize| format_ident!("a{}_{}", i + 1, j + 1);
+    let mut body = TokenStream::new();
+    for &(i, j) in &pattern {
+        let x = a(i, j);
+        body.extend(quote!(let #x = h[(#i, #j)];));
+    }
+    for k in 0..n {
+        let x = a(k, k);
+        if !pattern.contains(&(k, k)) {
+            body.extend(quote!(let #x = T::lit(0.0);));
+            pattern.insert((k, k));
+        }
+    }
+    for k in (0..n).rev() {
+        let (d, r, akk) = (
+            format_ident!("d{}", k + 1),
+            format_ident!("r{}", k + 1),
+            a(k, k),
+        );
+        body.extend(quote! {
+            let #d = #akk;
+            // `!(d > 0)` also catches NaN.
+            if !(#d > T::lit(0.0) && #d.is_finite()) {
+                return ::core::result::Result::Err(
+                    ::cogdyn::DynamicsError::NotPositiveDefinite { pivot: #k },
+                );
+            }
+            let #r = T::lit(1.0) / #d;
+        });
+        ops.div += 1;
+        let row: Vec<usize> = (0..k).filter(|&i| pattern.contains(&(k, i))).collect();
+        for &i in row.iter().rev() {
+            let l = format_ident!("l{}_{}", k + 1, i + 1);
+            let aki = a(k, i);
+            body.extend(quote!(let #l = #aki * #r;));
+            ops.mul += 1;
+            for &j in row.iter().filter(|&&j| j <= i) {
+                let (aij, akj) = (a(i, j), a(k, j));
+                if pattern.insert((i, j)) {
+                    body.extend(quote!(let #aij = -(#l * #akj);));
+                } else {
+                    body.extend(quote!(let #aij = #aij - #l * #akj;));
+                    ops.add += 1;
+                }
+                ops.mul += 1;
+            }
+        }
+    }
+    // Lᵀ y = b from the last row up, z = D⁻¹ y, L x = z from the first row down.
+    for k in (0..n).rev() {
+        let y = format_ident!("y{}", k + 1);
+        let mut e = quote!(rhs[#k]);
+        for i in (k + 1)..n {
+            if pattern.contains(&(i, k)) {
+                let (l, yi) = (
+                    format_ident!("l{}_{}", i + 1, k + 1),
+                    format_ident!("y{}", i + 1),
+                );
+                e = quote!(#e - #l * #yi);
+                ops.add += 1;
+                ops.mul += 1;
+            }
+        }
+        body.extend(quote!(let #y = #e;));
+    }
+    for k in 0..n {
+        let (x, y, r) = (
+            format_ident!("x{}", k + 1),
+            format_ident!("y{}", k + 1),
+            format_ident!("r{}", k + 1),
+        );
+        let mut e = quote!(#y * #r);
+        ops.mul += 1;
+        for j in 0..k {
+            if pattern.contains(&(k, j)) {
+                let (l, xj) = (
+                    format_ident!("l{}_{}", k + 1, j + 1),
+                    format_ident!("x{}", j + 1),
+                );
+                e = quote!(#e - #l * #xj);
+                ops.add += 1;
+                ops.mul += 1;
+            }
+        }
+        body.extend(quote!(let #x = #e;));
+    }
+    let xs: Vec<TokenStream> = (0..n)
+        .map(|k| {
+            let x = format_ident!("x{}", k + 1);
+            quote!(#x)
+        })
+        .collect();
+    let result = vector(&xs);
+    let skipped = n * (n + 1) / 2 - nonzero.iter().filter(|(r, c)| r <= c).count();
+    let structure = if skipped == 0 {
+        "This mechanism's `H` has no structural zeros (a chain): the solve is dense.".to_string()
+    } else {
+        format!(
+            "The {skipped} entries of the upper triangle that are structurally zero (joints on different branches) are never read or computed: for a tree numbered parent-first, `L` has no fill-in."
+        )
+    };
+    let doc = doc_lines(&[
+        "Solves `H x = b` for the mass matrix's structure, unrolled: `H = Lᵀ D L` eliminated from"
+            .into(),
+        "the last row up (Featherstone's `LTDL`), then `Lᵀ y = b`, `x = L⁻¹ D⁻¹ y`.".into(),
+        structure,
+        String::new(),
+        "# Errors".into(),
+        "[`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) with the row `k` whose"
+            .into(),
+        "pivot `d_k` is not positive and finite (rows are eliminated from the last one up).".into(),
+        String::new(),
+        cost_line(&ops),
+    ]);
+    let method = quote! {
+        #doc
+        #[inline]
+        pub fn #name(&self, h: &::cogdyn::nalgebra::SMatrix<T, #n, #n>, rhs: &#vec_n)
+            -> ::core::result::Result<#vec_n, ::cogdyn::DynamicsError>
+        {
+            #body
+            ::core::result::Result::Ok(#result)
+        }
+    };
+    (method, ops)
+}
+
+/// Forward dynamics from one kinematics pass: the kernel `mass_matrix_and_bias` (`H` and `B`
+/// in one body, sharing every sine, rotation and velocity), [`spd_solver`] for `H`'s structure
+/// (`solve_mass_matrix`) and `forward_dynamics` combining them.
+///
+/// `upper`: `H`'s upper triangle row by row ([`upper_triangle`]), `nonzero` its entries that are
+/// not structurally zero, `bias`: `B` per coordinate.
+pub fn forward_dynamics(
+    b: &mut impl Backend,
+    n: usize,
+    upper: Vec<NodeId>,
+    nonzero: &[(usize, usize)],
+    bias: Vec<NodeId>,
+) -> TokenStream {
+    let mut outputs = upper;
+    outputs.extend(bias);
+    let kernel = Kernel::new(
+        "mass_matrix_and_bias",
+        Args::QQd,
+        outputs,
+        Shape::SymmetricAndCoordinates(n),
+        vec![
+            "`(H(θ), B(θ, θ̇))` in one pass: the same numbers as `mass_matrix` and `bias`, with"
+                .into(),
+            "their shared kinematics (sines, rotations, velocities) computed once.".into(),
+        ],
+    );
+    let mut out = method(b, kernel);
+    let solve = b.fn_ident("solve_mass_matrix");
+    let vec_n = b.coordinates_type();
+    let (solver, ops) = spd_solver(&solve, n, nonzero, &vec_n);
+    b.record_cost(solve.to_string(), ops);
+    out.extend(solver);
+    let (f, hb) = (
+        b.fn_ident("forward_dynamics"),
+        b.fn_ident("mass_matrix_and_bias"),
+    );
+    out.extend(quote! {
+        /// Forward dynamics `θ̈ = H⁻¹(τ − B)` (eq. 20): `H` and `B` from one pass
+        /// (`mass_matrix_and_bias`), then the unrolled `L D Lᵀ` solve of `solve_mass_matrix`
+        /// (no inverse).
+        ///
+        /// # Errors
+        /// [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) when `H` is not
+        /// positive definite (e.g. a non-physical parameter set at run time, or a non-finite
+        /// `q`); [`DynamicsError::NonFinite`](::cogdyn::DynamicsError) naming `"qdd"` when the
+        /// result is not finite (a non-finite `qd` or `tau`), never `Ok` with a non-finite entry.
+        #[inline]
+        pub fn #f(&self, q: &#vec_n, qd: &#vec_n, tau: &#vec_n)
+            -> ::core::result::Result<#vec_n, ::cogdyn::DynamicsError>
+        {
+            let (h, b) = self.#hb(q, qd);
+            let qdd = self.#solve(&h, &(tau - b))?;
+            ::cogdyn::check_finite("qdd", &qdd)?;
+            ::core::result::Result::Ok(qdd)
+        }
+    });
+    out
+}
+
+/// `(r, c)` of the entries of a row-by-row upper triangle that are not the constant zero.
+pub fn nonzero_upper(g: &crate::sym::Graph, n: usize, upper: &[NodeId]) -> Vec<(usize, usize)> {
+    let at = (0..n).flat_map(|r| (r..n).map(move |c| (r, c)));
+    at.zip(upper)
+        .filter(|&(_, &e)| !g.is_zero(e))
+        .map(|(rc, _)| rc)
+        .collect()
+}
+
+/// The outputs of the kernel `name` of a table.
+pub fn outputs_of(kernels: &[Kernel], name: &str) -> Vec<NodeId> {
+    kernels
+        .iter()
+        .find(|k| k.name == name)
+        .map(|k| k.outputs.clone())
+        .unwrap_or_default()
 }

@@ -301,6 +301,10 @@ impl emit::Backend for Gen<'_> {
         let n = self.m.coordinates.len();
         quote!(::cogdyn::nalgebra::SVector<T, #n>)
     }
+
+    fn record_cost(&mut self, function: String, ops: OpCount) {
+        self.costs.push((function, ops));
+    }
 }
 
 /// Poses, COG Jacobians and `Ġθ̇` of every body, `H`, `τ`, `B` and `Gᵀb`.
@@ -424,24 +428,14 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     let v6t = quote!(::cogdyn::nalgebra::Vector6<T>);
     let mut methods = TokenStream::new();
 
-    for k in motion_kernels(&mut g) {
+    let kernels = motion_kernels(&mut g);
+    let upper = emit::outputs_of(&kernels, "mass_matrix");
+    let bias = emit::outputs_of(&kernels, "bias");
+    for k in kernels {
         methods.extend(emit::method(&mut g, k));
     }
-    methods.extend(quote! {
-        /// Forward dynamics `θ̈ = H⁻¹(τ − B)` by Cholesky (no inverse).
-        ///
-        /// # Errors
-        /// [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) when `H` is not
-        /// positive definite (e.g. a non-physical parameter set at run time).
-        #[inline]
-        pub fn forward_dynamics(&self, q: &#vec_n, qd: &#vec_n, tau: &#vec_n)
-            -> ::core::result::Result<#vec_n, ::cogdyn::DynamicsError>
-        {
-            let h = self.mass_matrix(q);
-            let rhs = tau - self.bias(q, qd);
-            ::cogdyn::solve_spd(&h, &rhs)
-        }
-    });
+    let nonzero = emit::nonzero_upper(&g.s.g, n, &upper);
+    methods.extend(emit::forward_dynamics(&mut g, n, upper, &nonzero, bias));
 
     let (ke, pe) = (g.s.kinetic_energy(), g.s.potential_energy());
     for k in [
