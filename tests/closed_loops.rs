@@ -1177,4 +1177,27 @@ fn non_finite_inputs_are_typed_errors() {
     assert_eq!(fb.configuration(), SVector::from([th0, -th0, th0]));
     let five = FiveBar::new();
     assert_eq!(five.solve(&Vector2::new(1.0, nan)).unwrap_err(), nf("q", 1));
+
+    // The unchecked paths: a typed error, not `Ok` with NaN entries (the NaN torque used to
+    // pass through `solve_spd`).
+    assert_eq!(
+        Mechanism::forward_dynamics(&fb, &q, &z, &Vector1::new(nan)),
+        Err(nf("tau", 0))
+    );
+    let closed = fb.solve(&q).unwrap().q;
+    assert_eq!(
+        fb.forward_dynamics_at(&closed, &z, &Vector1::new(f64::INFINITY)),
+        Err(nf("tau", 0))
+    );
+    assert_eq!(
+        fb.forward_dynamics_at(&closed, &Vector1::new(nan), &z),
+        Err(nf("qd", 0))
+    );
+    assert_eq!(
+        fb.inverse_dynamics_at(&closed, &z, &Vector1::new(nan)),
+        Err(nf("qdd", 0))
+    );
+    let mut bad_tree = closed;
+    bad_tree[2] = nan;
+    assert_eq!(fb.forward_dynamics_at(&bad_tree, &z, &z), Err(nf("q", 2)));
 }

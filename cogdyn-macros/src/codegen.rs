@@ -629,8 +629,11 @@ pub fn closed_api(spec: &ClosedSpec) -> TokenStream {
         ///
         /// # Errors
         /// `SingularConstraint` at a dead centre, `SingularActuation` when the actuators cannot
-        /// drive the mechanism here.
+        /// drive the mechanism here, `NonFinite` (`"q"`, `"qd"`, `"qdd"`) for a NaN/∞ input.
         pub fn inverse_dynamics_at(&self, q: &#vn, qda: &#vd, qdda: &#vd) -> #res<#va, #err> {
+            ::cogdyn::check_finite("q", q)?;
+            ::cogdyn::check_finite("qd", qda)?;
+            ::cogdyn::check_finite("qdd", qdda)?;
             let e = self.velocity_map(q)?;
             let (qd, qdd) = self.motion_with(&e, q, qda, qdda)?;
             let tau_a = e.transpose() * self.tree_inverse_dynamics(q, &qd, &qdd);
@@ -649,8 +652,12 @@ pub fn closed_api(spec: &ClosedSpec) -> TokenStream {
         /// `θ̈a = H⁻¹ (Sᵀ τ − B)`.
         ///
         /// # Errors
-        /// `SingularConstraint`, `NotPositiveDefinite`.
+        /// `SingularConstraint`, `NotPositiveDefinite`, `NonFinite` (`"q"`, `"qd"`, `"tau"` for a
+        /// NaN/∞ input, `"qdd"` for a result that overflows).
         pub fn forward_dynamics_at(&self, q: &#vn, qda: &#vd, tau: &#va) -> #res<#vd, #err> {
+            ::cogdyn::check_finite("q", q)?;
+            ::cogdyn::check_finite("qd", qda)?;
+            ::cogdyn::check_finite("tau", tau)?;
             let e = self.velocity_map(q)?;
             let h = e.transpose() * self.tree_mass_matrix(q) * e;
             let (qd, gamma) = self.motion_with(&e, q, qda, &::cogdyn::nalgebra::SVector::<T, #d>::zeros())?;

@@ -282,7 +282,8 @@ where
 ///
 /// # Errors
 /// [`DynamicsError::SingularActuation`] when `Sᵀ W⁻¹ S` is not positive definite (the actuators
-/// cannot drive every independent direction here, or a weight is not positive).
+/// cannot drive every independent direction here, or a weight is not positive);
+/// [`DynamicsError::NonFinite`] (`"tau"`) when `tau_indep` or the result is not finite.
 pub fn distribute<T: Real, const A: usize, const D: usize>(
     s: &SMatrix<T, A, D>,
     w: &SVector<T, A>,
@@ -290,8 +291,13 @@ pub fn distribute<T: Real, const A: usize, const D: usize>(
 ) -> Result<SVector<T, A>, DynamicsError> {
     let winv_s = winv_times(s, w)?;
     let gram = s.transpose() * winv_s;
+    crate::check_finite("tau", tau_indep)?;
+    // With a finite right-hand side, a failed solve (a pivot ≤ 0, or a y that overflows) means
+    // the actuators cannot drive the mechanism here.
     let y = solve_spd(&gram, tau_indep).map_err(|_| DynamicsError::SingularActuation)?;
-    Ok(winv_s * y)
+    let tau = winv_s * y;
+    crate::check_finite("tau", &tau)?;
+    Ok(tau)
 }
 
 /// `W⁻¹ S` for diagonal positive weights.

@@ -18,7 +18,10 @@ pub enum DynamicsError {
     /// An input had a NaN or infinite entry.
     ///
     /// `argument` is the parameter name (`"q"`, `"qd"`, `"qdd"`, `"tau"`); a non-finite result
-    /// of forward dynamics is reported as `"qdd"`.
+    /// of forward dynamics is reported as `"qdd"`. [`solve_spd`](crate::solve_spd), the solve of
+    /// `H θ̈ = τ − B`, reports a non-finite right-hand side `τ − B` as `"tau"` (through the
+    /// unchecked `forward_dynamics` that is `τ` itself, or a `B` made non-finite by a bad `q̇`;
+    /// the `*_checked` entry points name the input precisely).
     NonFinite {
         /// Name of the offending argument.
         argument: &'static str,

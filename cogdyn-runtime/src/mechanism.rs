@@ -43,7 +43,11 @@ pub trait Mechanism<T: Real, const N: usize> {
     /// Forward dynamics `θ̈ = H⁻¹ (τ − B)`, solved by Cholesky (see [`solve_spd`](crate::solve_spd)).
     ///
     /// # Errors
-    /// [`DynamicsError::NotPositiveDefinite`] when `H` is not positive definite.
+    /// [`DynamicsError::NotPositiveDefinite`] when `H` is not positive definite;
+    /// [`DynamicsError::NonFinite`] (`"tau"` for a non-finite `τ − B`, `"qdd"` for a result that
+    /// overflows) from [`solve_spd`](crate::solve_spd): the generated implementations never return
+    /// `Ok` with a non-finite entry. To have every input checked and named, call
+    /// [`forward_dynamics_checked`](Self::forward_dynamics_checked).
     fn forward_dynamics(
         &self,
         q: &SVector<T, N>,

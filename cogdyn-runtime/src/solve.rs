@@ -17,10 +17,17 @@ use crate::{DynamicsError, Real};
 /// then `L z = rhs` is solved forwards, `y = D⁻¹ z`, and `Lᵀ x = y` backwards. Cost about
 /// `N³/6 + N²` multiply-adds and `N` divisions (one reciprocal per pivot), no square root.
 ///
+/// It is the solve of forward dynamics, `H θ̈ = τ − B`, and names its errors accordingly; it
+/// never returns `Ok` with a NaN or infinite entry. The two finiteness checks are `O(N)`
+/// each and do not allocate.
+///
 /// # Errors
-/// [`DynamicsError::NotPositiveDefinite`] with the 0-based pivot `j` when the pivot
-/// `d_j = H_jj − Σ L_jk w_k` is `≤ 0`, NaN or infinite. A non-finite `rhs` is not checked; it yields a
-/// non-finite `x`.
+/// - [`DynamicsError::NotPositiveDefinite`] with the 0-based pivot `j` when the pivot
+///   `d_j = H_jj − Σ L_jk w_k` is `≤ 0`, NaN or infinite (checked first);
+/// - [`DynamicsError::NonFinite`] with `argument: "tau"` and the index of the first bad entry
+///   when `rhs` (the right-hand side `τ − B`) has a NaN or infinite entry;
+/// - [`DynamicsError::NonFinite`] with `argument: "qdd"` when the solution `x = θ̈` overflows
+///   (a positive definite but badly conditioned `H`, or a huge `rhs`).
 pub fn solve_spd<T: Real, const N: usize>(
     h: &SMatrix<T, N, N>,
     rhs: &SVector<T, N>,
@@ -54,6 +61,7 @@ pub fn solve_spd<T: Real, const N: usize>(
             l[(i, j)] = s * r;
         }
     }
+    crate::check_finite("tau", rhs)?;
     let mut x = *rhs;
     // L z = rhs (unit diagonal), then y = D⁻¹ z.
     for i in 0..N {
@@ -74,6 +82,7 @@ pub fn solve_spd<T: Real, const N: usize>(
         }
         x[i] = s;
     }
+    crate::check_finite("qdd", &x)?;
     Ok(x)
 }
 
@@ -147,6 +156,32 @@ mod tests {
                 "{h}"
             );
         }
+    }
+
+    /// A finite positive definite `H` with a non-finite right-hand side, or a result that
+    /// overflows: typed errors, not `Ok` with NaN or ∞ entries.
+    #[test]
+    fn non_finite_right_hand_side_or_result_is_a_typed_error() {
+        let h = SMatrix::<f64, 3, 3>::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0);
+        let nf = |argument, index| DynamicsError::NonFinite { argument, index };
+        for (rhs, index) in [
+            (SVector::from([1.0, 2.0, f64::NAN]), 2),
+            (SVector::from([f64::INFINITY, 2.0, 3.0]), 0),
+            (SVector::from([1.0, f64::NEG_INFINITY, f64::NAN]), 1),
+        ] {
+            assert_eq!(solve_spd(&h, &rhs), Err(nf("tau", index)), "{rhs}");
+        }
+        // Finite rhs, but x₁ = 1e10 / 1e-300 overflows; the back substitution spreads it to x₀
+        // (x₀ = 1 − 0·∞ = NaN), the first bad entry.
+        let tiny = SMatrix::<f64, 2, 2>::from_diagonal(&SVector::from([1.0, 1e-300]));
+        let rhs = SVector::<f64, 2>::new(1.0, 1e10);
+        assert_eq!(solve_spd(&tiny, &rhs), Err(nf("qdd", 0)));
+        // An indefinite H is still reported at its pivot, before the rhs is looked at.
+        let zero = SMatrix::<f64, 3, 3>::zeros();
+        assert_eq!(
+            solve_spd(&zero, &SVector::from([f64::NAN; 3])),
+            Err(DynamicsError::NotPositiveDefinite { pivot: 0 })
+        );
     }
 
     #[test]

@@ -229,8 +229,8 @@ fn integrators_propagate_forward_dynamics_errors() {
     );
 }
 
-/// A NaN torque from the controller makes the error estimate NaN: the step is rejected and
-/// the integration ends with an error, not a NaN state or a hang.
+/// A NaN torque from the controller at a stage ends the integration with an error naming it,
+/// not a NaN state or a hang.
 #[test]
 fn adaptive_dormand_prince_survives_a_nan_controller() {
     let p = Pendulum::new();
@@ -239,7 +239,13 @@ fn adaptive_dormand_prince_survives_a_nan_controller() {
     };
     let s = State::new(0.0, Vector1::new(0.0), Vector1::new(0.0));
     let r = dopri5(&p, nan, s, 1.0, &Dopri5Options::default());
-    assert_eq!(r.map(|x| x.0), Err(DynamicsError::StepSizeUnderflow));
+    assert_eq!(
+        r.map(|x| x.0),
+        Err(DynamicsError::NonFinite {
+            argument: "tau",
+            index: 0
+        })
+    );
 }
 
 /// Energy of a conservative system over 10 s, sampled at every step (fixed) or every 100 ms

@@ -162,7 +162,14 @@ fn forward_dynamics_checked_names_the_argument_and_rejects_a_non_finite_result()
     let p = Pendulum::<f64>::new();
     let tau = SVector::<f64, 1>::new(f64::MAX);
     let zero = SVector::<f64, 1>::zeros();
-    assert!(p.forward_dynamics(&zero, &zero, &tau).unwrap()[0].is_infinite());
+    // The unchecked path reports it too (from `solve_spd`), rather than `Ok([∞])`.
+    assert_eq!(
+        p.forward_dynamics(&zero, &zero, &tau),
+        Err(DynamicsError::NonFinite {
+            argument: "qdd",
+            index: 0
+        })
+    );
     assert_eq!(
         p.forward_dynamics_checked(&zero, &zero, &tau),
         Err(DynamicsError::NonFinite {
@@ -175,6 +182,37 @@ fn forward_dynamics_checked_names_the_argument_and_rejects_a_non_finite_result()
     assert_eq!(
         broken.forward_dynamics_checked(&zero, &zero, &zero),
         Err(DynamicsError::NotPositiveDefinite { pivot: 0 })
+    );
+}
+
+/// The unchecked forward dynamics of a model that solves with `solve_spd` never returns `Ok`
+/// with NaN entries: a non-finite torque is named (the right-hand side `τ − B` is `"tau"`).
+#[test]
+fn unchecked_forward_dynamics_rejects_a_non_finite_torque() {
+    let arm = TwoLinkArm::<f64>::new();
+    let ok = Vector2::new(0.1, 0.2);
+    for (tau, index) in [
+        (Vector2::new(0.0, f64::NAN), 1),
+        (Vector2::new(f64::INFINITY, 0.0), 0),
+    ] {
+        assert_eq!(
+            arm.forward_dynamics(&ok, &ok, &tau),
+            Err(DynamicsError::NonFinite {
+                argument: "tau",
+                index
+            })
+        );
+    }
+    // A non-finite velocity reaches the solve through B: an error as well (the checked entry
+    // point names it precisely).
+    let bad_qd = Vector2::new(f64::NAN, 0.0);
+    assert!(arm.forward_dynamics(&ok, &bad_qd, &ok).is_err());
+    assert_eq!(
+        arm.forward_dynamics_checked(&ok, &bad_qd, &ok),
+        Err(DynamicsError::NonFinite {
+            argument: "qd",
+            index: 0
+        })
     );
 }
 
