@@ -1,7 +1,7 @@
 //! Time integrators for `H(θ) θ̈ + B(θ, θ̇) = τ(t, θ, θ̇)`.
 //!
 //! All integrators work on the first-order system `y = (θ, θ̇)`, `ẏ = (θ̇, θ̈)` with
-//! `θ̈ = H⁻¹ (τ − B)` from [`Mechanism::forward_dynamics`], and take the applied generalized
+//! `θ̈ = H⁻¹ (τ − B)` from [`Mechanism::forward_dynamics_checked`], and take the applied generalized
 //! forces from a *control* closure `τ = control(t, θ, θ̇)` evaluated at every stage.
 //!
 //! | method | function | order | force evaluations per step |
@@ -14,7 +14,10 @@
 //! Nothing allocates and nothing panics: errors of forward dynamics (for example
 //! [`DynamicsError::NotPositiveDefinite`]) are returned as they occur, and the adaptive method
 //! reports [`DynamicsError::StepSizeUnderflow`] or [`DynamicsError::MaxStepsExceeded`] instead
-//! of looping forever.
+//! of looping forever. Every stage goes through [`Mechanism::forward_dynamics_checked`], so a
+//! NaN or infinite state or torque (from the start state, the control closure, or a stage that
+//! overflowed) ends the integration with [`DynamicsError::NonFinite`] naming `"q"`, `"qd"` or
+//! `"tau"` and the first bad entry; it never reaches the factorisation or the result.
 //!
 //! The control closure may be `FnMut` (to log, or to hold a zero-order-hold command), but the
 //! higher-order methods evaluate it at intermediate stage times and states, and their order is
@@ -49,7 +52,10 @@ impl<T: Real, const N: usize> State<T, N> {
     }
 }
 
-/// `θ̈ = H⁻¹ (τ − B)` with `τ = control(t, θ, θ̇)`.
+/// `θ̈ = H⁻¹ (τ − B)` with `τ = control(t, θ, θ̇)`, by
+/// [`Mechanism::forward_dynamics_checked`]: a NaN or infinite stage state or torque is reported
+/// as [`DynamicsError::NonFinite`] naming `"q"`, `"qd"` or `"tau"` and the first bad entry
+/// (`O(N)` checks per stage, no allocation), a non-finite `θ̈` as `"qdd"`.
 #[inline]
 fn accel<T: Real, const N: usize>(
     mech: &impl Mechanism<T, N>,
@@ -59,7 +65,7 @@ fn accel<T: Real, const N: usize>(
     qd: &SVector<T, N>,
 ) -> Result<SVector<T, N>, DynamicsError> {
     let tau = control(t, q, qd);
-    mech.forward_dynamics(q, qd, &tau)
+    mech.forward_dynamics_checked(q, qd, &tau)
 }
 
 /// Time after `k` steps of `dt` from `t0`, computed as `t0 + k·dt` so that long fixed-step runs
@@ -81,7 +87,7 @@ fn time_after<T: Real>(t0: T, k: usize, dt: T) -> T {
 /// explicit Euler.
 ///
 /// # Errors
-/// Any error of [`Mechanism::forward_dynamics`].
+/// Any error of [`Mechanism::forward_dynamics_checked`].
 pub fn semi_implicit_euler_step<T: Real, const N: usize>(
     mech: &impl Mechanism<T, N>,
     mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
@@ -98,7 +104,7 @@ pub fn semi_implicit_euler_step<T: Real, const N: usize>(
 /// `state.t + steps·dt`.
 ///
 /// # Errors
-/// The first error of [`Mechanism::forward_dynamics`].
+/// The first error of [`Mechanism::forward_dynamics_checked`].
 pub fn semi_implicit_euler<T: Real, const N: usize>(
     mech: &impl Mechanism<T, N>,
     mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
@@ -123,7 +129,7 @@ pub fn semi_implicit_euler<T: Real, const N: usize>(
 /// ```
 ///
 /// # Errors
-/// Any error of [`Mechanism::forward_dynamics`].
+/// Any error of [`Mechanism::forward_dynamics_checked`].
 pub fn rk4_step<T: Real, const N: usize>(
     mech: &impl Mechanism<T, N>,
     mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
@@ -151,7 +157,7 @@ pub fn rk4_step<T: Real, const N: usize>(
 /// `steps` steps of [`rk4_step`] with step `dt`; the final time is `state.t + steps·dt`.
 ///
 /// # Errors
-/// The first error of [`Mechanism::forward_dynamics`].
+/// The first error of [`Mechanism::forward_dynamics_checked`].
 pub fn rk4<T: Real, const N: usize>(
     mech: &impl Mechanism<T, N>,
     mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
@@ -283,7 +289,7 @@ fn dp_step<T: Real, const N: usize>(
 /// [`dopri5_fixed`] and [`dopri5`] do).
 ///
 /// # Errors
-/// Any error of [`Mechanism::forward_dynamics`].
+/// Any error of [`Mechanism::forward_dynamics_checked`].
 pub fn dopri5_step<T: Real, const N: usize>(
     mech: &impl Mechanism<T, N>,
     mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
@@ -298,7 +304,7 @@ pub fn dopri5_step<T: Real, const N: usize>(
 /// time is `state.t + steps·dt`. `6·steps + 1` force evaluations.
 ///
 /// # Errors
-/// The first error of [`Mechanism::forward_dynamics`].
+/// The first error of [`Mechanism::forward_dynamics_checked`].
 pub fn dopri5_fixed<T: Real, const N: usize>(
     mech: &impl Mechanism<T, N>,
     mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
@@ -453,7 +459,7 @@ fn initial_step<T: Real, const N: usize>(
 /// [`Dopri5Stats::next_step`] over into [`Dopri5Options::h_init`].
 ///
 /// # Errors
-/// - any error of [`Mechanism::forward_dynamics`];
+/// - any error of [`Mechanism::forward_dynamics_checked`];
 /// - [`DynamicsError::StepSizeUnderflow`] when a step at or below `h_min` is rejected, or the
 ///   step no longer advances `t`;
 /// - [`DynamicsError::MaxStepsExceeded`] after `max_steps` attempts.

@@ -229,6 +229,68 @@ fn integrators_propagate_forward_dynamics_errors() {
     );
 }
 
+/// NaN or ∞ in the state or in the torque is reported as `NonFinite` naming `q`, `qd` or `tau`
+/// and the first bad entry, by every integrator (it used to reach the Cholesky pivot and be
+/// reported as `NotPositiveDefinite { pivot: 0 }`).
+#[test]
+fn integrators_name_a_non_finite_state_or_torque() {
+    let arm = TwoLinkArm::new();
+    let (q, qd) = (Vector2::new(-0.8, 0.6), Vector2::new(0.5, -1.0));
+    let drive = |_t: f64, _q: &Vector2<f64>, _qd: &Vector2<f64>| Vector2::new(0.1, -0.2);
+    let bad_tau = |_t: f64, _q: &Vector2<f64>, _qd: &Vector2<f64>| Vector2::new(0.1, f64::NAN);
+    let nf = |argument, index| DynamicsError::NonFinite { argument, index };
+    let cases = [
+        (
+            State::new(0.0, Vector2::new(0.1, f64::NAN), qd),
+            false,
+            nf("q", 1),
+        ),
+        (
+            State::new(0.0, q, Vector2::new(f64::INFINITY, 0.0)),
+            false,
+            nf("qd", 0),
+        ),
+        (
+            State::new(0.0, q, Vector2::new(0.0, f64::NEG_INFINITY)),
+            false,
+            nf("qd", 1),
+        ),
+        (State::new(0.0, q, qd), true, nf("tau", 1)),
+    ];
+    for (s, torque_is_bad, expected) in cases {
+        let opts = Dopri5Options::default();
+        let results = if torque_is_bad {
+            [
+                semi_implicit_euler(&arm, bad_tau, s, 1e-3, 3).err(),
+                rk4(&arm, bad_tau, s, 1e-3, 3).err(),
+                rk4_step(&arm, bad_tau, &s, 1e-3).err(),
+                dopri5_fixed(&arm, bad_tau, s, 1e-3, 3).err(),
+                dopri5_step(&arm, bad_tau, &s, 1e-3).err(),
+                dopri5(&arm, bad_tau, s, 1.0, &opts).err(),
+            ]
+        } else {
+            [
+                semi_implicit_euler(&arm, drive, s, 1e-3, 3).err(),
+                rk4(&arm, drive, s, 1e-3, 3).err(),
+                rk4_step(&arm, drive, &s, 1e-3).err(),
+                dopri5_fixed(&arm, drive, s, 1e-3, 3).err(),
+                dopri5_step(&arm, drive, &s, 1e-3).err(),
+                dopri5(&arm, drive, s, 1.0, &opts).err(),
+            ]
+        };
+        for (k, r) in results.into_iter().enumerate() {
+            assert_eq!(r, Some(expected), "integrator {k}, {s:?}");
+        }
+    }
+    // A torque that turns non-finite part-way through a fixed-step run (at an RK4 stage time).
+    let late = |t: f64, _q: &Vector2<f64>, _qd: &Vector2<f64>| {
+        Vector2::new(if t > 0.0125 { f64::INFINITY } else { 0.0 }, 0.0)
+    };
+    let start = State::new(0.0, q, qd);
+    assert_eq!(rk4(&arm, late, start, 1e-2, 10), Err(nf("tau", 0)));
+    assert_eq!(dopri5_fixed(&arm, late, start, 1e-2, 10), Err(nf("tau", 0)));
+}
+
 /// A NaN torque from the controller at a stage ends the integration with an error naming it,
 /// not a NaN state or a hang.
 #[test]
