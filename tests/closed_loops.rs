@@ -1042,6 +1042,15 @@ fn unreachable_configurations_are_loop_not_closed() {
         matches!(err, DynamicsError::LoopNotClosed { .. }),
         "{err:?}"
     );
+    // The error carries the residual reached: at least the vertical gap between the slide
+    // (y = 0.3) and the farthest the rod's end gets (crank tip 0.05 sin 0.5 plus the 0.2 rod).
+    if let DynamicsError::LoopNotClosed { residual, .. } = err {
+        let gap = 0.3 - 0.05 * 0.5f64.sin() - 0.2;
+        assert!(
+            residual.is_finite() && residual >= gap - 1e-12,
+            "{residual} vs {gap}"
+        );
+    }
     assert_eq!(sc.configuration(), guess, "the warm start is kept on error");
     // Offset 0.18 m: reachable with the crank up, not with the crank down (needs
     // sin θ ≥ −0.4).
@@ -1136,6 +1145,40 @@ fn the_flat_parallelogram_is_a_singular_constraint() {
         .unwrap()
         .q;
     assert!(fb.inverse_dynamics_at(&q, &one, &z).unwrap()[0].is_finite());
+}
+
+/// A tolerance below rounding (1e-20, used to report `LoopNotClosed` with |Φ| ≈ 1e-17) still
+/// closes the loops: |Φ| at rounding level, and the default-tolerance configuration to 1e-12.
+#[test]
+fn a_loop_tolerance_below_rounding_still_converges() {
+    let fb = FourBar::new();
+    let tiny = cogdyn::closed::LoopOptions {
+        tolerance: 1e-20,
+        ..cogdyn::closed::LoopOptions::default()
+    };
+    let (mut checked, mut above_tolerance) = (0, 0);
+    for k in 0..24 {
+        let th = deg(15.0 * k as f64);
+        let guess = SVector::from([th, -th, th]);
+        let qa = Vector1::new(th);
+        let Ok(d) = fb.assemble(&qa, &guess) else {
+            continue;
+        };
+        let a = fb
+            .assemble_with(&qa, &guess, &tiny)
+            .unwrap_or_else(|e| panic!("θ = {th}: {e}"));
+        assert!((a.q - d.q).amax() <= 1e-12, "θ = {th}");
+        let phi = fb.loop_residual(&a.q).amax();
+        assert_eq!(a.residual, phi);
+        assert!(phi <= 1e-15, "θ = {th}: |Φ| = {phi:e}");
+        above_tolerance += usize::from(phi > tiny.tolerance);
+        checked += 1;
+    }
+    // The cases with |Φ| > 1e-20 are those the absolute tolerance alone used to reject.
+    assert!(
+        checked >= 12 && above_tolerance >= 1,
+        "{checked} {above_tolerance}"
+    );
 }
 
 #[test]

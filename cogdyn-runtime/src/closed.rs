@@ -41,9 +41,25 @@ pub struct Partition<const D: usize, const L: usize> {
 }
 
 /// Options of the position solve.
+///
+/// # Convergence
+/// [`assemble`] accepts an iterate `θ` when
+///
+/// - `max |Φ_k(θ)| ≤ tolerance`, or
+/// - `max |Φ_k(θ)| ≤ 64 ε (1 + max |θ_i|)` (the rounding level of evaluating `Φ` at `θ`, with
+///   `ε` the machine epsilon of `T`) and Newton's method can make no further progress: no
+///   step along the Newton direction (full or halved, 8 tries) reduces `max |Φ_k|`, or the
+///   iteration budget is used up.
+///
+/// The second rule makes a tolerance set below rounding (say `1e-20` in `f64`) converge to
+/// the best configuration that the arithmetic can represent instead of failing; it never
+/// accepts a residual above the rounding level, so it cannot accept a configuration that is
+/// not closed. The reached `max |Φ_k|` is [`Assembly::residual`], or the `residual` of
+/// [`DynamicsError::LoopNotClosed`] on failure.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LoopOptions<T> {
-    /// Converged when `max |Φ_k| ≤ tolerance` (metres or radians).
+    /// Converged when `max |Φ_k| ≤ tolerance` (metres or radians); see the type's
+    /// documentation for a tolerance below rounding.
     pub tolerance: T,
     /// Newton iterations before [`DynamicsError::LoopNotClosed`].
     pub max_iterations: usize,
@@ -171,16 +187,26 @@ where
     }
     let mut r = kernels.loop_residual(&q);
     let mut err = max_abs(&r);
+    let done = |q: SVector<T, N>, iterations: usize, residual: T| {
+        Ok(Assembly {
+            q,
+            iterations,
+            residual,
+        })
+    };
+    let failed = |iterations: usize, residual: T| {
+        Err(DynamicsError::LoopNotClosed {
+            iterations,
+            // Every `Real` embeds f64 (`SupersetOf<f64>`); NaN if a scalar type cannot say.
+            residual: nalgebra::try_convert::<T, f64>(residual).unwrap_or(f64::NAN),
+        })
+    };
     for it in 0..opts.max_iterations {
         if err <= opts.tolerance {
-            return Ok(Assembly {
-                q,
-                iterations: it,
-                residual: err,
-            });
+            return done(q, it, err);
         }
         if !err.is_finite() {
-            break;
+            return failed(it, err);
         }
         let phi_p = columns(&kernels.loop_jacobian(&q), &part.dependent);
         let step = solve_lu(&phi_p, &(-r)).ok_or(DynamicsError::SingularConstraint)?;
@@ -201,20 +227,25 @@ where
             lambda *= T::lit(0.5);
         }
         if !accepted {
-            // No descent along the Newton direction: a minimum of |Φ| that is not a root.
-            return Err(DynamicsError::LoopNotClosed { iterations: it + 1 });
+            // No descent along the Newton direction: either |Φ| is at the rounding level (a
+            // root, as well as the arithmetic can tell) or a minimum of |Φ| that is not a root.
+            return if err <= rounding_level(&q) {
+                done(q, it + 1, err)
+            } else {
+                failed(it + 1, err)
+            };
         }
     }
-    if err <= opts.tolerance {
-        return Ok(Assembly {
-            q,
-            iterations: opts.max_iterations,
-            residual: err,
-        });
+    if err <= opts.tolerance || err <= rounding_level(&q) {
+        return done(q, opts.max_iterations, err);
     }
-    Err(DynamicsError::LoopNotClosed {
-        iterations: opts.max_iterations,
-    })
+    failed(opts.max_iterations, err)
+}
+
+/// `64 ε (1 + max |θ_i|)`: the residual below which `Φ(θ)` is rounding noise (see
+/// [`LoopOptions`]).
+fn rounding_level<T: Real, const N: usize>(q: &SVector<T, N>) -> T {
+    T::default_epsilon() * T::lit(64.0) * (T::one() + max_abs(q))
 }
 
 /// `E` with `θ̇ = E θ̇a`: identity rows for `θa`, `W = −Φp⁻¹ Φa` for `θp`.
@@ -400,10 +431,18 @@ mod tests {
             &Vector2::new(0.0, 0.5),
             &LoopOptions::default(),
         );
-        assert!(
-            matches!(r, Err(DynamicsError::LoopNotClosed { .. })),
-            "{r:?}"
-        );
+        // The closest the circle comes to x = 1.5 is |Φ| = x² − 1 = 1.25 (at y = 0); the start
+        // y = 0.5 has |Φ| = 1.5. The error reports the residual reached, in between.
+        match r {
+            Err(DynamicsError::LoopNotClosed {
+                iterations,
+                residual,
+            }) => {
+                assert!(iterations >= 1);
+                assert!((1.25..1.5).contains(&residual), "{residual}");
+            }
+            other => panic!("{other:?}"),
+        }
         let nan = assemble(
             &Circle,
             &PART,
@@ -412,6 +451,33 @@ mod tests {
             &LoopOptions::default(),
         );
         assert!(matches!(nan, Err(DynamicsError::NonFinite { .. })));
+    }
+
+    /// A tolerance below rounding (1e-20) still converges, to the default-tolerance solution
+    /// and to the exact `y = √(1 − x²)`; the residual is at rounding level.
+    #[test]
+    fn a_tolerance_below_rounding_still_converges() {
+        let tiny = LoopOptions {
+            tolerance: 1e-20,
+            ..LoopOptions::default()
+        };
+        let mut above_tolerance = 0;
+        for k in 1..40 {
+            let x = 0.025 * k as f64;
+            let qa = Vector1::new(x);
+            let guess = Vector2::new(0.0, 0.5);
+            let a = assemble(&Circle, &PART, &qa, &guess, &tiny)
+                .unwrap_or_else(|e| panic!("x = {x}: {e}"));
+            let d = assemble(&Circle, &PART, &qa, &guess, &LoopOptions::default()).unwrap();
+            assert!((a.q - d.q).amax() <= 1e-12, "x = {x}");
+            assert!((a.q[1] - (1.0 - x * x).sqrt()).abs() <= 1e-15, "x = {x}");
+            let phi = Circle.loop_residual(&a.q)[0].abs();
+            assert_eq!(a.residual, phi);
+            assert!(phi <= 4.0 * f64::EPSILON, "x = {x}: {phi:e}");
+            above_tolerance += usize::from(phi > tiny.tolerance);
+        }
+        // These are the cases the absolute tolerance alone used to reject.
+        assert!(above_tolerance >= 1);
     }
 
     #[test]

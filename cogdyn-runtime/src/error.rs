@@ -5,8 +5,10 @@ use core::fmt;
 /// Why a dynamics computation or an integration could not produce a result.
 ///
 /// Every fallible routine of the crate returns this type; none of them panics.
+///
+/// It is `PartialEq` but not `Eq`: [`LoopNotClosed`](Self::LoopNotClosed) carries an `f64`.
 #[non_exhaustive]
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DynamicsError {
     /// The mass matrix is not positive definite (its `L D Lᵀ` factorisation failed at this pivot).
     ///
@@ -41,6 +43,9 @@ pub enum DynamicsError {
     LoopNotClosed {
         /// Newton iterations spent.
         iterations: usize,
+        /// `max |Φ_k|` at the last iterate (metres or radians, converted to `f64`; NaN or ∞
+        /// when `Φ` was not finite there).
+        residual: f64,
     },
     /// The constraint Jacobian of the dependent joints `Φ_p` is singular here (a dead-centre or
     /// change-point configuration): the dependent velocities are not determined.
@@ -66,9 +71,13 @@ impl fmt::Display for DynamicsError {
                 f,
                 "adaptive integrator used its budget of {steps} steps before the end time"
             ),
-            Self::LoopNotClosed { iterations } => write!(
+            Self::LoopNotClosed {
+                iterations,
+                residual,
+            } => write!(
                 f,
-                "the loops could not be closed (no assembly found in {iterations} Newton iterations)"
+                "the loops could not be closed (no assembly found in {iterations} Newton \
+                 iterations; max |Φ| = {residual:e})"
             ),
             Self::SingularConstraint => f.write_str(
                 "the loop constraints are singular for the dependent joints (dead-centre configuration)",

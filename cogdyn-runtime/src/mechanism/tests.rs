@@ -243,6 +243,14 @@ fn error_messages() {
         }),
         "`tau[1]` is NaN or infinite"
     );
+    assert_eq!(
+        show(DynamicsError::LoopNotClosed {
+            iterations: 4,
+            residual: 0.0625
+        }),
+        "the loops could not be closed (no assembly found in 4 Newton iterations; \
+         max |Φ| = 6.25e-2)"
+    );
     assert!(show(DynamicsError::StepSizeUnderflow).contains("minimum step"));
     assert!(show(DynamicsError::MaxStepsExceeded { steps: 7 }).contains("7 steps"));
     let boxed: std::boxed::Box<dyn core::error::Error> =
