@@ -266,8 +266,8 @@ fn one_pass_forward_dynamics_and_the_tree_solve() {
         assert!(matches!(
             m.forward_dynamics(&q, &qd, &bad),
             Err(DynamicsError::NonFinite {
-                argument: "qdd",
-                ..
+                argument: "tau",
+                index: 2
             })
         ));
     }

@@ -586,7 +586,9 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
     #[doc = " "]
     #[doc = " # Errors"]
     #[doc = " [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) with the row `k` whose"]
-    #[doc = " pivot `d_k` is not positive and finite (rows are eliminated from the last one up)."]
+    #[doc = " pivot `d_k` is not positive and finite (rows are eliminated from the last one up);"]
+    #[doc = " [`DynamicsError::NonFinite`](::cogdyn::DynamicsError) naming `\"tau\"` for a non-finite `rhs`,"]
+    #[doc = " `\"qdd\"` for a non-finite solution (as [`cogdyn::solve_spd`](::cogdyn::solve_spd))."]
     #[doc = " "]
     #[doc = " Cost: 3 additions, 6 multiplications, 2 divisions, 0 trigonometric and 0 square-root calls."]
     #[inline]
@@ -614,13 +616,16 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
             });
         }
         let r1 = T::lit(1.0) / d1;
+        ::cogdyn::check_finite("tau", rhs)?;
         let y2 = rhs[1];
         let y1 = rhs[0] - l2_1 * y2;
         let x1 = y1 * r1;
         let x2 = y2 * r2 - l2_1 * x1;
-        ::core::result::Result::Ok(::cogdyn::nalgebra::SMatrix::<T, 2, 1>::from_array_storage(
+        let x = ::cogdyn::nalgebra::SMatrix::<T, 2, 1>::from_array_storage(
             ::cogdyn::nalgebra::ArrayStorage([[x1, x2]]),
-        ))
+        );
+        ::cogdyn::check_finite("qdd", &x)?;
+        ::core::result::Result::Ok(x)
     }
     #[doc = r" Forward dynamics `θ̈ = H⁻¹(τ − B)` (eq. 20): `H` and `B` from one pass"]
     #[doc = r" (`mass_matrix_and_bias`), then the unrolled `L D Lᵀ` solve of `solve_mass_matrix`"]
@@ -629,8 +634,9 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
     #[doc = r" # Errors"]
     #[doc = r" [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) when `H` is not"]
     #[doc = r" positive definite (e.g. a non-physical parameter set at run time, or a non-finite"]
-    #[doc = r#" `q`); [`DynamicsError::NonFinite`](::cogdyn::DynamicsError) naming `"qdd"` when the"#]
-    #[doc = r" result is not finite (a non-finite `qd` or `tau`), never `Ok` with a non-finite entry."]
+    #[doc = r#" `q`); [`DynamicsError::NonFinite`](::cogdyn::DynamicsError) naming `"tau"` when"#]
+    #[doc = r" `τ − B` is not finite (a non-finite `qd` or `tau`; `forward_dynamics_checked` names"]
+    #[doc = r#" the argument), `"qdd"` when the result overflows: never `Ok` with a non-finite entry."#]
     #[inline]
     pub fn forward_dynamics(
         &self,
@@ -639,9 +645,7 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
         tau: &::cogdyn::nalgebra::SVector<T, 2>,
     ) -> ::core::result::Result<::cogdyn::nalgebra::SVector<T, 2>, ::cogdyn::DynamicsError> {
         let (h, b) = self.mass_matrix_and_bias(q, qd);
-        let qdd = self.solve_mass_matrix(&h, &(tau - b))?;
-        ::cogdyn::check_finite("qdd", &qdd)?;
-        ::core::result::Result::Ok(qdd)
+        self.solve_mass_matrix(&h, &(tau - b))
     }
     #[doc = " Kinetic energy `T = ½ θ\u{307}ᵀ H θ\u{307} = ½ Σ_i (m_i |ṗ_i|² + I_i φ\u{307}_i²)`."]
     #[doc = " "]

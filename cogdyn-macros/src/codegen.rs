@@ -1011,7 +1011,14 @@ fn methods(g: &mut Gen) -> TokenStream {
         out.extend(emit::method(g, k));
     }
     let nonzero = emit::nonzero_upper(&g.sym.g, n, &upper);
-    out.extend(emit::forward_dynamics(g, n, upper, &nonzero, bias));
+    out.extend(emit::forward_dynamics(
+        g,
+        n,
+        upper,
+        &nonzero,
+        bias,
+        g.m.max_statements,
+    ));
     for k in energies {
         out.extend(emit::method(g, k));
     }

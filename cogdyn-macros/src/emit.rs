@@ -337,6 +337,7 @@ pub fn spd_solver(
     n: usize,
     nonzero: &[(usize, usize)],
     vec_n: &TokenStream,
+    max_statements: usize,
 ) -> (TokenStream, OpCount) {
     use quote::format_ident;
     let mut ops = OpCount::default();
@@ -393,6 +394,7 @@ pub fn spd_solver(
             }
         }
     }
+    body.extend(quote!(::cogdyn::check_finite("tau", rhs)?;));
     // Lᵀ y = b from the last row up, z = D⁻¹ y, L x = z from the first row down.
     for k in (0..n).rev() {
         let y = format_ident!("y{}", k + 1);
@@ -438,7 +440,15 @@ pub fn spd_solver(
         })
         .collect();
     let result = vector(&xs);
-    let skipped = n * (n + 1) / 2 - nonzero.iter().filter(|(r, c)| r <= c).count();
+    let skipped = n * (n + 1) / 2 - pattern_upper_count(nonzero);
+    let lets = body
+        .clone()
+        .into_iter()
+        .filter(|t| matches!(t, proc_macro2::TokenTree::Ident(i) if i == "let"))
+        .count();
+    if lets > max_statements {
+        return solver_call(name, n, nonzero, vec_n, lets, skipped, ops);
+    }
     let structure = if skipped == 0 {
         "This mechanism's `H` has no structural zeros (a chain): the solve is dense.".to_string()
     } else {
@@ -455,7 +465,9 @@ pub fn spd_solver(
         "# Errors".into(),
         "[`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) with the row `k` whose"
             .into(),
-        "pivot `d_k` is not positive and finite (rows are eliminated from the last one up).".into(),
+        "pivot `d_k` is not positive and finite (rows are eliminated from the last one up);".into(),
+        "[`DynamicsError::NonFinite`](::cogdyn::DynamicsError) naming `\"tau\"` for a non-finite `rhs`,".into(),
+        "`\"qdd\"` for a non-finite solution (as [`cogdyn::solve_spd`](::cogdyn::solve_spd)).".into(),
         String::new(),
         cost_line(&ops),
     ]);
@@ -466,7 +478,92 @@ pub fn spd_solver(
             -> ::core::result::Result<#vec_n, ::cogdyn::DynamicsError>
         {
             #body
-            ::core::result::Result::Ok(#result)
+            let x = #result;
+            ::cogdyn::check_finite("qdd", &x)?;
+            ::core::result::Result::Ok(x)
+        }
+    };
+    (method, ops)
+}
+
+/// Upper-triangle entries of a pattern, each once.
+fn pattern_upper_count(nonzero: &[(usize, usize)]) -> usize {
+    let set: std::collections::BTreeSet<(usize, usize)> =
+        nonzero.iter().map(|&(r, c)| (r.min(c), r.max(c))).collect();
+    set.len()
+}
+
+/// The parents of a tree pattern: `λ(j)` = the largest `i < j` with `H_ij ≠ 0`, when the
+/// entries `H_ij ≠ 0` (`i < j`) are exactly the ancestors of `j` under `λ`; else `None`.
+fn tree_parents(n: usize, nonzero: &[(usize, usize)]) -> Option<Vec<Option<usize>>> {
+    let set: std::collections::BTreeSet<(usize, usize)> = nonzero
+        .iter()
+        .filter(|(r, c)| r != c)
+        .map(|&(r, c)| (r.min(c), r.max(c)))
+        .collect();
+    let parent: Vec<Option<usize>> = (0..n)
+        .map(|j| (0..j).rev().find(|&i| set.contains(&(i, j))))
+        .collect();
+    for j in 0..n {
+        let mut ancestors = std::collections::BTreeSet::new();
+        let mut i = parent[j];
+        while let Some(a) = i {
+            ancestors.insert(a);
+            i = parent[a];
+        }
+        let row: std::collections::BTreeSet<usize> =
+            (0..j).filter(|&i| set.contains(&(i, j))).collect();
+        if row != ancestors {
+            return None;
+        }
+    }
+    Some(parent)
+}
+
+/// The solve of [`spd_solver`] when unrolling it would exceed the statement budget (`lets`):
+/// a call of the runtime's loop over the same tree ([`cogdyn::solve_spd_tree`], the same
+/// arithmetic) or, for a pattern that is not a tree's, its dense `L D Lᵀ`.
+fn solver_call(
+    name: &Ident,
+    n: usize,
+    nonzero: &[(usize, usize)],
+    vec_n: &TokenStream,
+    lets: usize,
+    skipped: usize,
+    ops: OpCount,
+) -> (TokenStream, OpCount) {
+    let (call, how) = match tree_parents(n, nonzero) {
+        Some(parent) => {
+            let p = parent.iter().map(|p| p.unwrap_or(usize::MAX));
+            (
+                quote!(::cogdyn::solve_spd_tree(h, rhs, &[#(#p),*])),
+                format!("the runtime's loop over this mechanism's tree ([`cogdyn::solve_spd_tree`](::cogdyn::solve_spd_tree), `H = Lᵀ D L` from the last row up, the same arithmetic as unrolled): the {skipped} structural zeros of the upper triangle are never read or computed."),
+            )
+        }
+        None => (
+            quote!(::cogdyn::solve_spd(h, rhs)),
+            "the runtime's dense `L D Lᵀ` ([`cogdyn::solve_spd`](::cogdyn::solve_spd)); the cost below is the structured count, which the dense loop exceeds.".to_string(),
+        ),
+    };
+    let doc = doc_lines(&[
+        "Solves `H x = b` for the mass matrix's structure.".into(),
+        format!(
+            "Unrolled it would take {lets} statements, above the budget (`#[cogdyn(max_statements)]`), so it is"
+        ),
+        how,
+        String::new(),
+        "# Errors".into(),
+        "As [`cogdyn::solve_spd`](::cogdyn::solve_spd).".into(),
+        String::new(),
+        cost_line(&ops),
+    ]);
+    let method = quote! {
+        #doc
+        #[inline]
+        pub fn #name(&self, h: &::cogdyn::nalgebra::SMatrix<T, #n, #n>, rhs: &#vec_n)
+            -> ::core::result::Result<#vec_n, ::cogdyn::DynamicsError>
+        {
+            #call
         }
     };
     (method, ops)
@@ -484,6 +581,7 @@ pub fn forward_dynamics(
     upper: Vec<NodeId>,
     nonzero: &[(usize, usize)],
     bias: Vec<NodeId>,
+    max_statements: usize,
 ) -> TokenStream {
     let mut outputs = upper;
     outputs.extend(bias);
@@ -501,7 +599,7 @@ pub fn forward_dynamics(
     let mut out = method(b, kernel);
     let solve = b.fn_ident("solve_mass_matrix");
     let vec_n = b.coordinates_type();
-    let (solver, ops) = spd_solver(&solve, n, nonzero, &vec_n);
+    let (solver, ops) = spd_solver(&solve, n, nonzero, &vec_n, max_statements);
     b.record_cost(solve.to_string(), ops);
     out.extend(solver);
     let (f, hb) = (
@@ -516,16 +614,15 @@ pub fn forward_dynamics(
         /// # Errors
         /// [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) when `H` is not
         /// positive definite (e.g. a non-physical parameter set at run time, or a non-finite
-        /// `q`); [`DynamicsError::NonFinite`](::cogdyn::DynamicsError) naming `"qdd"` when the
-        /// result is not finite (a non-finite `qd` or `tau`), never `Ok` with a non-finite entry.
+        /// `q`); [`DynamicsError::NonFinite`](::cogdyn::DynamicsError) naming `"tau"` when
+        /// `τ − B` is not finite (a non-finite `qd` or `tau`; `forward_dynamics_checked` names
+        /// the argument), `"qdd"` when the result overflows: never `Ok` with a non-finite entry.
         #[inline]
         pub fn #f(&self, q: &#vec_n, qd: &#vec_n, tau: &#vec_n)
             -> ::core::result::Result<#vec_n, ::cogdyn::DynamicsError>
         {
             let (h, b) = self.#hb(q, qd);
-            let qdd = self.#solve(&h, &(tau - b))?;
-            ::cogdyn::check_finite("qdd", &qdd)?;
-            ::core::result::Result::Ok(qdd)
+            self.#solve(&h, &(tau - b))
         }
     });
     out

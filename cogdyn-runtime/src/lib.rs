@@ -88,7 +88,7 @@ mod test_models;
 
 pub use error::DynamicsError;
 pub use mechanism::{Mechanism, check_finite};
-pub use solve::solve_spd;
+pub use solve::{solve_spd, solve_spd_tree};
 
 use nalgebra::RealField;
 

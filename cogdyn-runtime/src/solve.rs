@@ -86,6 +86,89 @@ pub fn solve_spd<T: Real, const N: usize>(
     Ok(x)
 }
 
+/// Solves `H x = rhs` for a symmetric positive definite `H` with the sparsity of a kinematic
+/// tree: `H_ij` (`i < j`) can be non-zero only when coordinate `i` is an ancestor of `j` in
+/// `parent` (the joint-space mass matrix of a tree numbered parent-first). No allocation, no
+/// panic.
+///
+/// `parent[k]` is the parent coordinate of `k`, smaller than `k`; any entry that is not (for
+/// example `usize::MAX`) makes `k` a root. Only the entries `H_ki` with `i` an ancestor of `k`
+/// (and the diagonal) are read. The factorisation is `H = Lᵀ D L`, eliminated from the last row
+/// up (Featherstone's `LTDL`, *Rigid Body Dynamics Algorithms*, §6.5), which keeps every zero of
+/// the tree's branches zero:
+///
+/// ```text
+/// for k = N−1 … 0:  d_k = H_kk;  for i ancestor of k:  L_ki = H_ki / d_k,
+///                                  H_ij −= L_ki H_kj  for j = i and every ancestor of i
+/// ```
+///
+/// then `Lᵀ y = rhs` (from the leaves down), `z = D⁻¹ y`, `L x = z` (from the roots up). Cost
+/// about `Σ_k depth_k²/2` multiply-adds: for a chain it is [`solve_spd`]'s, for a branched tree
+/// far less. The generated `solve_mass_matrix` of a large mechanism calls it.
+///
+/// # Errors
+/// As [`solve_spd`]: [`DynamicsError::NotPositiveDefinite`] with the row `k` whose pivot is
+/// `≤ 0`, NaN or infinite (rows are eliminated from the last one up), then
+/// [`DynamicsError::NonFinite`] for a non-finite `rhs` (`"tau"`) or solution (`"qdd"`).
+pub fn solve_spd_tree<T: Real, const N: usize>(
+    h: &SMatrix<T, N, N>,
+    rhs: &SVector<T, N>,
+    parent: &[usize; N],
+) -> Result<SVector<T, N>, DynamicsError> {
+    // The ancestor after `i` on the way to the root, or `None` (a parent not below `i` is none).
+    let up = |i: usize| {
+        let p = parent[i];
+        (p < i).then_some(p)
+    };
+    let mut a = *h;
+    for k in (0..N).rev() {
+        let d = a[(k, k)];
+        // `!(d > 0)` also catches NaN.
+        if !(d > T::zero() && d.is_finite()) {
+            return Err(DynamicsError::NotPositiveDefinite { pivot: k });
+        }
+        let r = T::one() / d;
+        let mut i = up(k);
+        while let Some(ii) = i {
+            let l = a[(k, ii)] * r;
+            let mut j = Some(ii);
+            while let Some(jj) = j {
+                let akj = a[(k, jj)];
+                a[(ii, jj)] -= l * akj;
+                j = up(jj);
+            }
+            a[(k, ii)] = l;
+            i = up(ii);
+        }
+    }
+    crate::check_finite("tau", rhs)?;
+    let mut x = *rhs;
+    // Lᵀ y = rhs: a finished y_k goes to its ancestors.
+    for k in (0..N).rev() {
+        let xk = x[k];
+        let mut i = up(k);
+        while let Some(ii) = i {
+            x[ii] -= a[(k, ii)] * xk;
+            i = up(ii);
+        }
+    }
+    for k in 0..N {
+        x[k] /= a[(k, k)];
+    }
+    // L x = z: each x_k from its finished ancestors.
+    for k in 0..N {
+        let mut s = x[k];
+        let mut j = up(k);
+        while let Some(jj) = j {
+            s -= a[(k, jj)] * x[jj];
+            j = up(jj);
+        }
+        x[k] = s;
+    }
+    crate::check_finite("qdd", &x)?;
+    Ok(x)
+}
+
 #[cfg(test)]
 mod tests {
     use nalgebra::{Cholesky, SMatrix, SVector};
@@ -117,6 +200,68 @@ mod tests {
         against_nalgebra::<6>(&mut rng);
         against_nalgebra::<7>(&mut rng);
         against_nalgebra::<12>(&mut rng);
+    }
+
+    /// A random SPD matrix with the zeros of the tree `parent`: `Σ_k S_k S_kᵀ`-like sums over
+    /// root-to-node paths (each `v vᵀ` with `v` supported on one path), plus a diagonal.
+    fn tree_spd<const N: usize>(rng: &mut Lcg, parent: &[usize; N]) -> SMatrix<f64, N, N> {
+        let mut h = SMatrix::<f64, N, N>::identity() * 0.5;
+        for k in 0..N {
+            for _ in 0..3 {
+                let mut v = SVector::<f64, N>::zeros();
+                let mut i = Some(k);
+                while let Some(ii) = i {
+                    v[ii] = rng.next();
+                    i = (parent[ii] < ii).then_some(parent[ii]);
+                }
+                h += v * v.transpose();
+            }
+        }
+        h
+    }
+
+    #[test]
+    fn tree_solve_matches_nalgebra_and_keeps_the_zeros() {
+        const NONE: usize = usize::MAX;
+        let mut rng = Lcg(7);
+        // Two branches on a root, one of them forked: 0 → {1 → 2 → {3, 4}, 5 → 6}.
+        let parent = [NONE, 0, 1, 2, 2, 0, 5];
+        for _ in 0..50 {
+            let h = tree_spd(&mut rng, &parent);
+            assert_eq!((h[(1, 5)], h[(3, 4)], h[(2, 6)]), (0.0, 0.0, 0.0));
+            let rhs = rng.vector::<7>(10.0);
+            let x = super::solve_spd_tree(&h, &rhs, &parent).unwrap();
+            let reference = Cholesky::new(h).unwrap().solve(&rhs);
+            let scale = reference.abs().max().max(1.0);
+            assert!((x - reference).abs().max() < 1e-13 * scale);
+        }
+        // A chain is the dense case; a forest (two roots) works too.
+        let chain = [NONE, 0, 1, 2];
+        let forest = [NONE, 0, NONE, 2];
+        for parent in [chain, forest] {
+            let h = tree_spd(&mut rng, &parent);
+            let rhs = rng.vector::<4>(3.0);
+            let x = super::solve_spd_tree(&h, &rhs, &parent).unwrap();
+            assert!((x - solve_spd(&h, &rhs).unwrap()).abs().max() < 1e-13);
+        }
+        // Errors as solve_spd's: an indefinite matrix, a NaN right-hand side.
+        let h = tree_spd(&mut rng, &parent);
+        assert_eq!(
+            super::solve_spd_tree(&(-h), &SVector::<f64, 7>::zeros(), &parent),
+            Err(DynamicsError::NotPositiveDefinite { pivot: 6 })
+        );
+        let mut rhs = SVector::<f64, 7>::zeros();
+        rhs[3] = f64::NAN;
+        assert_eq!(
+            super::solve_spd_tree(&h, &rhs, &parent),
+            Err(DynamicsError::NonFinite {
+                argument: "tau",
+                index: 3
+            })
+        );
+        // A parent that is not below its child is a root, never an out-of-bounds index.
+        let odd = [5, 0, 99, 2, 2, 0, 5];
+        let _ = super::solve_spd_tree(&h, &rhs, &odd);
     }
 
     #[test]

@@ -435,7 +435,14 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         methods.extend(emit::method(&mut g, k));
     }
     let nonzero = emit::nonzero_upper(&g.s.g, n, &upper);
-    methods.extend(emit::forward_dynamics(&mut g, n, upper, &nonzero, bias));
+    methods.extend(emit::forward_dynamics(
+        &mut g,
+        n,
+        upper,
+        &nonzero,
+        bias,
+        m.max_statements,
+    ));
 
     let (ke, pe) = (g.s.kinetic_energy(), g.s.potential_energy());
     for k in [
