@@ -27,6 +27,12 @@
 //! - `H = Σ_i G_iᵀ M_i G_i` by composite inertias about the world origin (backward sums of
 //!   `m`, `m c`, `R I Rᵀ + m [c]×ᵀ[c]×`), `H_kl = S_kᵀ I_l^c S_l` with the world joint motions
 //!   `S_k` (half the operations of the column-by-column backward sum, kept as a test reference).
+//!
+//! The world-frame `τ` and `H` above are the paper's definition and stay here as the unit
+//! tests' reference (`rnea_world`, `mass_matrix_upper_world`); the generated `τ`, `B`, gravity
+//! torques and `H` come from the same recursions in link frames ([`super::link_frame`]: about
+//! half the operations of `τ` and a quarter of those of `H` on the Panda). `G_i`, `Ġ_i θ̇`,
+//! poses, frames and loop rows are built here.
 
 use super::model::{JointKind, Mechanism, Placement, Value};
 use crate::sym::{Graph, NodeId};

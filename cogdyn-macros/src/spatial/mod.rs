@@ -82,7 +82,8 @@
 //! into the parent body at compile time (mass, COG and inertia by the parallel-axis theorem).
 //!
 //! Phases: [`parse`] (syntax) → [`build`] (names, values, URDF via [`urdf`] and [`xml`]) →
-//! [`model`] (locking, merging) → [`kin`] (symbolic kinematics and dynamics) → [`codegen`] (code).
+//! [`model`] (locking, merging) → [`kin`] (symbolic kinematics, the paper's world-frame forms) and
+//! [`link_frame`] (the link-frame recursions the dynamics kernels use) → [`codegen`] (code).
 
 mod build;
 mod codegen;
