@@ -7,6 +7,7 @@
 //! ```text
 //! cargo bench --bench dynamics                 # everything
 //! cargo bench --bench dynamics -- two_link/    # one model (two_link, panda, four_bar, five_bar)
+//! cargo bench --bench dynamics -- batch/       # Panda over 4096 states: f64 calls vs F64x4 lanes
 //! ```
 //!
 //! Each iteration is one call on the next state (cycling through all of them), so criterion's
@@ -115,5 +116,83 @@ fn closed_loops(c: &mut Criterion) {
     );
 }
 
-criterion_group!(benches, open_chains, closed_loops);
+/// Batch throughput: the Panda's `τ`, `H` and `B` over 4096 states, one state per scalar call
+/// or four per `F64x4` call (`batch/panda/<kernel>/{f64,f64x4}`). Criterion reports the time of
+/// the whole pass, so the two ids compare per state directly.
+fn batch(c: &mut Criterion) {
+    use cogdyn::nalgebra::SVector;
+    use cogdyn::simd::F64x4;
+    const STATES: usize = 4096;
+    let m = common::panda();
+    let ml = common::Panda::<F64x4> {
+        g: F64x4::from([common::GRAVITY; 4]),
+    };
+    let mut rng = common::Rng::new(common::SEED ^ 0xBA7C);
+    let st: Vec<[SVector<f64, 7>; 3]> = (0..STATES)
+        .map(|_| {
+            [
+                rng.vector(-2.8, 2.8),
+                rng.vector(-2.0, 2.0),
+                rng.vector(-5.0, 5.0),
+            ]
+        })
+        .collect();
+    let lanes: Vec<[SVector<F64x4, 7>; 3]> = st
+        .chunks(4)
+        .map(|c| {
+            std::array::from_fn(|k| {
+                SVector::from_fn(|i, _| {
+                    F64x4::from([c[0][k][i], c[1][k][i], c[2][k][i], c[3][k][i]])
+                })
+            })
+        })
+        .collect();
+    let mut g = c.benchmark_group("batch/panda");
+    g.throughput(criterion::Throughput::Elements(STATES as u64));
+    g.bench_function("inverse_dynamics/f64", |b| {
+        b.iter(|| {
+            for s in &st {
+                black_box(m.inverse_dynamics(black_box(&s[0]), &s[1], &s[2]));
+            }
+        })
+    });
+    g.bench_function("inverse_dynamics/f64x4", |b| {
+        b.iter(|| {
+            for s in &lanes {
+                black_box(ml.inverse_dynamics(black_box(&s[0]), &s[1], &s[2]));
+            }
+        })
+    });
+    g.bench_function("mass_matrix/f64", |b| {
+        b.iter(|| {
+            for s in &st {
+                black_box(m.mass_matrix(black_box(&s[0])));
+            }
+        })
+    });
+    g.bench_function("mass_matrix/f64x4", |b| {
+        b.iter(|| {
+            for s in &lanes {
+                black_box(ml.mass_matrix(black_box(&s[0])));
+            }
+        })
+    });
+    g.bench_function("bias/f64", |b| {
+        b.iter(|| {
+            for s in &st {
+                black_box(m.bias(black_box(&s[0]), &s[1]));
+            }
+        })
+    });
+    g.bench_function("bias/f64x4", |b| {
+        b.iter(|| {
+            for s in &lanes {
+                black_box(ml.bias(black_box(&s[0]), &s[1]));
+            }
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, open_chains, closed_loops, batch);
 criterion_main!(benches);

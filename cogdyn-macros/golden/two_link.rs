@@ -24,7 +24,7 @@ pub struct TwoLink<T = f64> {
     #[doc = " Default: `0.0`."]
     pub g: T,
 }
-impl<T: ::cogdyn::Real> ::core::default::Default for TwoLink<T> {
+impl<T: ::cogdyn::SimdReal> ::core::default::Default for TwoLink<T> {
     #[doc = r" Every parameter at its declared default."]
     fn default() -> Self {
         Self { g: T::lit(0.0) }
@@ -42,7 +42,7 @@ impl TwoLink<f64> {
     clippy::possible_missing_comma,
     clippy::approx_constant
 )]
-impl<T: ::cogdyn::Real> TwoLink<T> {
+impl<T: ::cogdyn::SimdReal> TwoLink<T> {
     #[doc = r" Degrees of freedom: the number of independent coordinates `θa`."]
     pub const DOF: usize = 2;
     #[doc = r" Names of the independent coordinates, in the order of `θa`."]
@@ -580,6 +580,47 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
             ),
         )
     }
+    #[doc = " Kinetic energy `T = ½ θ\u{307}ᵀ H θ\u{307} = ½ Σ_i (m_i |ṗ_i|² + I_i φ\u{307}_i²)`."]
+    #[doc = " "]
+    #[doc = " Cost: 9 additions, 18 multiplications, 0 divisions, 2 trigonometric and 0 square-root calls."]
+    #[inline]
+    #[allow(unused_variables)]
+    pub fn kinetic_energy(
+        &self,
+        q: &::cogdyn::nalgebra::SVector<T, 2>,
+        qd: &::cogdyn::nalgebra::SVector<T, 2>,
+    ) -> T {
+        let th1 = q[0];
+        let dth1 = qd[0];
+        let th2 = q[1];
+        let dth2 = qd[1];
+        let (s1, c1) = th1.sin_cos();
+        let (s12, c12) = (th1 + th2).sin_cos();
+        let t1 = dth1 + dth2;
+        let t2 = dth1 * (-T::lit(0.1) * s1 - T::lit(0.05) * s12) - T::lit(0.05) * dth2 * s12;
+        let t3 = dth1 * (T::lit(0.1) * c1 + T::lit(0.05) * c12) + T::lit(0.05) * dth2 * c12;
+        T::lit(0.5)
+            * (T::lit(1.29e-5) * t1 * t1
+                + T::lit(5.140000000000001e-5) * dth1 * dth1
+                + T::lit(0.0154) * (t2 * t2 + t3 * t3))
+    }
+    #[doc = " Potential energy `V = −Σ_i m_i g·p_i = 0.00077·g·sin(θ1) + 0.0154·g·(0.1·sin(θ1) + 0.05·sin(θ1 + θ2))`."]
+    #[doc = " "]
+    #[doc = " Cost: 3 additions, 6 multiplications, 0 divisions, 2 trigonometric and 0 square-root calls."]
+    #[inline]
+    #[allow(unused_variables)]
+    pub fn potential_energy(&self, q: &::cogdyn::nalgebra::SVector<T, 2>) -> T {
+        let th1 = q[0];
+        let th2 = q[1];
+        let g = self.g;
+        let s1 = th1.sin();
+        let s12 = (th1 + th2).sin();
+        T::lit(0.0007700000000000001) * g * s1
+            + T::lit(0.0154) * g * (T::lit(0.1) * s1 + T::lit(0.05) * s12)
+    }
+}
+#[allow(clippy::too_many_arguments)]
+impl<T: ::cogdyn::Real> TwoLink<T> {
     #[doc = " Solves `H x = b` for the mass matrix's structure, unrolled: `H = Lᵀ D L` eliminated from"]
     #[doc = " the last row up (Featherstone's `LTDL`), then `Lᵀ y = b`, `x = L⁻¹ D⁻¹ y`."]
     #[doc = " This mechanism's `H` has no structural zeros (a chain): the solve is dense."]
@@ -646,44 +687,6 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
     ) -> ::core::result::Result<::cogdyn::nalgebra::SVector<T, 2>, ::cogdyn::DynamicsError> {
         let (h, b) = self.mass_matrix_and_bias(q, qd);
         self.solve_mass_matrix(&h, &(tau - b))
-    }
-    #[doc = " Kinetic energy `T = ½ θ\u{307}ᵀ H θ\u{307} = ½ Σ_i (m_i |ṗ_i|² + I_i φ\u{307}_i²)`."]
-    #[doc = " "]
-    #[doc = " Cost: 9 additions, 18 multiplications, 0 divisions, 2 trigonometric and 0 square-root calls."]
-    #[inline]
-    #[allow(unused_variables)]
-    pub fn kinetic_energy(
-        &self,
-        q: &::cogdyn::nalgebra::SVector<T, 2>,
-        qd: &::cogdyn::nalgebra::SVector<T, 2>,
-    ) -> T {
-        let th1 = q[0];
-        let dth1 = qd[0];
-        let th2 = q[1];
-        let dth2 = qd[1];
-        let (s1, c1) = th1.sin_cos();
-        let (s12, c12) = (th1 + th2).sin_cos();
-        let t1 = dth1 + dth2;
-        let t2 = dth1 * (-T::lit(0.1) * s1 - T::lit(0.05) * s12) - T::lit(0.05) * dth2 * s12;
-        let t3 = dth1 * (T::lit(0.1) * c1 + T::lit(0.05) * c12) + T::lit(0.05) * dth2 * c12;
-        T::lit(0.5)
-            * (T::lit(1.29e-5) * t1 * t1
-                + T::lit(5.140000000000001e-5) * dth1 * dth1
-                + T::lit(0.0154) * (t2 * t2 + t3 * t3))
-    }
-    #[doc = " Potential energy `V = −Σ_i m_i g·p_i = 0.00077·g·sin(θ1) + 0.0154·g·(0.1·sin(θ1) + 0.05·sin(θ1 + θ2))`."]
-    #[doc = " "]
-    #[doc = " Cost: 3 additions, 6 multiplications, 0 divisions, 2 trigonometric and 0 square-root calls."]
-    #[inline]
-    #[allow(unused_variables)]
-    pub fn potential_energy(&self, q: &::cogdyn::nalgebra::SVector<T, 2>) -> T {
-        let th1 = q[0];
-        let th2 = q[1];
-        let g = self.g;
-        let s1 = th1.sin();
-        let s12 = (th1 + th2).sin();
-        T::lit(0.0007700000000000001) * g * s1
-            + T::lit(0.0154) * g * (T::lit(0.1) * s1 + T::lit(0.05) * s12)
     }
 }
 impl<T: ::cogdyn::Real> ::cogdyn::Mechanism<T, 2> for TwoLink<T> {

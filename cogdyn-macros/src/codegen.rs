@@ -94,6 +94,9 @@ struct Gen<'a> {
     /// Prefix of every kernel's name: empty, or `tree_` when the kernels are the cut tree's
     /// and the public API is the closed mechanism's.
     prefix: &'static str,
+    /// Methods that compare or branch (solves, forward dynamics): `impl<T: Real>` only; the
+    /// straight-line kernels are `impl<T: SimdReal>`.
+    real_methods: TokenStream,
 }
 
 impl Gen<'_> {
@@ -240,6 +243,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         helpers: Vec::new(),
         costs: Vec::new(),
         prefix: if implicit { "tree_" } else { "" },
+        real_methods: TokenStream::new(),
     };
     let mut methods = methods(&mut gen_);
     methods.extend(loop_kernels(&mut gen_));
@@ -281,6 +285,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         return Err(fold_error(fault, m.name_span));
     }
     let helpers = &gen_.helpers;
+    let real_methods = &gen_.real_methods;
     let costs = emit::cost_table(&gen_.costs);
     let independent_names = m.independent.iter().map(|&j| m.joints[j].name.as_str());
 
@@ -289,7 +294,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
 
         // Folded constants such as `0.7853981633974483` (π/4) are exact, not approximations.
         #[allow(clippy::too_many_arguments, clippy::neg_multiply, clippy::possible_missing_comma, clippy::approx_constant)]
-        impl<T: ::cogdyn::Real> #name<T> {
+        impl<T: ::cogdyn::SimdReal> #name<T> {
             /// Degrees of freedom: the number of independent coordinates `θa`.
             pub const DOF: usize = #dof;
             /// Names of the independent coordinates, in the order of `θa`.
@@ -307,8 +312,14 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             #costs
 
             #methods
-            #closed
             #(#helpers)*
+        }
+
+        // Solves, forward dynamics and loop closure compare and branch: real scalars only.
+        #[allow(clippy::too_many_arguments)]
+        impl<T: ::cogdyn::Real> #name<T> {
+            #real_methods
+            #closed
         }
 
         #mechanism_impl
@@ -1011,14 +1022,10 @@ fn methods(g: &mut Gen) -> TokenStream {
         out.extend(emit::method(g, k));
     }
     let nonzero = emit::nonzero_upper(&g.sym.g, n, &upper);
-    out.extend(emit::forward_dynamics(
-        g,
-        n,
-        upper,
-        &nonzero,
-        bias,
-        g.m.max_statements,
-    ));
+    let max_statements = g.m.max_statements;
+    let (one_pass, solves) = emit::forward_dynamics(g, n, upper, &nonzero, bias, max_statements);
+    out.extend(one_pass);
+    g.real_methods.extend(solves);
     for k in energies {
         out.extend(emit::method(g, k));
     }

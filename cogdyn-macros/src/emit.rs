@@ -273,6 +273,12 @@ pub fn shell(s: Shell) -> TokenStream {
         (quote!(#[derive(Clone, Copy, Debug, PartialEq)]), quote!())
     };
     let (attrs, doc, vis, name) = (s.attrs, s.doc, s.vis, s.name);
+    // A tree's struct works with SIMD lanes too; a closed one holds `Real` loop options.
+    let default_bound = if s.closed {
+        quote!(::cogdyn::Real)
+    } else {
+        quote!(::cogdyn::SimdReal)
+    };
     quote! {
         #attrs
         #doc
@@ -281,7 +287,7 @@ pub fn shell(s: Shell) -> TokenStream {
             #(#fields)*
         }
 
-        impl<T: ::cogdyn::Real> ::core::default::Default for #name<T> {
+        impl<T: #default_bound> ::core::default::Default for #name<T> {
             /// Every parameter at its declared default.
             fn default() -> Self {
                 Self { #(#defaults)* }
@@ -571,7 +577,8 @@ fn solver_call(
 
 /// Forward dynamics from one kinematics pass: the kernel `mass_matrix_and_bias` (`H` and `B`
 /// in one body, sharing every sine, rotation and velocity), [`spd_solver`] for `H`'s structure
-/// (`solve_mass_matrix`) and `forward_dynamics` combining them.
+/// (`solve_mass_matrix`) and `forward_dynamics` combining them. Returns the kernel (any
+/// `SimdReal` scalar) and the two methods that compare and branch (`Real` only).
 ///
 /// `upper`: `H`'s upper triangle row by row ([`upper_triangle`]), `nonzero` its entries that are
 /// not structurally zero, `bias`: `B` per coordinate.
@@ -582,7 +589,7 @@ pub fn forward_dynamics(
     nonzero: &[(usize, usize)],
     bias: Vec<NodeId>,
     max_statements: usize,
-) -> TokenStream {
+) -> (TokenStream, TokenStream) {
     let mut outputs = upper;
     outputs.extend(bias);
     let kernel = Kernel::new(
@@ -596,7 +603,8 @@ pub fn forward_dynamics(
             "their shared kinematics (sines, rotations, velocities) computed once.".into(),
         ],
     );
-    let mut out = method(b, kernel);
+    let one_pass = method(b, kernel);
+    let mut out = TokenStream::new();
     let solve = b.fn_ident("solve_mass_matrix");
     let vec_n = b.coordinates_type();
     let (solver, ops) = spd_solver(&solve, n, nonzero, &vec_n, max_statements);
@@ -625,7 +633,7 @@ pub fn forward_dynamics(
             self.#solve(&h, &(tau - b))
         }
     });
-    out
+    (one_pass, out)
 }
 
 /// `(r, c)` of the entries of a row-by-row upper triangle that are not the constant zero.

@@ -109,3 +109,73 @@ impl<T: RealField + Copy> Real for T {
         nalgebra::convert(x)
     }
 }
+
+/// Scalar of the generated kernels (`τ`, `H`, `B`, Jacobians, poses, energies): every [`Real`]
+/// type, and also SIMD lanes such as [`simd::F64x4`], which evaluate one kernel for several
+/// states at once.
+///
+/// The kernels are straight-line arithmetic, so they need only what [`SimdRealField`] offers;
+/// what compares or branches (solves, forward dynamics, loop closure, the [`Mechanism`] trait)
+/// stays on [`Real`]. The methods are the ones generated code calls, under the names it
+/// writes (`s1, c1 = q1.sin_cos()`), so that `cargo expand` output reads the same for every
+/// scalar. Implemented for every `SimdRealField + Copy` type; for a [`Real`] type each method
+/// is the scalar one.
+///
+/// [`SimdRealField`]: nalgebra::SimdRealField
+pub trait SimdReal: nalgebra::SimdRealField + Copy {
+    /// The literal `x` in every lane.
+    fn lit(x: f64) -> Self;
+    /// `(sin x, cos x)`.
+    fn sin_cos(self) -> (Self, Self);
+    /// `sin x`.
+    fn sin(self) -> Self;
+    /// `cos x`.
+    fn cos(self) -> Self;
+    /// `√x`.
+    fn sqrt(self) -> Self;
+    /// `atan2(self, x)`: the angle of `(x, self)`.
+    fn atan2(self, x: Self) -> Self;
+    /// `selfⁿ`.
+    fn powi(self, n: i32) -> Self;
+}
+
+impl<T: nalgebra::SimdRealField + Copy> SimdReal for T {
+    #[inline(always)]
+    fn lit(x: f64) -> Self {
+        nalgebra::convert(x)
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        self.simd_sin_cos()
+    }
+    #[inline(always)]
+    fn sin(self) -> Self {
+        self.simd_sin()
+    }
+    #[inline(always)]
+    fn cos(self) -> Self {
+        self.simd_cos()
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.simd_sqrt()
+    }
+    #[inline(always)]
+    fn atan2(self, x: Self) -> Self {
+        self.simd_atan2(x)
+    }
+    #[inline(always)]
+    fn powi(self, n: i32) -> Self {
+        self.simd_powi(n)
+    }
+}
+
+/// SIMD lane types for batch evaluation of the generated kernels (`std` only): simba's
+/// `wide`-backed vectors, e.g. `Panda::<F64x4>::default().inverse_dynamics(&q, &qd, &qdd)` with
+/// `SVector<F64x4, 7>` arguments computes four states' torques in one call. Build lanes with
+/// `F64x4::from([a, b, c, d])` and read them with `.0.to_array()`, or per lane with
+/// [`SimdValue::extract`](nalgebra::SimdValue::extract).
+#[cfg(feature = "std")]
+pub mod simd {
+    pub use simba::simd::{WideF32x4 as F32x4, WideF32x8 as F32x8, WideF64x4 as F64x4};
+}

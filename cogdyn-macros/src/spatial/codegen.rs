@@ -230,7 +230,7 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
 
 /// Renames the public methods `f` of `methods` to `tree_f`: their definitions (`fn f`) and
 /// their calls (`.f(…)`). A closed mechanism's own API takes the unprefixed names.
-fn prefix_methods(methods: TokenStream) -> TokenStream {
+fn prefix_methods<const K: usize>(methods: [TokenStream; K]) -> [TokenStream; K] {
     use proc_macro2::{Delimiter, Group, TokenTree};
     fn names(ts: &TokenStream, out: &mut std::collections::HashSet<String>) {
         let mut after_fn = false;
@@ -273,10 +273,12 @@ fn prefix_methods(methods: TokenStream) -> TokenStream {
         out.into_iter().collect()
     }
     let mut set = std::collections::HashSet::new();
-    names(&methods, &mut set);
+    for m in &methods {
+        names(m, &mut set);
+    }
     // Generated helpers (`__…`) keep their names.
     set.retain(|n| !n.starts_with("__"));
-    rename(methods, &set)
+    methods.map(|m| rename(m, &set))
 }
 
 /// Generates the struct, its methods and `impl Mechanism`.
@@ -435,14 +437,9 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         methods.extend(emit::method(&mut g, k));
     }
     let nonzero = emit::nonzero_upper(&g.s.g, n, &upper);
-    methods.extend(emit::forward_dynamics(
-        &mut g,
-        n,
-        upper,
-        &nonzero,
-        bias,
-        m.max_statements,
-    ));
+    let (one_pass, real_methods) =
+        emit::forward_dynamics(&mut g, n, upper, &nonzero, bias, m.max_statements);
+    methods.extend(one_pass);
 
     let (ke, pe) = (g.s.kinetic_energy(), g.s.potential_energy());
     for k in [
@@ -563,7 +560,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     if let Some(fault) = g.s.g.fault() {
         return Err(crate::codegen::fold_error(fault, m.name_span));
     }
-    Ok(assemble(&g, methods, closed))
+    Ok(assemble(&g, methods, real_methods, closed))
 }
 
 fn struct_docs(g: &Gen) -> Vec<String> {
@@ -630,7 +627,12 @@ fn struct_docs(g: &Gen) -> Vec<String> {
     lines
 }
 
-fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStream {
+fn assemble(
+    g: &Gen,
+    methods: TokenStream,
+    real_methods: TokenStream,
+    closed: Option<Closed>,
+) -> TokenStream {
     let m = g.m;
     let name = crate::frontend::naming::user_ident(&m.name);
     let vis = &m.vis;
@@ -670,9 +672,10 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
             const _: &[u8] = include_bytes!(#path);
         }
     });
-    let (methods, dof_items, mechanism_impl) = match closed {
+    let (methods, real_methods, dof_items, mechanism_impl) = match closed {
         None => (
             methods,
+            real_methods,
             quote! {
                 /// Degrees of freedom (one coordinate per joint that is neither fixed, locked nor a
                 /// mimic joint, `JOINT_NAMES` order).
@@ -704,10 +707,11 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
             let independent_names = c.independent.iter().map(|&k| m.coordinates[k].as_str());
             let active = m.active.iter();
             let labels = c.labels.iter();
-            let tree = prefix_methods(methods);
+            let [tree, tree_real] = prefix_methods([methods, real_methods.clone()]);
             let kernels = c.kernels;
             (
-                quote!(#tree #kernels #api),
+                quote!(#tree #kernels),
+                quote!(#tree_real #api),
                 quote! {
                     /// Degrees of freedom of the closed mechanism: the number of independent
                     /// coordinates `θa` (tree coordinates − loop constraint rows).
@@ -732,7 +736,7 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
         #include
 
         #[allow(clippy::too_many_arguments, clippy::neg_multiply, clippy::possible_missing_comma, clippy::approx_constant, clippy::excessive_precision, clippy::unnecessary_cast)]
-        impl<T: ::cogdyn::Real> #name<T> {
+        impl<T: ::cogdyn::SimdReal> #name<T> {
             #dof_items
             /// Number of moving bodies (`G` stacks `6 × NUM_LINKS` rows).
             pub const NUM_LINKS: usize = #nb;
@@ -757,6 +761,12 @@ fn assemble(g: &Gen, methods: TokenStream, closed: Option<Closed>) -> TokenStrea
 
             #methods
             #(#helpers)*
+        }
+
+        // Solves, forward dynamics and loop closure compare and branch: real scalars only.
+        #[allow(clippy::too_many_arguments)]
+        impl<T: ::cogdyn::Real> #name<T> {
+            #real_methods
         }
 
         #mechanism_impl

@@ -14,7 +14,7 @@
 //! - Signed variants share work: `k·a·b` is computed from a bound `a·b` (`-t3`, `2 * t3`), and a
 //!   sum whose negation is also live is emitted as `-t4`.
 //! - Above `max_stmts` statements the body is cut into `#[inline(never)]` helper functions that
-//!   take and return their live values as arrays: `fn {prefix}_part1<__S: ::cogdyn::Real>(inputs:
+//!   take and return their live values as arrays: `fn {prefix}_part1<__S: ::cogdyn::SimdReal>(inputs:
 //!   [__S; n]) -> [__S; m]` for a generic scalar (its own parameter, so it fits inside an
 //!   `impl<T: Real> X<T>` as well as beside generic methods), `[f64; n]` for a concrete one.
 //!
@@ -850,7 +850,7 @@ fn split(
     let (generics, scalar, generic) = match (tts.next(), tts.next()) {
         (Some(TokenTree::Ident(i)), None) if i != "f32" && i != "f64" => {
             let s = Ident::new("__S", Span::call_site());
-            (quote!(<#s: ::cogdyn::Real>), quote!(#s), Some((i, s)))
+            (quote!(<#s: ::cogdyn::SimdReal>), quote!(#s), Some((i, s)))
         }
         _ => (TokenStream::new(), opts.scalar.clone(), None),
     };
@@ -1291,7 +1291,7 @@ mod tests {
             pretty(&em.helpers[0]),
             "#[doc(hidden)]\n\
              #[inline(never)]\n\
-             fn __h_part1<__S: ::cogdyn::Real>(inputs: [__S; 1]) -> [__S; 3] {\n\
+             fn __h_part1<__S: ::cogdyn::SimdReal>(inputs: [__S; 1]) -> [__S; 3] {\n\
             \x20   let [x] = inputs;\n\
             \x20   let sx = x.sin();\n\
             \x20   let t1 = x + sx;\n\

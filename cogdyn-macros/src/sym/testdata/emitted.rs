@@ -56,7 +56,7 @@ impl Fixtures {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part1<__S: ::cogdyn::Real>(inputs: [__S; 2]) -> [__S; 5] {
+    fn __random_split_part1<__S: ::cogdyn::SimdReal>(inputs: [__S; 2]) -> [__S; 5] {
         let [x3, x0] = inputs;
         let t1 = x3.atan2(x3 * x3 + __S::lit(1.0));
         let t2 = x0 * x0;
@@ -67,7 +67,7 @@ impl Fixtures {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part2<__S: ::cogdyn::Real>(inputs: [__S; 2]) -> [__S; 5] {
+    fn __random_split_part2<__S: ::cogdyn::SimdReal>(inputs: [__S; 2]) -> [__S; 5] {
         let [t5, x2] = inputs;
         let t6 = t5 + __S::lit(1.0);
         let t7 = x2 * x2;
@@ -78,7 +78,7 @@ impl Fixtures {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part3<__S: ::cogdyn::Real>(inputs: [__S; 7]) -> [__S; 5] {
+    fn __random_split_part3<__S: ::cogdyn::SimdReal>(inputs: [__S; 7]) -> [__S; 5] {
         let [t6, x0, t10, t7, t4, t9, t3] = inputs;
         let t11 = t6.sqrt() - x0;
         let t12 = (t10 * t10 + __S::lit(1.0)).sqrt();
@@ -89,7 +89,7 @@ impl Fixtures {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part4<__S: ::cogdyn::Real>(inputs: [__S; 3]) -> [__S; 5] {
+    fn __random_split_part4<__S: ::cogdyn::SimdReal>(inputs: [__S; 3]) -> [__S; 5] {
         let [t11, x2, t15] = inputs;
         let t16 = t11 * t11 + __S::lit(1.0);
         let t17 = t16.atan2(x2);
@@ -100,7 +100,7 @@ impl Fixtures {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part5<__S: ::cogdyn::Real>(inputs: [__S; 6]) -> [__S; 5] {
+    fn __random_split_part5<__S: ::cogdyn::SimdReal>(inputs: [__S; 6]) -> [__S; 5] {
         let [t13, t15, t19, t4, t6, t20] = inputs;
         let t21 = t15 + t19 - t13;
         let c_1 = t13.atan2(__S::lit(1.25)).cos();
@@ -111,7 +111,7 @@ impl Fixtures {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part6<__S: ::cogdyn::Real>(inputs: [__S; 8]) -> [__S; 2] {
+    fn __random_split_part6<__S: ::cogdyn::SimdReal>(inputs: [__S; 8]) -> [__S; 2] {
         let [t14, t2, x2, t11, t17, t7, t16, t18] = inputs;
         let t24 = (__S::lit(0.03950617283950617) * t2 - __S::lit(0.1) * t14) / (t14 * t14 + __S::lit(0.010000000000000002) * t2);
         let t25 = __S::lit(8.0) * x2 * t11 * t17 / ((t7 + t16 * t16) * t18.powi(3));
@@ -133,7 +133,7 @@ pub struct GenericFixtures<T>(::core::marker::PhantomData<T>);
 impl<T: ::cogdyn::Real> GenericFixtures<T> {
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part1<__S: ::cogdyn::Real>(inputs: [__S; 2]) -> [__S; 5] {
+    fn __random_split_part1<__S: ::cogdyn::SimdReal>(inputs: [__S; 2]) -> [__S; 5] {
         let [x3, x0] = inputs;
         let t1 = x3.atan2(x3 * x3 + __S::lit(1.0));
         let t2 = x0 * x0;
@@ -144,7 +144,7 @@ impl<T: ::cogdyn::Real> GenericFixtures<T> {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part2<__S: ::cogdyn::Real>(inputs: [__S; 2]) -> [__S; 5] {
+    fn __random_split_part2<__S: ::cogdyn::SimdReal>(inputs: [__S; 2]) -> [__S; 5] {
         let [t5, x2] = inputs;
         let t6 = t5 + __S::lit(1.0);
         let t7 = x2 * x2;
@@ -155,7 +155,7 @@ impl<T: ::cogdyn::Real> GenericFixtures<T> {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part3<__S: ::cogdyn::Real>(inputs: [__S; 7]) -> [__S; 5] {
+    fn __random_split_part3<__S: ::cogdyn::SimdReal>(inputs: [__S; 7]) -> [__S; 5] {
         let [t6, x0, t10, t7, t4, t9, t3] = inputs;
         let t11 = t6.sqrt() - x0;
         let t12 = (t10 * t10 + __S::lit(1.0)).sqrt();
@@ -166,7 +166,7 @@ impl<T: ::cogdyn::Real> GenericFixtures<T> {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part4<__S: ::cogdyn::Real>(inputs: [__S; 3]) -> [__S; 5] {
+    fn __random_split_part4<__S: ::cogdyn::SimdReal>(inputs: [__S; 3]) -> [__S; 5] {
         let [t11, x2, t15] = inputs;
         let t16 = t11 * t11 + __S::lit(1.0);
         let t17 = t16.atan2(x2);
@@ -177,7 +177,7 @@ impl<T: ::cogdyn::Real> GenericFixtures<T> {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part5<__S: ::cogdyn::Real>(inputs: [__S; 6]) -> [__S; 5] {
+    fn __random_split_part5<__S: ::cogdyn::SimdReal>(inputs: [__S; 6]) -> [__S; 5] {
         let [t13, t15, t19, t4, t6, t20] = inputs;
         let t21 = t15 + t19 - t13;
         let c_1 = t13.atan2(__S::lit(1.25)).cos();
@@ -188,7 +188,7 @@ impl<T: ::cogdyn::Real> GenericFixtures<T> {
     }
     #[doc(hidden)]
     #[inline(never)]
-    fn __random_split_part6<__S: ::cogdyn::Real>(inputs: [__S; 8]) -> [__S; 2] {
+    fn __random_split_part6<__S: ::cogdyn::SimdReal>(inputs: [__S; 8]) -> [__S; 2] {
         let [t14, t2, x2, t11, t17, t7, t16, t18] = inputs;
         let t24 = (__S::lit(0.03950617283950617) * t2 - __S::lit(0.1) * t14) / (t14 * t14 + __S::lit(0.010000000000000002) * t2);
         let t25 = __S::lit(8.0) * x2 * t11 * t17 / ((t7 + t16 * t16) * t18.powi(3));
