@@ -9,6 +9,9 @@
 //! `Ġ_i`, the mass matrix `H = GᵀMG`, the bias `B = Gᵀ(MĠθ̇ + b)`, inverse dynamics
 //! `τ = Gᵀ(M(Gθ̈ + Ġθ̇) + b)` and forward dynamics `θ̈ = H⁻¹(τ − B)`.
 //!
+//! The languages (planar, spatial, URDF import), their defaults and the generated API are
+//! described in [`language`].
+//!
 //! The runtime pieces (the [`Mechanism`] trait, errors, integrators) live in
 //! [`cogdyn_runtime`] and are re-exported here.
 #![no_std]
@@ -16,7 +19,14 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+/// The language reference: [`language`].
+#[doc(inline)]
 pub use cogdyn_macros::cog_mechanism;
+
+/// The reference of the `cog_mechanism!` language (planar, spatial and URDF) and of the
+/// generated API (`docs/language.md`; its example is a doctest).
+#[doc = include_str!("../docs/language.md")]
+pub mod language {}
 pub use cogdyn_runtime::*;
 pub use nalgebra;
 

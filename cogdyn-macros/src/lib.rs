@@ -33,8 +33,8 @@ mod value;
 /// Generates closed-form COG-Jacobian dynamics for a planar or spatial link mechanism.
 ///
 /// The input is spatial (3D, or a URDF import) when one of its items is `spatial;` or
-/// `urdf: "…";`; otherwise it is the planar language. See the `cogdyn` crate
-/// documentation for both languages and the generated API.
+/// `urdf: "…";`; otherwise it is the planar language. Both languages, their defaults and
+/// the generated API: the module `cogdyn::language`.
 #[proc_macro]
 pub fn cog_mechanism(input: proc_macro::TokenStream) -> proc_macro::TokenStream {
     expand(input.into()).into()

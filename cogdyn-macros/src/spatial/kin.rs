@@ -666,21 +666,8 @@ impl Symbolic {
                     iw[r][c] = self.g.sum(&terms);
                 }
             }
+            let (_, iw) = self.shift_inertia(b.mass, &[zero; 3], &iw, &b.cog);
             let c = b.cog;
-            let c2 = self.dot(&c, &c);
-            for r in 0..3 {
-                for col in r..3 {
-                    let cc = self.g.mul(c[r], c[col]);
-                    let shift = if r == col {
-                        self.g.sub(c2, cc)
-                    } else {
-                        self.g.neg(cc)
-                    };
-                    let shift = self.g.mul(b.mass, shift);
-                    iw[r][col] = self.g.add(iw[r][col], shift);
-                    iw[col][r] = iw[r][col];
-                }
-            }
             mass.push(b.mass);
             first.push(self.scale(b.mass, &c));
             inertia.push(iw);

@@ -117,22 +117,9 @@ impl Symbolic {
         let ia = self.mat_mul(&inertia, &a);
         let ic = self.mat_mul(&at, &ia);
         let first = self.scale(mass, &c);
-        let c2 = self.dot(&c, &c);
+        // About the origin: the parallel-axis shift of a body whose first moment about its COG is 0.
         let zero = self.g.zero();
-        let mut io = [[zero; 3]; 3];
-        for r in 0..3 {
-            for col in r..3 {
-                let cc = self.g.mul(c[r], c[col]);
-                let shift = if r == col {
-                    self.g.sub(c2, cc)
-                } else {
-                    self.g.neg(cc)
-                };
-                let shift = self.g.mul(mass, shift);
-                io[r][col] = self.g.add(ic[r][col], shift);
-                io[col][r] = io[r][col];
-            }
-        }
+        let (_, io) = self.shift_inertia(mass, &[zero; 3], &ic, &c);
         LocalBody {
             align,
             rot,
@@ -399,7 +386,7 @@ impl Symbolic {
     /// point `−r` instead (its origin moved to `r` in the new frame):
     /// `h' = h + m r`, `Ī' = Ī + m (|r|² 1 − r rᵀ) + 2 (r·h) 1 − h rᵀ − r hᵀ`.
     #[allow(clippy::needless_range_loop)]
-    fn shift_inertia(&mut self, m: NodeId, h: &V3, io: &M3, r: &V3) -> (V3, M3) {
+    pub(super) fn shift_inertia(&mut self, m: NodeId, h: &V3, io: &M3, r: &V3) -> (V3, M3) {
         let mr = self.scale(m, r);
         let h2 = self.vadd(h, &mr);
         let r2 = self.dot(r, r);
