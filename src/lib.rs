@@ -19,6 +19,10 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+// The generated code names `::cogdyn`; the documentation example below expands inside this crate.
+#[cfg(doc)]
+extern crate self as cogdyn;
+
 /// The language reference: [`language`].
 #[doc(inline)]
 pub use cogdyn_macros::cog_mechanism;
@@ -27,6 +31,43 @@ pub use cogdyn_macros::cog_mechanism;
 /// generated API (`docs/language.md`; its example is a doctest).
 #[doc = include_str!("../docs/language.md")]
 pub mod language {}
+
+/// What `cargo doc` shows for your own mechanism: two generated types, rendered here (built for
+/// the documentation only).
+///
+/// [`TwoLinkArm`](example::TwoLinkArm) is the planar arm of [`language`]'s example,
+/// [`SpatialArm`](example::SpatialArm) a spatial arm with a named frame. Every method's doc
+/// shows its formula and its operation count.
+#[cfg(doc)]
+pub mod example {
+    crate::cog_mechanism! {
+        /// The paper's two-link arm in a vertical plane (planar language).
+        pub struct TwoLinkArm;
+        /// Gravity in m/s², along −y.
+        param g = 9.81;
+        gravity: [0.0, -g];
+        link link1 { mass: 0.2, inertia: 0.0001, cog: [0.05, 0.0] }
+        link link2 { mass: 0.154, inertia: 0.00077, cog: [0.05, 0.0], points { tip: [0.1, 0.0] } }
+        joint th1: revolute { parent: ground, child: link1, active }
+        joint th2: revolute { parent: link1, child: link2, at: [0.1, 0.0], active }
+    }
+
+    crate::cog_mechanism! {
+        /// A three-joint spatial arm (spatial language): yaw, then two pitch joints, a tool frame.
+        pub struct SpatialArm;
+        spatial;
+        /// Gravity in m/s², along −z.
+        param g = 9.81;
+        gravity: [0.0, 0.0, -g];
+        link base { mass: 1.0, inertia: [0.01, 0.01, 0.005], cog: [0.0, 0.0, 0.05] }
+        link upper { mass: 0.8, inertia: [0.004, 0.004, 0.001], cog: [0.0, 0.0, 0.15] }
+        link fore { mass: 0.5, inertia: [0.002, 0.002, 0.0005], cog: [0.0, 0.0, 0.12] }
+        joint yaw: revolute { parent: ground, child: base, axis: [0.0, 0.0, 1.0] }
+        joint shoulder: revolute { parent: base, child: upper, xyz: [0.0, 0.0, 0.1], axis: [0.0, 1.0, 0.0] }
+        joint elbow: revolute { parent: upper, child: fore, xyz: [0.0, 0.0, 0.3], axis: [0.0, 1.0, 0.0] }
+        frame tool { link: fore, xyz: [0.0, 0.0, 0.25] }
+    }
+}
 pub use cogdyn_runtime::*;
 pub use nalgebra;
 

@@ -348,97 +348,10 @@ pub fn spd_solver(
     use quote::format_ident;
     let mut ops = OpCount::default();
     // Lower-triangle pattern: `(row, col)`, `row ≥ col`.
-    let mut pattern = std::collections::BTreeSet::new();
-    for &(r, c) in nonzero {
-        pattern.insert((c.max(r), c.min(r)));
-    }
-    let a = |i: usize, j: usize| format_ident!("a{}_{}", i + 1, j + 1);
-    let mut body = TokenStream::new();
-    for &(i, j) in &pattern {
-        let x = a(i, j);
-        body.extend(quote!(let #x = h[(#i, #j)];));
-    }
-    for k in 0..n {
-        let x = a(k, k);
-        if !pattern.contains(&(k, k)) {
-            body.extend(quote!(let #x = T::lit(0.0);));
-            pattern.insert((k, k));
-        }
-    }
-    for k in (0..n).rev() {
-        let (d, r, akk) = (
-            format_ident!("d{}", k + 1),
-            format_ident!("r{}", k + 1),
-            a(k, k),
-        );
-        body.extend(quote! {
-            let #d = #akk;
-            // `!(d > 0)` also catches NaN.
-            if !(#d > T::lit(0.0) && #d.is_finite()) {
-                return ::core::result::Result::Err(
-                    ::cogdyn::DynamicsError::NotPositiveDefinite { pivot: #k },
-                );
-            }
-            let #r = T::lit(1.0) / #d;
-        });
-        ops.div += 1;
-        let row: Vec<usize> = (0..k).filter(|&i| pattern.contains(&(k, i))).collect();
-        for &i in row.iter().rev() {
-            let l = format_ident!("l{}_{}", k + 1, i + 1);
-            let aki = a(k, i);
-            body.extend(quote!(let #l = #aki * #r;));
-            ops.mul += 1;
-            for &j in row.iter().filter(|&&j| j <= i) {
-                let (aij, akj) = (a(i, j), a(k, j));
-                if pattern.insert((i, j)) {
-                    body.extend(quote!(let #aij = -(#l * #akj);));
-                } else {
-                    body.extend(quote!(let #aij = #aij - #l * #akj;));
-                    ops.add += 1;
-                }
-                ops.mul += 1;
-            }
-        }
-    }
+    let mut pattern: Pattern = nonzero.iter().map(|&(r, c)| (r.max(c), r.min(c))).collect();
+    let mut body = ltdl_factor(n, &mut pattern, &mut ops);
     body.extend(quote!(::cogdyn::check_finite("tau", rhs)?;));
-    // Lᵀ y = b from the last row up, z = D⁻¹ y, L x = z from the first row down.
-    for k in (0..n).rev() {
-        let y = format_ident!("y{}", k + 1);
-        let mut e = quote!(rhs[#k]);
-        for i in (k + 1)..n {
-            if pattern.contains(&(i, k)) {
-                let (l, yi) = (
-                    format_ident!("l{}_{}", i + 1, k + 1),
-                    format_ident!("y{}", i + 1),
-                );
-                e = quote!(#e - #l * #yi);
-                ops.add += 1;
-                ops.mul += 1;
-            }
-        }
-        body.extend(quote!(let #y = #e;));
-    }
-    for k in 0..n {
-        let (x, y, r) = (
-            format_ident!("x{}", k + 1),
-            format_ident!("y{}", k + 1),
-            format_ident!("r{}", k + 1),
-        );
-        let mut e = quote!(#y * #r);
-        ops.mul += 1;
-        for j in 0..k {
-            if pattern.contains(&(k, j)) {
-                let (l, xj) = (
-                    format_ident!("l{}_{}", k + 1, j + 1),
-                    format_ident!("x{}", j + 1),
-                );
-                e = quote!(#e - #l * #xj);
-                ops.add += 1;
-                ops.mul += 1;
-            }
-        }
-        body.extend(quote!(let #x = #e;));
-    }
+    body.extend(ltdl_substitute(n, &pattern, &mut ops));
     let xs: Vec<TokenStream> = (0..n)
         .map(|k| {
             let x = format_ident!("x{}", k + 1);
@@ -490,6 +403,99 @@ pub fn spd_solver(
         }
     };
     (method, ops)
+}
+
+/// The structurally non-zero entries `(row, col)`, `row ≥ col`, of a symmetric matrix.
+type Pattern = std::collections::BTreeSet<(usize, usize)>;
+
+/// `h`'s entries read into `a{i}_{j}` and factored in place, `H = Lᵀ D L` from the last row up:
+/// pivots `d{k}` (checked), reciprocals `r{k}`, multipliers `l{k}_{i}`. `pattern` gains the
+/// fill-in (none for a tree numbered parent-first).
+fn ltdl_factor(n: usize, pattern: &mut Pattern, ops: &mut OpCount) -> TokenStream {
+    use quote::format_ident;
+    let a = |i: usize, j: usize| format_ident!("a{}_{}", i + 1, j + 1);
+    let mut body = TokenStream::new();
+    for &(i, j) in pattern.iter() {
+        let x = a(i, j);
+        body.extend(quote!(let #x = h[(#i, #j)];));
+    }
+    for k in 0..n {
+        if pattern.insert((k, k)) {
+            let x = a(k, k);
+            body.extend(quote!(let #x = T::lit(0.0);));
+        }
+    }
+    for k in (0..n).rev() {
+        let (d, r, akk) = (
+            format_ident!("d{}", k + 1),
+            format_ident!("r{}", k + 1),
+            a(k, k),
+        );
+        body.extend(quote! {
+            let #d = #akk;
+            // `!(d > 0)` also catches NaN.
+            if !(#d > T::lit(0.0) && #d.is_finite()) {
+                return ::core::result::Result::Err(
+                    ::cogdyn::DynamicsError::NotPositiveDefinite { pivot: #k },
+                );
+            }
+            let #r = T::lit(1.0) / #d;
+        });
+        ops.div += 1;
+        let row: Vec<usize> = (0..k).filter(|&i| pattern.contains(&(k, i))).collect();
+        for &i in row.iter().rev() {
+            let (l, aki) = (format_ident!("l{}_{}", k + 1, i + 1), a(k, i));
+            body.extend(quote!(let #l = #aki * #r;));
+            ops.mul += 1;
+            for &j in row.iter().filter(|&&j| j <= i) {
+                let (aij, akj) = (a(i, j), a(k, j));
+                if pattern.insert((i, j)) {
+                    body.extend(quote!(let #aij = -(#l * #akj);));
+                } else {
+                    body.extend(quote!(let #aij = #aij - #l * #akj;));
+                    ops.add += 1;
+                }
+                ops.mul += 1;
+            }
+        }
+    }
+    body
+}
+
+/// `Lᵀ y = rhs` from the last row up (`y{k}`), then `x = L⁻¹ D⁻¹ y` from the first row down
+/// (`x{k}`), over the factor's pattern.
+fn ltdl_substitute(n: usize, pattern: &Pattern, ops: &mut OpCount) -> TokenStream {
+    use quote::format_ident;
+    let id = |v: &str, k: usize| format_ident!("{v}{}", k + 1);
+    let l = |i: usize, j: usize| format_ident!("l{}_{}", i + 1, j + 1);
+    // `start − Σ l_ij v_j` over the given (multiplier, value) pairs.
+    let mut sweep = |start: TokenStream, terms: Vec<(Ident, Ident)>| {
+        terms.into_iter().fold(start, |e, (l, v)| {
+            ops.add += 1;
+            ops.mul += 1;
+            quote!(#e - #l * #v)
+        })
+    };
+    let mut body = TokenStream::new();
+    for k in (0..n).rev() {
+        let terms = ((k + 1)..n)
+            .filter(|&i| pattern.contains(&(i, k)))
+            .map(|i| (l(i, k), id("y", i)))
+            .collect();
+        let (y, e) = (id("y", k), sweep(quote!(rhs[#k]), terms));
+        body.extend(quote!(let #y = #e;));
+    }
+    for k in 0..n {
+        let terms = (0..k)
+            .filter(|&j| pattern.contains(&(k, j)))
+            .map(|j| (l(k, j), id("x", j)))
+            .collect();
+        let (x, y, r) = (id("x", k), id("y", k), id("r", k));
+        let e = sweep(quote!(#y * #r), terms);
+        body.extend(quote!(let #x = #e;));
+    }
+    ops.mul += n;
+    body
 }
 
 /// Upper-triangle entries of a pattern, each once.
