@@ -13,13 +13,16 @@
 //! The models and states are `benches/common/mod.rs` (the criterion benchmarks use them too).
 //!
 //! Models: two_link, panda and the synthetic scaling models chain8, chain16, chain32, tree31
-//! (`benches/common/synthetic.rs`; open chains: any `cogdyn::Mechanism`), four_bar and five_bar
-//! (closed loops). Adding an open chain is one `tree_model!` line in `models()` below (with its
+//! (`benches/common/synthetic.rs`, release builds only; open chains: any `cogdyn::Mechanism`),
+//! four_bar and five_bar (closed loops). Adding an open chain is one `tree_model!` line in `models()` below (with its
 //! gravity vector, as the C++ side must set it) plus a row in the script's `MODELS` table; its
 //! states file names the coordinates (`joints=`), which the C++ side checks against its model.
 
 #[path = "../benches/common/mod.rs"]
 mod common;
+// The scaling models are large (tree31, chain32: 12 s and 34 s of release build alone): only the
+// optimised build that the benchmark script runs compiles them, not `cargo test`'s debug one.
+#[cfg(not(debug_assertions))]
 #[path = "../benches/common/synthetic.rs"]
 mod synthetic;
 
@@ -280,24 +283,28 @@ fn models() -> Vec<(&'static str, Writer, Runner)> {
         common::panda_states,
         common::SPATIAL_GRAVITY
     );
+    #[cfg(not(debug_assertions))]
     tree_model!(
         "chain8",
         synthetic::Chain8::new(),
         synthetic::states,
         common::SPATIAL_GRAVITY
     );
+    #[cfg(not(debug_assertions))]
     tree_model!(
         "chain16",
         synthetic::Chain16::new(),
         synthetic::states,
         common::SPATIAL_GRAVITY
     );
+    #[cfg(not(debug_assertions))]
     tree_model!(
         "chain32",
         synthetic::Chain32::new(),
         synthetic::states,
         common::SPATIAL_GRAVITY
     );
+    #[cfg(not(debug_assertions))]
     tree_model!(
         "tree31",
         synthetic::Tree31::new(),
