@@ -83,3 +83,60 @@ fn split_kernels_compute_what_whole_ones_do() {
         }
     }
 }
+
+/// A branched spatial tree: `solve_mass_matrix` unrolled (whole) and, above a tiny statement
+/// budget, the runtime's loop over the same tree (`cogdyn::solve_spd_tree`) give the same
+/// solution, and so does nalgebra's Cholesky.
+macro_rules! branched {
+    ($name:ident $(, $attr:meta)?) => {
+        cog_mechanism! {
+            $(#[$attr])?
+            pub struct $name;
+            spatial;
+            gravity: [0.0, 0.0, -9.81];
+            link base { mass: 2.0, inertia: [0.02, 0.03, 0.025], cog: [0.01, 0.02, 0.1] }
+            link l1 { mass: 1.2, inertia: [0.011, 0.012, 0.005], cog: [0.0, 0.0, 0.15] }
+            link l2 { mass: 0.7, inertia: [0.004, 0.005, 0.006], cog: [0.05, 0.01, -0.02] }
+            link r1 { mass: 0.9, inertia: [0.003, 0.004, 0.005], cog: [0.02, 0.0, 0.1] }
+            link r2 { mass: 0.4, inertia: [0.001, 0.002, 0.0015], cog: [0.02, 0.0, 0.0] }
+            joint yaw: revolute { parent: ground, child: base, axis: [0.0, 0.0, 1.0] }
+            joint left1: revolute { parent: base, child: l1, xyz: [0.0, 0.1, 0.2], axis: [0.0, 1.0, 0.0] }
+            joint left2: revolute { parent: l1, child: l2, xyz: [0.0, 0.0, 0.3], axis: [1.0, 0.0, 0.0] }
+            joint right1: revolute { parent: base, child: r1, xyz: [0.0, -0.1, 0.2], axis: [0.0, 1.0, 0.0] }
+            joint right2: prismatic { parent: r1, child: r2, xyz: [0.0, 0.0, 0.2], axis: [0.0, 0.6, 0.8] }
+        }
+    };
+}
+branched!(BranchedWhole);
+branched!(BranchedSplit, cogdyn(max_statements = 4));
+
+#[test]
+fn tree_solve_above_the_budget_is_the_unrolled_one() {
+    let (whole, split) = (BranchedWhole::new(), BranchedSplit::new());
+    let mut rng = XorShift64::new(7);
+    let mut v = |r: f64| SVector::<f64, 5>::from_fn(|_, _| rng.uniform(-r, r));
+    for _ in 0..50 {
+        let (q, qd, rhs) = (v(2.0), v(2.0), v(5.0));
+        let h = whole.mass_matrix(&q);
+        // The branches do not couple: zeros the solves skip.
+        assert_eq!((h[(1, 3)], h[(2, 4)]), (0.0, 0.0));
+        let x = whole.solve_mass_matrix(&h, &rhs).unwrap();
+        let y = split.solve_mass_matrix(&h, &rhs).unwrap();
+        let want = h.cholesky().unwrap().solve(&rhs);
+        let scale = want.amax().max(1.0);
+        assert!((x - want).amax() < 1e-12 * scale && (y - want).amax() < 1e-12 * scale);
+        let tau = v(5.0);
+        let (a, b) = (
+            whole.forward_dynamics(&q, &qd, &tau).unwrap(),
+            split.forward_dynamics(&q, &qd, &tau).unwrap(),
+        );
+        assert!((a - b).amax() < 1e-10 * a.amax().max(1.0));
+    }
+    // The same typed error from both paths.
+    let h = -whole.mass_matrix(&v(1.0));
+    let rhs = v(1.0);
+    assert_eq!(
+        whole.solve_mass_matrix(&h, &rhs),
+        split.solve_mass_matrix(&h, &rhs)
+    );
+}

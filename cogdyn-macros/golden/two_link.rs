@@ -669,8 +669,8 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
         ::core::result::Result::Ok(x)
     }
     #[doc = r" Forward dynamics `θ̈ = H⁻¹(τ − B)` (eq. 20): `H` and `B` from one pass"]
-    #[doc = r" (`mass_matrix_and_bias`), then the unrolled `L D Lᵀ` solve of `solve_mass_matrix`"]
-    #[doc = r" (no inverse)."]
+    #[doc = r" (`mass_matrix_and_bias`), then the `Lᵀ D L` solve of `solve_mass_matrix` (unrolled over"]
+    #[doc = r" the tree's structure, or the runtime's loop above the statement budget; no inverse)."]
     #[doc = r""]
     #[doc = r" # Errors"]
     #[doc = r" [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) when `H` is not"]

@@ -372,7 +372,7 @@ pub fn spd_solver(
         "This mechanism's `H` has no structural zeros (a chain): the solve is dense.".to_string()
     } else {
         format!(
-            "The {skipped} entries of the upper triangle that are structurally zero (joints on different branches) are never read or computed: for a tree numbered parent-first, `L` has no fill-in."
+            "The {skipped} entries of the upper triangle that are structurally zero (joints on different branches) are never read; for a tree numbered parent-first `L` has no fill-in, so none is computed either (other patterns' fill-in is)."
         )
     };
     let doc = doc_lines(&[
@@ -546,10 +546,12 @@ fn solver_call(
 ) -> (TokenStream, OpCount) {
     let (call, how) = match tree_parents(n, nonzero) {
         Some(parent) => {
-            let p = parent.iter().map(|p| p.unwrap_or(usize::MAX));
+            // A root is marked by its own index (any entry not below it is a root): a literal that
+            // fits every target's `usize`, unlike the host's `usize::MAX`.
+            let p = parent.iter().enumerate().map(|(k, p)| p.unwrap_or(k));
             (
                 quote!(::cogdyn::solve_spd_tree(h, rhs, &[#(#p),*])),
-                format!("the runtime's loop over this mechanism's tree ([`cogdyn::solve_spd_tree`](::cogdyn::solve_spd_tree), `H = Lᵀ D L` from the last row up, the same arithmetic as unrolled): the {skipped} structural zeros of the upper triangle are never read or computed."),
+                format!("the runtime's loop over this mechanism's tree ([`cogdyn::solve_spd_tree`](::cogdyn::solve_spd_tree), `H = Lᵀ D L` from the last row up, the same algorithm as unrolled, rounding aside): the {skipped} structural zeros of the upper triangle are never read or computed."),
             )
         }
         None => (
@@ -622,8 +624,8 @@ pub fn forward_dynamics(
     );
     out.extend(quote! {
         /// Forward dynamics `θ̈ = H⁻¹(τ − B)` (eq. 20): `H` and `B` from one pass
-        /// (`mass_matrix_and_bias`), then the unrolled `L D Lᵀ` solve of `solve_mass_matrix`
-        /// (no inverse).
+        /// (`mass_matrix_and_bias`), then the `Lᵀ D L` solve of `solve_mass_matrix` (unrolled over
+        /// the tree's structure, or the runtime's loop above the statement budget; no inverse).
         ///
         /// # Errors
         /// [`DynamicsError::NotPositiveDefinite`](::cogdyn::DynamicsError) when `H` is not

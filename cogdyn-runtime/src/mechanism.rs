@@ -40,7 +40,8 @@ pub trait Mechanism<T: Real, const N: usize> {
         qdd: &SVector<T, N>,
     ) -> SVector<T, N>;
 
-    /// Forward dynamics `θ̈ = H⁻¹ (τ − B)`, solved by Cholesky (see [`solve_spd`](crate::solve_spd)).
+    /// Forward dynamics `θ̈ = H⁻¹ (τ − B)` by a square-root-free factorisation of `H` (the generated
+    /// ones: `solve_mass_matrix`, over the tree's structure; see also [`solve_spd`](crate::solve_spd)).
     ///
     /// # Errors
     /// [`DynamicsError::NotPositiveDefinite`] when `H` is not positive definite;

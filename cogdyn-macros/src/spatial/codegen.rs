@@ -356,7 +356,7 @@ fn motion_kernels(g: &mut Gen) -> Vec<Kernel> {
     let mut h_doc = vec![
         "Mass matrix `H(θ) = Σ_i G_iᵀ M_i G_i`, `M_i = diag(m_i 1, R_i I_i R_iᵀ)`, symmetric positive definite.".to_string(),
         String::new(),
-        "Computed from composite inertias in link frames: `I_l^c`, the inertia of everything distal to joint `l` about body `l`'s origin, summed child to parent (`h' = ᵖR h + m r`, `Ī' = ᵖR Ī ᵖRᵀ + m (|r|² 1 − r rᵀ) + 2 (r·h') 1 − h' rᵀ − r h'ᵀ`); `F = I_l^c S_l` carried back to the root, `H_kl = S_kᵀ F`, with `S = [e_z; 0]` (revolute) or `[0; e_z]` (prismatic) in frames whose `z` is the joint axis. The root joint's angle does not enter `H`.".to_string(),
+        "Computed from composite inertias in link frames: `I_l^c`, the inertia of everything distal to joint `l` about body `l`'s origin, summed child to parent (with `h_R = ᵖR h`: `h' = h_R + m r`, `Ī' = ᵖR Ī ᵖRᵀ + m (|r|² 1 − r rᵀ) + 2 (r·h_R) 1 − h_R rᵀ − r h_Rᵀ`, after the same shift by the slide `θ e_z` for a prismatic joint); `F = I_l^c S_l` carried back to the root, `H_kl = S_kᵀ F`, with `S = [e_z; 0]` (revolute) or `[0; e_z]` (prismatic) in frames whose `z` is the joint axis. The root joint's angle does not enter `H`.".to_string(),
     ];
     if n <= 3 {
         h_doc.push(String::new());

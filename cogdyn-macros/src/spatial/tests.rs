@@ -388,7 +388,8 @@ fn inertias_must_be_physical() {
 /// The link-frame recursions (`τ`, `H`) equal the world-frame forms `Σ G_iᵀ F_i` and
 /// `Σ G_iᵀ M_i G_i`, numerically, on a branched tree with every kind of axis: ±x, ±y, −z, a
 /// skew axis, prismatic joints along skew and coordinate axes, rotated joint frames, off-axis
-/// COGs, full inertias, a parametric mass, gravity, and external wrenches on every body.
+/// COGs, full inertias, a parametric mass, gravity, and external wrenches on every body; also a
+/// prismatic root, two prismatic joints in a row, and −x and +z revolute joints.
 #[test]
 fn link_frame_recursions_equal_the_world_forms() {
     let input = quote! {
@@ -410,6 +411,15 @@ fn link_frame_recursions_equal_the_world_forms() {
         joint je: prismatic { parent: a, child: e, xyz: [-0.1, 0.2, 0.0], rpy: [0.0, 0.0, -PI / 2.0], axis: [-1.0, 0.0, 0.0] }
         joint jf: revolute { parent: e, child: f, xyz: [0.0, 0.0, 0.2], axis: [0.0, 0.0, -1.0] }
         joint jh: revolute { parent: ground, child: h, xyz: [0.5, 0.0, 0.0], axis: [0.0, 1.0, 0.0] }
+        // A prismatic root, two prismatic joints in a row, a −x and a +z revolute joint.
+        link p { mass: 0.6, inertia: [0.002, 0.0001, 0.0002, 0.003, -0.0001, 0.0025], cog: [0.01, -0.02, 0.03] }
+        link p2 { mass: 0.35, inertia: [0.001, 0.0012, 0.0014], cog: [0.0, 0.03, 0.01] }
+        link rx { mass: 0.45, inertia: [0.0011, 0.0013, 0.0009], cog: [0.04, 0.0, 0.02] }
+        link rz { mass: 0.25, inertia: [0.0004, 0.0005, 0.0006], cog: [0.0, 0.05, 0.0] }
+        joint jp: prismatic { parent: ground, child: p, xyz: [-0.3, 0.1, 0.2], rpy: [0.3, 0.2, 0.1], axis: [0.0, 0.0, 1.0] }
+        joint jp2: prismatic { parent: p, child: p2, xyz: [0.05, 0.0, 0.1], axis: [0.6, 0.0, 0.8] }
+        joint jrx: revolute { parent: p2, child: rx, xyz: [0.1, 0.0, 0.0], rpy: [0.0, 0.4, 0.0], axis: [-1.0, 0.0, 0.0] }
+        joint jrz: revolute { parent: rx, child: rz, xyz: [0.0, 0.1, 0.05], axis: [0.0, 0.0, 1.0] }
     };
     let parsed: super::parse::Input = syn::parse2(input).unwrap();
     let m = super::build::build(&parsed).unwrap_or_else(|e| panic!("{e}"));
@@ -448,6 +458,8 @@ fn link_frame_recursions_equal_the_world_forms() {
         (false, false, true, false),
         (true, false, false, false),
         (false, true, false, false),
+        (true, false, false, true),
+        (false, false, true, true),
     ] {
         let external = if with_ext { ext.clone() } else { Vec::new() };
         let a = s.rnea(qd, qdd, grav, &external);
@@ -471,8 +483,12 @@ fn link_frame_recursions_equal_the_world_forms() {
             &format!("H{ka}{la}"),
         );
     }
-    // In link frames the root joints' angles never enter `H`.
-    let roots: Vec<_> = [0, 6].map(|k| s.coords[k].q).to_vec();
+    // In link frames the root joints' coordinates never enter `H`.
+    let roots: Vec<_> = (0..nb)
+        .filter(|&k| s.parent[k].is_none())
+        .map(|k| s.coords[s.coord_of[k]].q)
+        .collect();
+    assert_eq!(roots.len(), 3);
     for (_, e) in &a {
         assert!(s.g.free_vars(*e).iter().all(|v| !roots.contains(v)));
     }
