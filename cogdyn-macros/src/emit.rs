@@ -98,8 +98,15 @@ pub trait Backend {
     /// The identifier of method `name` (with the back end's prefix, if any).
     fn fn_ident(&self, name: &str) -> Ident;
 
-    /// The type of the coordinate vectors, `SVector<T, N>`.
+    /// The type of the coordinate vectors, `SVector<T, N>` (velocities, accelerations and
+    /// generalized forces: `N = nv`).
     fn coordinates_type(&self) -> TokenStream;
+
+    /// The type of the configuration `q`: the coordinates' (`nq = nv`), or `SVector<T, NQ>`
+    /// for a floating base (position and unit quaternion: `nq = nv + 1`).
+    fn configuration_type(&self) -> TokenStream {
+        self.coordinates_type()
+    }
 
     /// Adds a method that is not a kernel of the symbolic engine to the cost table.
     fn record_cost(&mut self, function: String, ops: OpCount);
@@ -116,11 +123,12 @@ pub fn method(b: &mut impl Backend, k: Kernel) -> TokenStream {
     doc.push(cost_line(&ops));
     let doc = doc_lines(&doc);
     let vec_n = b.coordinates_type();
+    let vec_q = b.configuration_type();
     let args = match k.args {
         Args::None => quote!(),
-        Args::Q => quote!(, q: &#vec_n),
-        Args::QQd => quote!(, q: &#vec_n, qd: &#vec_n),
-        Args::QQdQdd => quote!(, q: &#vec_n, qd: &#vec_n, qdd: &#vec_n),
+        Args::Q => quote!(, q: &#vec_q),
+        Args::QQd => quote!(, q: &#vec_q, qd: &#vec_n),
+        Args::QQdQdd => quote!(, q: &#vec_q, qd: &#vec_n, qdd: &#vec_n),
     };
     let mut body = body;
     let (ret, result) = match k.shape {
@@ -628,6 +636,7 @@ pub fn forward_dynamics(
     let mut out = TokenStream::new();
     let solve = b.fn_ident("solve_mass_matrix");
     let vec_n = b.coordinates_type();
+    let vec_q = b.configuration_type();
     let (solver, ops) = spd_solver(&solve, n, nonzero, &vec_n, max_statements);
     b.record_cost(solve.to_string(), ops);
     out.extend(solver);
@@ -647,7 +656,7 @@ pub fn forward_dynamics(
         /// `τ − B` is not finite (a non-finite `qd` or `tau`; `forward_dynamics_checked` names
         /// the argument), `"qdd"` when the result overflows: never `Ok` with a non-finite entry.
         #[inline]
-        pub fn #f(&self, q: &#vec_n, qd: &#vec_n, tau: &#vec_n)
+        pub fn #f(&self, q: &#vec_q, qd: &#vec_n, tau: &#vec_n)
             -> ::core::result::Result<#vec_n, ::cogdyn::DynamicsError>
         {
             let (h, b) = self.#hb(q, qd);

@@ -224,6 +224,24 @@ impl Cx {
         Some(out)
     }
 
+    /// `floating` (true) or `fixed` (false), the value of `base:`.
+    fn base_kind(&mut self, e: &Expr) -> Option<bool> {
+        if let Expr::Path(p) = e
+            && let Some(id) = p.path.get_ident()
+        {
+            match id.to_string().as_str() {
+                "floating" => return Some(true),
+                "fixed" => return Some(false),
+                _ => {}
+            }
+        }
+        self.error_on(
+            e,
+            "expected `floating` (the root link on a free-flyer joint) or `fixed` (the root link is the ground, the default)",
+        );
+        None
+    }
+
     fn string(&mut self, e: &Expr) -> Option<Name> {
         match e {
             Expr::Lit(l) => match &l.lit {
@@ -259,6 +277,8 @@ fn show_lens(lens: &[usize]) -> String {
 struct UrdfSettings<'a> {
     path: Option<(Name, &'a Expr)>,
     root: Option<Name>,
+    /// `base: floating;`: the root link on a free-flyer joint to the ground.
+    floating: bool,
     tips: Vec<Name>,
     actuated: Option<Vec<Name>>,
     lock: Vec<(Name, f64)>,
@@ -283,6 +303,7 @@ fn settings<'a>(cx: &mut Cx, input: &'a Input) -> Settings<'a> {
     let mut us = UrdfSettings {
         path: None,
         root: None,
+        floating: false,
         tips: Vec::new(),
         actuated: None,
         lock: Vec::new(),
@@ -350,6 +371,7 @@ fn settings<'a>(cx: &mut Cx, input: &'a Input) -> Settings<'a> {
                     "gravity" => gravity_expr = Some(value),
                     "urdf" => us.path = cx.string(value).map(|n| (n, value)),
                     "root" => us.root = cx.string(value),
+                    "base" => us.floating = cx.base_kind(value).unwrap_or(false),
                     "tip" => us.tips = cx.string(value).into_iter().collect(),
                     "tips" => us.tips = cx.names(value).unwrap_or_default(),
                     "actuated" => us.actuated = cx.names(value),
@@ -440,7 +462,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             None => return Err(cx.fail()),
         }
     } else {
-        for key in ["root", "tip", "tips", "actuated", "frames", "lock"] {
+        for key in ["root", "base", "tip", "tips", "actuated", "frames", "lock"] {
             if let Some(&span) = seen.get(key) {
                 cx.error(
                     span,
@@ -487,6 +509,14 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         ));
     }
     check_frame_names(input, &frames)?;
+    if let (Some(raw), Some(j)) = (raw_loops.first(), joints.first())
+        && j.kind == JointKind::Free
+    {
+        return Err(syn::Error::new(
+            raw.origin.span,
+            "loops on a floating base are not supported yet: close the loop on a fixed-base mechanism",
+        ));
+    }
     let mut loops = Vec::new();
     for raw in &raw_loops {
         let Some(lp) = model::Loop::resolve(raw, &places) else {
@@ -716,7 +746,10 @@ fn urdf_uses(
     kept_file_index: &[usize],
     has_loops: bool,
 ) -> (Vec<Use>, HashMap<usize, f64>) {
-    let find_joint = |tree: &Tree, n: &str| tree.joints.iter().position(|j| j.name == n);
+    // The free-flyer (`base: floating;`) is not a file joint: it cannot be locked or chosen.
+    let find_joint = |tree: &Tree, n: &str| {
+        (tree.joints.iter()).position(|j| j.name == n && j.kind != RawKind::Moving(JointKind::Free))
+    };
     let mut uses = vec![Use::Coordinate; tree.joints.len()];
     let mut lock_value: HashMap<usize, f64> = HashMap::new();
     for (n, v) in &us.lock {
@@ -780,7 +813,8 @@ fn urdf_uses(
         // of the cut tree (lock them with `lock`).
         for (j, u) in uses.iter_mut().enumerate() {
             let passive = has_loops && !lock_value.contains_key(&j);
-            if !chosen[j] && !passive {
+            let free = tree.joints[j].kind == RawKind::Moving(JointKind::Free);
+            if !chosen[j] && !passive && !free {
                 *u = Use::Locked(lock_value.get(&j).copied().unwrap_or(0.0));
             }
         }
@@ -805,7 +839,10 @@ fn apply_mimics(
     lock_value: &HashMap<usize, f64>,
     uses: &mut [Use],
 ) {
-    let find_joint = |tree: &Tree, n: &str| tree.joints.iter().position(|j| j.name == n);
+    // The free-flyer (`base: floating;`) is not a file joint: it cannot be locked or chosen.
+    let find_joint = |tree: &Tree, n: &str| {
+        (tree.joints.iter()).position(|j| j.name == n && j.kind != RawKind::Moving(JointKind::Free))
+    };
     let masters = uses.to_vec();
     for j in 0..tree.joints.len() {
         let fi = kept_file_index[j];
@@ -858,6 +895,10 @@ fn file_error(cx: &mut Cx, path: &Name, span: Span, line: usize, msg: &str) {
 
 type Built = (Tree, Vec<Use>, Vec<String>, Option<String>);
 
+/// The name of the free-flyer joint of `base: floating;` and of a DSL `free` joint's
+/// velocity names' prefix when none is written (Pinocchio's `root_joint`).
+pub const FLOATING_BASE: &str = "root_joint";
+
 fn from_urdf(
     cx: &mut Cx,
     path: &Name,
@@ -906,8 +947,16 @@ fn from_urdf(
     tree.joints.insert(
         0,
         RawJoint {
-            name: "<ground>".to_string(),
-            kind: RawKind::Fixed,
+            name: if us.floating {
+                FLOATING_BASE.to_string()
+            } else {
+                "<ground>".to_string()
+            },
+            kind: if us.floating {
+                RawKind::Moving(JointKind::Free)
+            } else {
+                RawKind::Fixed
+            },
             parent: None,
             child: root,
             placement: Placement::IDENTITY,
@@ -1012,6 +1061,13 @@ fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
     };
     dsl_links(cx, input, &mut tree);
     dsl_joints(cx, input, &mut tree, active);
+    let spans: HashMap<String, Span> = (input.items.iter())
+        .filter_map(|i| match i {
+            Item::Joint { name, .. } => Some((crate::frontend::naming::name(name), name.span())),
+            _ => None,
+        })
+        .collect();
+    check_floating(cx, &tree, &spans);
     check_connected(cx, &tree);
     dsl_frames(cx, input, &mut tree);
     tree
@@ -1127,14 +1183,21 @@ fn dsl_joints(cx: &mut Cx, input: &Input, tree: &mut Tree, active: &mut Vec<Stri
             "revolute" => RawKind::Moving(JointKind::Revolute),
             "prismatic" => RawKind::Moving(JointKind::Prismatic),
             "fixed" => RawKind::Fixed,
+            "free" => RawKind::Moving(JointKind::Free),
             other => {
                 cx.error(
                     kind.span(),
-                    format!("unknown joint kind `{other}` (expected revolute, prismatic or fixed)"),
+                    format!(
+                        "unknown joint kind `{other}` (expected revolute, prismatic, fixed or free)"
+                    ),
                 );
                 continue;
             }
         };
+        if k == RawKind::Moving(JointKind::Free) {
+            free_joint(cx, tree, name, &n, body, &mut child_of);
+            continue;
+        }
         let f = entry_map(
             cx,
             body,
@@ -1223,6 +1286,84 @@ fn dsl_joints(cx: &mut Cx, input: &Input, tree: &mut Tree, active: &mut Vec<Stri
             placement: Placement::from_xyz_rpy(xyz, rpy),
             axis,
         });
+    }
+}
+
+/// `joint NAME: free { child: LINK }` (`parent: ground` may be written): the floating base. Its
+/// pose is the configuration, so it takes no placement or axis; it must be the only joint from
+/// the ground (checked with the other tree checks in [`check_floating`]).
+fn free_joint(
+    cx: &mut Cx,
+    tree: &mut Tree,
+    name: &syn::Ident,
+    n: &str,
+    body: &[Entry],
+    child_of: &mut [Option<String>],
+) {
+    let f = entry_map(cx, body, &["parent", "child"], "a free joint");
+    if let Some(e) = f.get("parent") {
+        match cx.link_ref(tree, Some(&e.value), true, || (name.span(), String::new())) {
+            Some(None) => {}
+            Some(Some(_)) => {
+                cx.error_on(
+                    &e.value,
+                    "a free joint moves the floating base relative to the ground: its parent is `ground`",
+                );
+                return;
+            }
+            None => return,
+        }
+    }
+    let child = cx.link_ref(tree, f.get("child").map(|e| &e.value), false, || {
+        (name.span(), format!("joint `{n}` needs `child`"))
+    });
+    let Some(Some(child)) = child else { return };
+    if let Some(other) = &child_of[child] {
+        cx.error(
+            name.span(),
+            format!(
+                "link `{}` already has the parent joint `{other}` (a tree gives every link one parent)",
+                tree.links[child].name
+            ),
+        );
+        return;
+    }
+    child_of[child] = Some(n.to_string());
+    tree.joints.push(RawJoint {
+        name: n.to_string(),
+        kind: RawKind::Moving(JointKind::Free),
+        parent: None,
+        child,
+        placement: Placement::IDENTITY,
+        axis: [0.0, 0.0, 1.0],
+    });
+}
+
+/// A floating base is the only joint from the ground, and there is at most one.
+fn check_floating(cx: &mut Cx, tree: &Tree, spans: &HashMap<String, Span>) {
+    let free: Vec<&RawJoint> = (tree.joints.iter())
+        .filter(|j| j.kind == RawKind::Moving(JointKind::Free))
+        .collect();
+    let Some(first) = free.first() else { return };
+    for j in &free[1..] {
+        cx.error(
+            spans.get(&j.name).copied().unwrap_or_else(Span::call_site),
+            format!(
+                "joint `{}` is a second free joint (`{}` is the first): a mechanism has one floating base",
+                j.name, first.name
+            ),
+        );
+    }
+    for j in tree.joints.iter().filter(|j| j.parent.is_none()) {
+        if j.kind != RawKind::Moving(JointKind::Free) {
+            cx.error(
+                spans.get(&j.name).copied().unwrap_or_else(Span::call_site),
+                format!(
+                    "joint `{}` attaches link `{}` to the ground, but `{}` is a floating base: with a free joint, every other link hangs from its child `{}`",
+                    j.name, tree.links[j.child].name, first.name, tree.links[first.child].name
+                ),
+            );
+        }
     }
 }
 

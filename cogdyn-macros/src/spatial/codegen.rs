@@ -60,15 +60,38 @@ impl Gen<'_> {
             used.extend(self.s.g.free_vars(o));
         }
         let mut prologue = Vec::new();
+        // With a floating base, `q` starts with its 7 entries and `qd`, `qdd` with its 6.
+        let (oq, ov) = if self.m.floating() { (7, 6) } else { (0, 0) };
+        if let Some(b) = &self.s.base {
+            let q = b.pos.iter().chain(&b.quat).zip(kin::BASE_Q);
+            let v = b.lin.iter().chain(&b.ang).zip(kin::BASE_V);
+            let a = b.lin_dot.iter().chain(&b.ang_dot).zip(kin::BASE_A);
+            for (arg, list) in [
+                ("q", q.collect::<Vec<_>>()),
+                ("qd", v.collect()),
+                ("qdd", a.collect()),
+            ] {
+                for (k, (node, name)) in list.into_iter().enumerate() {
+                    if used.contains(node) {
+                        let (local, arg) = (ident(name), ident(arg));
+                        prologue.push(quote!(let #local = #arg[#k];));
+                    }
+                }
+            }
+        }
         for (k, c) in self.s.coords.iter().enumerate() {
             let names = kin::coord_names(k);
-            for ((node, arg), name) in [(c.q, "q"), (c.qd, "qd"), (c.qdd, "qdd")]
-                .into_iter()
-                .zip(&names)
+            for ((node, arg, at), name) in [
+                (c.q, "q", oq + k),
+                (c.qd, "qd", ov + k),
+                (c.qdd, "qdd", ov + k),
+            ]
+            .into_iter()
+            .zip(&names)
             {
                 if used.contains(&node) {
                     let (local, arg) = (ident(name), ident(arg));
-                    prologue.push(quote!(let #local = #arg[#k];));
+                    prologue.push(quote!(let #local = #arg[#at];));
                 }
             }
         }
@@ -300,7 +323,12 @@ impl emit::Backend for Gen<'_> {
     }
 
     fn coordinates_type(&self) -> TokenStream {
-        let n = self.m.coordinates.len();
+        let n = self.m.nv();
+        quote!(::cogdyn::nalgebra::SVector<T, #n>)
+    }
+
+    fn configuration_type(&self) -> TokenStream {
+        let n = self.m.nq();
         quote!(::cogdyn::nalgebra::SVector<T, #n>)
     }
 
@@ -311,7 +339,7 @@ impl emit::Backend for Gen<'_> {
 
 /// Poses, COG Jacobians and `Ġθ̇` of every body, `H`, `τ`, `B` and `Gᵀb`.
 fn motion_kernels(g: &mut Gen) -> Vec<Kernel> {
-    let (m, n, nb) = (g.m, g.m.coordinates.len(), g.m.bodies.len());
+    let (m, n, nb) = (g.m, g.m.nv(), g.m.bodies.len());
     let per_body = |rows, cols| Shape::Array {
         count: nb,
         rows,
@@ -423,10 +451,12 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         costs: Vec::new(),
         wrench_vars: Vec::new(),
     };
-    let n = m.coordinates.len();
+    let n = m.nv();
     let nb = m.bodies.len();
     let nf = m.frames.len();
     let vec_n = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    let nq = m.nq();
+    let vec_q = quote!(::cogdyn::nalgebra::SVector<T, #nq>);
     let v6t = quote!(::cogdyn::nalgebra::Vector6<T>);
     let mut methods = TokenStream::new();
 
@@ -442,7 +472,8 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     let (one_pass, mut real_methods) =
         emit::forward_dynamics(&mut g, n, upper, &nonzero, bias.clone(), m.max_statements);
     methods.extend(one_pass);
-    if m.loops.is_empty() && m.derivatives {
+    // Tangent-space derivatives of a floating base are not generated yet.
+    if m.loops.is_empty() && m.derivatives && !m.floating() {
         let (q, qd): (Vec<NodeId>, Vec<NodeId>) = g.s.coords.iter().map(|c| (c.q, c.qd)).unzip();
         let inputs = crate::derivatives::Inputs {
             tau: &tau,
@@ -573,7 +604,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             #[doc = #doc]
             #[inline]
             #[allow(unused_variables)]
-            pub fn inverse_dynamics_with_wrenches(&self, q: &#vec_n, qd: &#vec_n, qdd: &#vec_n, wrenches: &[#v6t; #nf]) -> #vec_n { #body #outs }
+            pub fn inverse_dynamics_with_wrenches(&self, q: &#vec_q, qd: &#vec_n, qdd: &#vec_n, wrenches: &[#v6t; #nf]) -> #vec_n { #body #outs }
         });
     }
 
@@ -621,6 +652,7 @@ fn struct_docs(g: &Gen) -> Vec<String> {
         let kind = match j.kind {
             JointKind::Revolute => "revolute",
             JointKind::Prismatic => "prismatic",
+            JointKind::Free => "free (floating base)",
         };
         let coordinate = format!("θ{}", j.coordinate + 1);
         let value = if j.multiplier == 1.0 && j.offset == 0.0 {
@@ -652,6 +684,45 @@ fn struct_docs(g: &Gen) -> Vec<String> {
     lines
 }
 
+/// `impl FloatingMechanism` of a floating-base tree: the kernels themselves.
+fn floating_mechanism_impl(name: &Ident, nq: usize, nv: usize) -> TokenStream {
+    let q = quote!(::cogdyn::nalgebra::SVector<T, #nq>);
+    let v = quote!(::cogdyn::nalgebra::SVector<T, #nv>);
+    quote! {
+        impl<T: ::cogdyn::Real> ::cogdyn::FloatingMechanism<T, #nq, #nv> for #name<T> {
+            const VELOCITY_NAMES: [&'static str; #nv] = Self::VELOCITY_NAMES;
+            #[inline]
+            fn mass_matrix(&self, q: &#q) -> ::cogdyn::nalgebra::SMatrix<T, #nv, #nv> {
+                #name::mass_matrix(self, q)
+            }
+            #[inline]
+            fn bias(&self, q: &#q, v: &#v) -> #v {
+                #name::bias(self, q, v)
+            }
+            #[inline]
+            fn gravity_torques(&self, q: &#q) -> #v {
+                #name::gravity_torques(self, q)
+            }
+            #[inline]
+            fn inverse_dynamics(&self, q: &#q, v: &#v, a: &#v) -> #v {
+                #name::inverse_dynamics(self, q, v, a)
+            }
+            #[inline]
+            fn forward_dynamics(&self, q: &#q, v: &#v, tau: &#v) -> ::core::result::Result<#v, ::cogdyn::DynamicsError> {
+                #name::forward_dynamics(self, q, v, tau)
+            }
+            #[inline]
+            fn kinetic_energy(&self, q: &#q, v: &#v) -> T {
+                #name::kinetic_energy(self, q, v)
+            }
+            #[inline]
+            fn potential_energy(&self, q: &#q) -> T {
+                #name::potential_energy(self, q)
+            }
+        }
+    }
+}
+
 fn assemble(
     g: &Gen,
     methods: TokenStream,
@@ -663,6 +734,7 @@ fn assemble(
     let vis = &m.vis;
     let attrs = &m.attrs;
     let n = m.coordinates.len();
+    let nv = m.nv();
     let nb = m.bodies.len();
     let nf = m.frames.len();
     let shell = emit::shell(emit::Shell {
@@ -681,7 +753,7 @@ fn assemble(
     let link_names = m.bodies.iter().map(|b| b.name.as_str());
     let frame_names = m.frames.iter().map(|f| f.name.as_str());
     let structure = (0..nb).map(|i| {
-        let row = (0..n).map(|k| g.s.moves(i, k));
+        let row = (0..nv).map(|k| g.s.moves(i, k));
         quote!([#(#row),*])
     });
     let parents = m.joints.iter().map(|j| match j.parent {
@@ -698,6 +770,30 @@ fn assemble(
         }
     });
     let (methods, real_methods, dof_items, mechanism_impl) = match closed {
+        None if m.floating() => {
+            let nq = m.nq();
+            let names = kin::BASE_VELOCITY_NAMES
+                .iter()
+                .copied()
+                .chain(m.coordinates.iter().map(String::as_str));
+            (
+                methods,
+                real_methods,
+                quote! {
+                    /// Velocity coordinates `v`: the floating base's six (`[v; ω]`, base frame), then
+                    /// one per coordinate joint (`JOINT_NAMES`). The length of `qd`, `qdd`, `tau`.
+                    pub const DOF: usize = #nv;
+                    /// Velocity coordinates (Pinocchio's `nv`), the same as `DOF`.
+                    pub const NV: usize = #nv;
+                    /// Configuration entries (Pinocchio's `nq`): `[x, y, z, qx, qy, qz, qw]` of the
+                    /// base (position, unit quaternion with the scalar last), then `JOINT_NAMES`.
+                    pub const NQ: usize = #nq;
+                    /// Names of the velocity coordinates, in the order of `qd`, `qdd` and `tau`.
+                    pub const VELOCITY_NAMES: [&'static str; #nv] = [#(#names),*];
+                },
+                floating_mechanism_impl(&name, nq, nv),
+            )
+        }
         None => (
             methods,
             real_methods,
@@ -779,9 +875,9 @@ fn assemble(
             /// Which bodies' joints are prismatic (the others are revolute).
             pub const PRISMATIC: [bool; #nb] = [#(#prismatic),*];
             /// `COG_JACOBIAN_STRUCTURE[i][k]`: whether column `k` of `G_i` can be nonzero
-            /// (joint `k` is on body `i`'s path from the ground). Independent branches give
-            /// zero blocks.
-            pub const COG_JACOBIAN_STRUCTURE: [[bool; #n]; #nb] = [#(#structure),*];
+            /// (coordinate `k` is on body `i`'s path from the ground; a floating base's six move
+            /// every body). Independent branches give zero blocks.
+            pub const COG_JACOBIAN_STRUCTURE: [[bool; #nv]; #nb] = [#(#structure),*];
             #costs
 
             #methods

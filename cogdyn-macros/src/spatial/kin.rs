@@ -65,6 +65,73 @@ pub struct BodySym {
     pub inertia: M3,
 }
 
+/// Symbols of a floating base (a free-flyer root, Pinocchio's conventions): position and unit
+/// quaternion (scalar last) in `q`, the base twist and its rate in the base frame in `v`, `v̇`.
+#[derive(Clone)]
+pub struct BaseSym {
+    pub pos: V3,
+    pub quat: [NodeId; 4],
+    /// `R(q)` from the quaternion (the unit-norm formula).
+    pub rot: M3,
+    /// Linear velocity of the base origin and angular velocity, base frame.
+    pub lin: V3,
+    pub ang: V3,
+    /// Their time derivatives (the base rows of `v̇`).
+    pub lin_dot: V3,
+    pub ang_dot: V3,
+}
+
+/// Rust names of the base's configuration locals (`q[0..7]`), velocity locals (`qd[0..6]`) and
+/// acceleration locals (`qdd[0..6]`).
+pub const BASE_Q: [&str; 7] = ["bx", "by", "bz", "qx", "qy", "qz", "qw"];
+pub const BASE_V: [&str; 6] = ["vx", "vy", "vz", "wx", "wy", "wz"];
+pub const BASE_A: [&str; 6] = ["ax", "ay", "az", "dwx", "dwy", "dwz"];
+
+/// Names of the six velocity coordinates of a floating base, as in `VELOCITY_NAMES`.
+pub const BASE_VELOCITY_NAMES: [&str; 6] = [
+    "base_vx", "base_vy", "base_vz", "base_wx", "base_wy", "base_wz",
+];
+
+impl BaseSym {
+    fn new(g: &mut Graph) -> BaseSym {
+        let var = |g: &mut Graph, n: &str, d: &str| g.var(n, d, None);
+        let disp_q = ["x", "y", "z", "q_x", "q_y", "q_z", "q_w"];
+        let q: Vec<NodeId> = (0..7).map(|k| var(g, BASE_Q[k], disp_q[k])).collect();
+        let disp_v = ["v_x", "v_y", "v_z", "ω_x", "ω_y", "ω_z"];
+        let v: Vec<NodeId> = (0..6).map(|k| var(g, BASE_V[k], disp_v[k])).collect();
+        let disp_a = ["v̇_x", "v̇_y", "v̇_z", "ω̇_x", "ω̇_y", "ω̇_z"];
+        let a: Vec<NodeId> = (0..6).map(|k| var(g, BASE_A[k], disp_a[k])).collect();
+        let [x, y, z, w] = [q[3], q[4], q[5], q[6]];
+        // R = 1 + 2 w [u]× + 2 [u]×² for the unit quaternion (u, w), u = (x, y, z).
+        let two = |g: &mut Graph, a: NodeId, b: NodeId| {
+            let p = g.mul(a, b);
+            g.scale(2.0, p)
+        };
+        let (xx, yy, zz) = (two(g, x, x), two(g, y, y), two(g, z, z));
+        let (xy, xz, yz) = (two(g, x, y), two(g, x, z), two(g, y, z));
+        let (xw, yw, zw) = (two(g, x, w), two(g, y, w), two(g, z, w));
+        let one = g.one();
+        let diag = |g: &mut Graph, a: NodeId, b: NodeId| {
+            let s = g.add(a, b);
+            g.sub(one, s)
+        };
+        let rot = [
+            [diag(g, yy, zz), g.sub(xy, zw), g.add(xz, yw)],
+            [g.add(xy, zw), diag(g, xx, zz), g.sub(yz, xw)],
+            [g.sub(xz, yw), g.add(yz, xw), diag(g, xx, yy)],
+        ];
+        BaseSym {
+            pos: [q[0], q[1], q[2]],
+            quat: [x, y, z, w],
+            rot,
+            lin: [v[0], v[1], v[2]],
+            ang: [v[3], v[4], v[5]],
+            lin_dot: [a[0], a[1], a[2]],
+            ang_dot: [a[3], a[4], a[5]],
+        }
+    }
+}
+
 /// Motion of every body for given `θ̇`, `θ̈` (possibly zero) and gravity on/off.
 pub struct Motion {
     pub omega: Vec<V3>,
@@ -96,6 +163,8 @@ pub struct Symbolic {
     /// Per body: the aligned-frame constants of the link-frame recursions
     /// ([`super::link_frame`]).
     pub local: Vec<super::link_frame::LocalBody>,
+    /// The floating base (body 0's free-flyer), if any.
+    pub base: Option<BaseSym>,
 }
 
 /// Rust name of the local variable of coordinate `k` (`q1`, `qd1`, `qdd1`).
@@ -147,8 +216,19 @@ impl Symbolic {
             joint_qd: Vec::new(),
             joint_qdd: Vec::new(),
             local: Vec::new(),
+            base: None,
         };
+        if m.floating() {
+            s.base = Some(BaseSym::new(&mut s.g));
+        }
         for j in &m.joints {
+            if j.kind == JointKind::Free {
+                // The base's motion is `BaseSym`'s; it has no joint value.
+                s.joint_q.push(zero);
+                s.joint_qd.push(zero);
+                s.joint_qdd.push(zero);
+                continue;
+            }
             let c = s.coords[j.coordinate];
             let q = s.g.scale(j.multiplier, c.q);
             let o = s.g.constant(j.offset);
@@ -175,6 +255,7 @@ impl Symbolic {
             let axis_local = s.const_vec(&joint.axis);
             let axis = s.mat_vec(&rj, &axis_local);
             let q = s.joint_q[k];
+            let mut axis = axis;
             let rot = match joint.kind {
                 JointKind::Revolute => {
                     let r = s.axis_rotation(joint.axis, q);
@@ -184,6 +265,13 @@ impl Symbolic {
                     let d = s.scale(q, &axis);
                     offset = s.vadd(&offset, &d);
                     rj
+                }
+                JointKind::Free => {
+                    // A root with an identity placement: its pose is the configuration.
+                    let b = s.base.clone().expect("a free joint makes a base");
+                    offset = b.pos;
+                    axis = [zero; 3];
+                    b.rot
                 }
             };
             let pos = s.vadd(&ppos, &offset);
@@ -402,6 +490,8 @@ impl Symbolic {
                 [v[0], v[1], v[2], z[0], z[1], z[2]]
             }
             JointKind::Prismatic => [z[0], z[1], z[2], zero, zero, zero],
+            // Six columns, not one: [`Self::point_jacobian`] writes the base's.
+            JointKind::Free => [zero; 6],
         }
     }
 
@@ -409,10 +499,22 @@ impl Symbolic {
     /// joints on its path, each times `∂θ_joint/∂θ_coordinate` (1, or a mimic multiplier).
     pub fn point_jacobian(&mut self, i: usize, local: V3) -> Vec<[NodeId; 6]> {
         let zero = self.g.zero();
-        let mut cols = vec![[zero; 6]; self.coords.len()];
+        let mut cols = vec![[zero; 6]; self.nv()];
         for b in self.path[i].clone() {
+            if self.kind[b] == JointKind::Free {
+                // Base twist [v; ω] in the base frame: [R e_k; 0] and [R e_k × (p − p_b); R e_k].
+                let rot = self.bodies[b].rot;
+                let d = self.point_from(i, b, local);
+                for k in 0..3 {
+                    let e = [rot[0][k], rot[1][k], rot[2][k]];
+                    cols[k] = [e[0], e[1], e[2], zero, zero, zero];
+                    let v = self.cross(&e, &d);
+                    cols[3 + k] = [v[0], v[1], v[2], e[0], e[1], e[2]];
+                }
+                continue;
+            }
             let col = self.column(i, b, local);
-            let c = self.coord_of[b];
+            let c = self.coord_offset() + self.coord_of[b];
             let k = self.mult[b];
             for r in 0..6 {
                 let t = self.g.scale(k, col[r]);
@@ -422,20 +524,60 @@ impl Symbolic {
         cols
     }
 
-    /// `Σ_b k_b x_b` per coordinate: body-level generalized forces to coordinates.
-    pub fn contract(&mut self, per_body: &[NodeId]) -> Vec<NodeId> {
+    /// `Σ_b k_b x_b` per coordinate: body-level (slot-level, [`Self::slot`]) generalized
+    /// forces to velocity coordinates.
+    pub fn contract(&mut self, per_slot: &[NodeId]) -> Vec<NodeId> {
         let mut out = self.zeros();
-        for (b, &x) in per_body.iter().enumerate() {
-            let c = self.coord_of[b];
-            let t = self.g.scale(self.mult[b], x);
+        for (s, &x) in per_slot.iter().enumerate() {
+            let (c, k) = self.slot_coordinate(s);
+            let t = self.g.scale(k, x);
             out[c] = self.g.add(out[c], t);
         }
         out
     }
 
-    /// Whether coordinate `c` moves body `i`.
+    /// Number of velocity coordinates: the base's 6 (floating), then one per coordinate.
+    pub fn nv(&self) -> usize {
+        self.coords.len() + self.coord_offset()
+    }
+
+    /// Index of coordinate 0's velocity: 6 with a floating base, else 0.
+    pub fn coord_offset(&self) -> usize {
+        if self.base.is_some() { 6 } else { 0 }
+    }
+
+    /// Body-level results are indexed by slots: one per body, six for a free-flyer (body 0,
+    /// force then moment). The first slot of body `i`.
+    pub fn slot(&self, i: usize) -> usize {
+        if self.base.is_some() && i > 0 {
+            i + 5
+        } else {
+            i
+        }
+    }
+
+    /// Number of slots.
+    pub fn slots(&self) -> usize {
+        self.bodies.len() + if self.base.is_some() { 5 } else { 0 }
+    }
+
+    /// The velocity coordinate of slot `s` and its factor (a mimic multiplier, or 1).
+    pub fn slot_coordinate(&self, s: usize) -> (usize, f64) {
+        match self.base {
+            Some(_) if s < 6 => (s, 1.0),
+            Some(_) => (6 + self.coord_of[s - 5], self.mult[s - 5]),
+            None => (self.coord_of[s], self.mult[s]),
+        }
+    }
+
+    /// Whether velocity coordinate `c` moves body `i`.
     pub fn moves(&self, i: usize, c: usize) -> bool {
-        self.path[i].iter().any(|&b| self.coord_of[b] == c)
+        let off = self.coord_offset();
+        if c < off {
+            return true;
+        }
+        (self.path[i].iter())
+            .any(|&b| self.kind[b] != JointKind::Free && off + self.coord_of[b] == c)
     }
 
     /// `G_i`, one 6-row column per coordinate.
@@ -485,6 +627,28 @@ impl Symbolic {
             let mut acc = self.vadd(&a_p, &t1);
             acc = self.vadd(&acc, &t2);
             let (w, wd) = match self.kind[i] {
+                JointKind::Free => {
+                    // World ω = R ω_b, ω̇ = R ω̇_b; origin a = R (v̇_b + ω_b × v_b) (− g).
+                    let base = self.base.clone().expect("a free joint makes a base");
+                    let (w_b, v_b) = if with_qd {
+                        (base.ang, base.lin)
+                    } else {
+                        ([zero; 3], [zero; 3])
+                    };
+                    let (wd_b, vd_b) = if with_qdd {
+                        (base.ang_dot, base.lin_dot)
+                    } else {
+                        ([zero; 3], [zero; 3])
+                    };
+                    let wv = self.cross(&w_b, &v_b);
+                    let a_b = self.vadd(&vd_b, &wv);
+                    let a_w = self.mat_vec(&base.rot, &a_b);
+                    acc = self.vadd(&a_ground, &a_w);
+                    (
+                        self.mat_vec(&base.rot, &w_b),
+                        self.mat_vec(&base.rot, &wd_b),
+                    )
+                }
                 JointKind::Revolute => {
                     let w = self.vadd(&w_p, &zqd);
                     let c = self.cross(&w_p, &zqd);
@@ -553,13 +717,22 @@ impl Symbolic {
             force.push(fi);
             moment.push(mi);
         }
-        let mut tau = vec![self.g.zero(); n];
+        let mut tau = vec![self.g.zero(); self.slots()];
         for i in (0..n).rev() {
             let z = self.bodies[i].axis;
-            tau[i] = match self.kind[i] {
-                JointKind::Revolute => self.dot(&z, &moment[i]),
-                JointKind::Prismatic => self.dot(&z, &force[i]),
-            };
+            let s = self.slot(i);
+            match self.kind[i] {
+                JointKind::Revolute => tau[s] = self.dot(&z, &moment[i]),
+                JointKind::Prismatic => tau[s] = self.dot(&z, &force[i]),
+                // Force and moment about the base origin, turned into the base frame.
+                JointKind::Free => {
+                    let rot = self.bodies[i].rot;
+                    let f = self.mat_tr_vec(&rot, &force[i]);
+                    let nm = self.mat_tr_vec(&rot, &moment[i]);
+                    tau[s..s + 3].copy_from_slice(&f);
+                    tau[s + 3..s + 6].copy_from_slice(&nm);
+                }
+            }
             if let Some(p) = self.parent[i] {
                 let r = self.bodies[i].offset;
                 let rf = self.cross(&r, &force[i]);
@@ -572,7 +745,7 @@ impl Symbolic {
     }
 
     pub fn zeros(&self) -> Vec<NodeId> {
-        vec![self.g.zero(); self.coords.len()]
+        vec![self.g.zero(); self.nv()]
     }
 
     /// `τ(θ, θ̇, θ̈)` with optional velocity, acceleration and gravity, plus external wrenches
@@ -684,34 +857,48 @@ impl Symbolic {
                 }
             }
         }
-        // Joint motions at the world origin.
-        let motion: Vec<(V3, V3)> = (0..n)
-            .map(|k| {
-                let z = self.bodies[k].axis;
-                match self.kind[k] {
-                    JointKind::Revolute => {
-                        let p = self.bodies[k].pos;
-                        (self.cross(&p, &z), z)
+        // Joint motions at the world origin, per slot (six for a floating base: its base-frame
+        // axes `R e_k`, sliding, then turning about the base origin).
+        let mut motion: Vec<Vec<(usize, (V3, V3))>> = Vec::with_capacity(n);
+        for k in 0..n {
+            let z = self.bodies[k].axis;
+            let p = self.bodies[k].pos;
+            let s = self.slot(k);
+            motion.push(match self.kind[k] {
+                JointKind::Revolute => vec![(s, (self.cross(&p, &z), z))],
+                JointKind::Prismatic => vec![(s, (z, [zero; 3]))],
+                JointKind::Free => {
+                    let rot = self.bodies[k].rot;
+                    let axes: Vec<V3> = (0..3).map(|c| [rot[0][c], rot[1][c], rot[2][c]]).collect();
+                    let mut m: Vec<(usize, (V3, V3))> =
+                        (0..3).map(|c| (s + c, (axes[c], [zero; 3]))).collect();
+                    for (c, e) in axes.iter().enumerate() {
+                        m.push((s + 3 + c, (self.cross(&p, e), *e)));
                     }
-                    JointKind::Prismatic => (z, [zero; 3]),
+                    m
                 }
-            })
-            .collect();
+            });
+        }
         let mut entries = Vec::new();
         for l in 0..n {
-            let (v, w) = motion[l];
-            let h = first[l];
-            let mv = self.scale(mass[l], &v);
-            let hw = self.cross(&h, &w);
-            let f = self.vsub(&mv, &hw);
-            let iw = self.mat_vec(&inertia[l], &w);
-            let hv = self.cross(&h, &v);
-            let nm = self.vadd(&iw, &hv);
-            for &k in &self.path[l].clone() {
-                let (vk, wk) = motion[k];
-                let a = self.dot(&vk, &f);
-                let b = self.dot(&wk, &nm);
-                entries.push(((k, l), self.g.add(a, b)));
+            for (sl, (v, w)) in motion[l].clone() {
+                let h = first[l];
+                let mv = self.scale(mass[l], &v);
+                let hw = self.cross(&h, &w);
+                let f = self.vsub(&mv, &hw);
+                let iw = self.mat_vec(&inertia[l], &w);
+                let hv = self.cross(&h, &v);
+                let nm = self.vadd(&iw, &hv);
+                for &k in &self.path[l].clone() {
+                    for (sk, (vk, wk)) in motion[k].clone() {
+                        if sk > sl {
+                            continue;
+                        }
+                        let a = self.dot(&vk, &f);
+                        let b = self.dot(&wk, &nm);
+                        entries.push(((sk, sl), self.g.add(a, b)));
+                    }
+                }
             }
         }
         self.contract_matrix(&entries)
@@ -724,8 +911,8 @@ impl Symbolic {
         self.contract_matrix(&body)
     }
 
-    /// `Kᵀ H_body K` for the body-level upper triangle `((a, b), node)`, `a` on the path of
-    /// `b`: coordinate-level upper triangle, sorted, without structural zeros. A body-level
+    /// `Kᵀ H_body K` for the slot-level upper triangle `((a, b), node)` ([`Self::slot`]), `a`
+    /// on the path of `b`: coordinate-level upper triangle, sorted, without structural zeros. A body-level
     /// off-diagonal entry counts twice when both bodies are driven by one coordinate (mimic).
     fn contract_matrix(
         &mut self,
@@ -733,8 +920,8 @@ impl Symbolic {
     ) -> Vec<((usize, usize), NodeId)> {
         let mut acc: std::collections::BTreeMap<(usize, usize), NodeId> = Default::default();
         for &((a, b), e) in body {
-            let (ca, cb) = (self.coord_of[a], self.coord_of[b]);
-            let mut k = self.mult[a] * self.mult[b];
+            let ((ca, ka), (cb, kb)) = (self.slot_coordinate(a), self.slot_coordinate(b));
+            let mut k = ka * kb;
             if a != b && ca == cb {
                 k *= 2.0;
             }
@@ -764,6 +951,11 @@ impl Symbolic {
             let wr = self.cross(&w_p, &b.offset);
             let mut v = self.vadd(&v_p, &wr);
             let w = match self.kind[i] {
+                JointKind::Free => {
+                    let base = self.base.clone().expect("a free joint makes a base");
+                    v = self.mat_vec(&base.rot, &base.lin);
+                    self.mat_vec(&base.rot, &base.ang)
+                }
                 JointKind::Revolute => self.vadd(&w_p, &zqd),
                 JointKind::Prismatic => {
                     v = self.vadd(&v, &zqd);
@@ -819,7 +1011,7 @@ impl Symbolic {
 
     /// `J` (6 × N, row-major by column list) and `J̇ θ̇` of a frame's origin.
     pub fn frame_jacobian(&mut self, body: Option<usize>, pl: &Placement) -> Vec<[NodeId; 6]> {
-        let n = self.coords.len();
+        let n = self.nv();
         match body {
             None => vec![[self.g.zero(); 6]; n],
             Some(b) => {

@@ -108,7 +108,12 @@ impl Symbolic {
         axis: [f64; 3],
         (mass, com, inertia): (NodeId, V3, M3),
     ) -> LocalBody {
-        let align = align_z(axis);
+        // The floating base keeps its own frame: `v`, `τ` rows 0–5 are in it.
+        let align = if self.kind[k] == JointKind::Free {
+            Placement::IDENTITY.rot
+        } else {
+            align_z(axis)
+        };
         let parent_align = self.parent[k].map_or(Placement::IDENTITY.rot, |p| self.local[p].align);
         let pt = tr(&parent_align);
         let rot = mul(&mul(&pt, &placement.rot), &align);
@@ -116,7 +121,7 @@ impl Symbolic {
         let q = self.joint_q[k];
         let (sin, cos) = match self.kind[k] {
             JointKind::Revolute => (self.g.sin(q), self.g.cos(q)),
-            JointKind::Prismatic => (self.g.zero(), self.g.one()),
+            JointKind::Prismatic | JointKind::Free => (self.g.zero(), self.g.one()),
         };
         let at = self.const_mat(&tr(&align));
         let a = self.const_mat(&align);
@@ -150,7 +155,7 @@ impl Symbolic {
     fn turn_down(&mut self, i: usize, v: &V3) -> V3 {
         let e = self.const_mat(&self.local[i].rot.clone());
         let u = self.mat_tr_vec(&e, v);
-        if self.kind[i] == JointKind::Prismatic {
+        if self.kind[i] != JointKind::Revolute {
             return u;
         }
         let (s, c) = (self.local[i].sin, self.local[i].cos);
@@ -166,7 +171,7 @@ impl Symbolic {
 
     /// `ᵖR_i v`: a vector of body `i`'s aligned frame in its parent's.
     fn turn_up(&mut self, i: usize, v: &V3) -> V3 {
-        let u = if self.kind[i] == JointKind::Prismatic {
+        let u = if self.kind[i] != JointKind::Revolute {
             *v
         } else {
             let (s, c) = (self.local[i].sin, self.local[i].cos);
@@ -223,6 +228,10 @@ impl Symbolic {
         };
         let mut out: Vec<(V3, V3, V3)> = Vec::with_capacity(n);
         for i in 0..n {
+            if self.kind[i] == JointKind::Free {
+                out.push(self.base_motion(qd, qdd, gravity));
+                continue;
+            }
             let (w_p, wd_p, a_p) = match self.parent[i] {
                 None => (z3, z3, a_ground),
                 Some(p) => out[p],
@@ -267,10 +276,37 @@ impl Symbolic {
                     a[2] = self.g.add(a[2], accel);
                     (w_in, wd_in, a)
                 }
+                JointKind::Free => unreachable!("handled above"),
             };
             out.push((w, wd, a));
         }
         out
+    }
+
+    /// The floating base's `(ω, ω̇, a)` in its own frame: `ω_b`, `ω̇_b` and the classical
+    /// acceleration of its origin `v̇_b + ω_b × v_b`, with `− Rᵀ g` when `gravity` (the world's
+    /// `a_ground = −g` seen from the base).
+    fn base_motion(&mut self, qd: bool, qdd: bool, gravity: bool) -> (V3, V3, V3) {
+        let zero = self.g.zero();
+        let b = self.base.clone().expect("a free joint makes a base");
+        let (w, v) = if qd {
+            (b.ang, b.lin)
+        } else {
+            ([zero; 3], [zero; 3])
+        };
+        let (wd, vd) = if qdd {
+            (b.ang_dot, b.lin_dot)
+        } else {
+            ([zero; 3], [zero; 3])
+        };
+        let wv = self.cross(&w, &v);
+        let mut a = self.vadd(&vd, &wv);
+        if gravity {
+            let g = self.gravity;
+            let gb = self.mat_tr_vec(&b.rot, &g);
+            a = self.vsub(&a, &gb);
+        }
+        (w, wd, a)
     }
 
     /// Inverse dynamics by the recursive Newton–Euler algorithm in aligned link frames (the
@@ -318,13 +354,19 @@ impl Symbolic {
             }
             wrench.push((f, nm));
         }
-        let mut tau = vec![zero; n];
+        let mut tau = vec![zero; self.slots()];
         for i in (0..n).rev() {
             let (f, nm) = wrench[i];
-            tau[i] = match self.kind[i] {
-                JointKind::Revolute => nm[2],
-                JointKind::Prismatic => f[2],
-            };
+            let s = self.slot(i);
+            match self.kind[i] {
+                JointKind::Revolute => tau[s] = nm[2],
+                JointKind::Prismatic => tau[s] = f[2],
+                // The wrench on the base, base frame: force, then moment about its origin.
+                JointKind::Free => {
+                    tau[s..s + 3].copy_from_slice(&f);
+                    tau[s + 3..s + 6].copy_from_slice(&nm);
+                }
+            }
             if let Some(p) = self.parent[i] {
                 let (fp, np) = self.wrench_to_parent(i, &(f, nm));
                 wrench[p].0 = self.vadd(&wrench[p].0, &fp);
@@ -379,6 +421,7 @@ impl Symbolic {
                     tau[i] = match self.kind[i] {
                         JointKind::Revolute => wr.1[2],
                         JointKind::Prismatic => wr.0[2],
+                        JointKind::Free => unreachable!("no regressor for a floating base"),
                     };
                     let Some(p) = self.parent[i] else { break };
                     wr = self.wrench_to_parent(i, &wr);
@@ -438,6 +481,11 @@ impl Symbolic {
         let mut entries = Vec::new();
         for l in 0..n {
             let (h, io) = (first[l], inertia[l]);
+            if self.kind[l] == JointKind::Free {
+                entries.extend(self.base_block(mass[l], &h, &io));
+                continue;
+            }
+            let sl = self.slot(l);
             // F = I^c S: revolute S = [e_z; 0] (angular first), prismatic [0; e_z].
             let mut w: Wrench = match self.kind[l] {
                 JointKind::Revolute => {
@@ -448,20 +496,59 @@ impl Symbolic {
                     let nm = [h[1], self.g.neg(h[0]), zero];
                     ([zero, zero, mass[l]], nm)
                 }
+                JointKind::Free => unreachable!("handled above"),
             };
             let mut j = l;
             loop {
+                let sj = self.slot(j);
                 let e = match self.kind[j] {
                     JointKind::Revolute => w.1[2],
                     JointKind::Prismatic => w.0[2],
+                    // The base's rows of column l: the whole wrench, base frame.
+                    JointKind::Free => {
+                        for r in 0..6 {
+                            let x = if r < 3 { w.0[r] } else { w.1[r - 3] };
+                            entries.push(((sj + r, sl), x));
+                        }
+                        break;
+                    }
                 };
-                entries.push(((j, l), e));
+                entries.push(((sj, sl), e));
                 let Some(p) = self.parent[j] else { break };
                 w = self.wrench_to_parent(j, &w);
                 j = p;
             }
         }
         entries
+    }
+
+    /// The base's 6 × 6 block of `H`: the composite inertia of the whole mechanism about the
+    /// base origin, base frame, `[[m 1, −[h]×], [[h]×, Ī]]` (rows force then moment, columns
+    /// linear then angular velocity), upper triangle as `((r, c), node)`.
+    fn base_block(&mut self, m: NodeId, h: &V3, io: &M3) -> Vec<((usize, usize), NodeId)> {
+        let zero = self.g.zero();
+        let mut cols: Vec<Wrench> = Vec::with_capacity(6);
+        for k in 0..3 {
+            // v = e_k: f = m e_k, n = h × e_k.
+            let mut f = [zero; 3];
+            f[k] = m;
+            let mut e = [zero; 3];
+            e[k] = self.g.one();
+            cols.push((f, self.cross(h, &e)));
+        }
+        for k in 0..3 {
+            // ω = e_k: f = e_k × h, n = Ī e_k.
+            let mut e = [zero; 3];
+            e[k] = self.g.one();
+            cols.push((self.cross(&e, h), [io[0][k], io[1][k], io[2][k]]));
+        }
+        let mut out = Vec::new();
+        for (c, (f, nm)) in cols.iter().enumerate() {
+            for r in 0..=c {
+                out.push(((r, c), if r < 3 { f[r] } else { nm[r - 3] }));
+            }
+        }
+        out
     }
 
     /// Mass `m`, first moment `h` and inertia `Ī` about the origin of a body, expressed about a

@@ -44,6 +44,9 @@ pub struct RawLink {
 pub enum JointKind {
     Revolute,
     Prismatic,
+    /// A free-flyer: the floating base's six degrees of freedom (position and unit quaternion
+    /// in `q`, body-frame twist in `v`). Only between the ground and the one root body.
+    Free,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -156,6 +159,8 @@ impl Placement {
                 rot: Placement::IDENTITY.rot,
                 xyz: axis.map(|a| a * value),
             },
+            // Never locked (the front ends give it no name to lock); its neutral pose.
+            JointKind::Free => Placement::IDENTITY,
             JointKind::Revolute => {
                 let (s, c) = sin_cos_exact(value);
                 let [x, y, z] = axis;
@@ -243,6 +248,26 @@ pub struct Mechanism {
     pub loops: Vec<Loop>,
     /// Per coordinate: whether it is actuated (used with loops only).
     pub active: Vec<bool>,
+}
+
+impl Mechanism {
+    /// Whether body 0 is a floating base (a free-flyer joint to the ground).
+    pub fn floating(&self) -> bool {
+        self.joints
+            .first()
+            .is_some_and(|j| j.kind == JointKind::Free)
+    }
+
+    /// Velocity coordinates: the free-flyer's 6 (if any), then one per coordinate joint.
+    pub fn nv(&self) -> usize {
+        self.coordinates.len() + if self.floating() { 6 } else { 0 }
+    }
+
+    /// Configuration entries: the free-flyer's 7 (position, unit quaternion), then one per
+    /// coordinate joint.
+    pub fn nq(&self) -> usize {
+        self.coordinates.len() + if self.floating() { 7 } else { 0 }
+    }
 }
 
 /// Bodies, joints (one per body), named frames, parent-first, and the coordinate names.
@@ -487,7 +512,10 @@ pub fn resolve_with_links(
     let mut coordinates: Vec<String> = Vec::new();
     let mut coordinate_of: Vec<Option<usize>> = vec![None; tree.joints.len()];
     for (k, &(j, u)) in source.iter().enumerate() {
-        if u == Use::Coordinate {
+        // The free-flyer's six velocity coordinates come before the others (`Mechanism::nv`).
+        if u == Use::Coordinate && joints[k].kind == JointKind::Free {
+            joints[k].coordinate = 0;
+        } else if u == Use::Coordinate {
             coordinate_of[j] = Some(coordinates.len());
             joints[k].coordinate = coordinates.len();
             coordinates.push(joints[k].name.clone());

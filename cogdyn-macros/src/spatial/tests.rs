@@ -494,3 +494,102 @@ fn link_frame_recursions_equal_the_world_forms() {
         assert!(s.g.free_vars(*e).iter().all(|v| !roots.contains(v)));
     }
 }
+
+#[test]
+fn floating_base_recursions_equal_the_world_forms() {
+    // A free-flyer root with a revolute, a prismatic (skew axis) and a branched revolute child,
+    // gravity off any axis, external wrenches on every body including the base.
+    let input = quote! {
+        pub struct T;
+        spatial;
+        gravity: [0.3, -1.2, -9.81];
+        link torso { mass: 3.0, inertia: [0.05, 0.002, -0.003, 0.06, 0.001, 0.04], cog: [0.02, -0.01, 0.05] }
+        link arm { mass: 0.8, inertia: [0.004, 0.005, 0.002], cog: [0.0, 0.1, 0.02] }
+        link slide { mass: 0.4, inertia: [0.001, 0.0002, 0.0, 0.0012, 0.0, 0.0009], cog: [0.03, 0.0, 0.01] }
+        link leg { mass: 1.1, inertia: [0.006, 0.007, 0.003], cog: [0.0, 0.0, -0.15] }
+        joint root: free { child: torso }
+        joint shoulder: revolute { parent: torso, child: arm, xyz: [0.1, 0.2, 0.3], rpy: [0.2, -0.1, 0.4], axis: [1.0, 0.0, 0.0] }
+        joint extend: prismatic { parent: arm, child: slide, xyz: [0.0, 0.2, 0.0], axis: [0.36, 0.48, 0.8] }
+        joint hip: revolute { parent: torso, child: leg, xyz: [0.0, -0.1, -0.2], rpy: [0.0, PI / 2.0, 0.0], axis: [0.0, 0.6, 0.8] }
+    };
+    let parsed: super::parse::Input = syn::parse2(input).unwrap();
+    let m = super::build::build(&parsed).unwrap_or_else(|e| panic!("{e}"));
+    assert!(m.floating());
+    assert_eq!((m.nq(), m.nv()), (10, 9));
+    let mut s = super::kin::Symbolic::build(&m);
+    let nb = s.bodies.len();
+    let ext: Vec<_> = (0..nb)
+        .map(|i| {
+            let f = [0, 1, 2].map(|r| s.g.var(&format!("f{i}_{r}"), "f", None));
+            let n = [0, 1, 2].map(|r| s.g.var(&format!("n{i}_{r}"), "n", None));
+            (f, n)
+        })
+        .collect();
+    let b = s.base.clone().unwrap();
+    // A unit quaternion, a position, a base twist and its rate.
+    let quat = {
+        let v = [0.3f64, -0.5, 0.2, 0.79];
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        v.map(|x| x / norm)
+    };
+    let mut values = Vec::new();
+    for k in 0..3 {
+        values.push((b.pos[k], 0.4 - 0.3 * k as f64));
+        values.push((b.lin[k], 0.7 - 0.5 * k as f64));
+        values.push((b.ang[k], -0.4 + 0.45 * k as f64));
+        values.push((b.lin_dot[k], 1.1 - 0.8 * k as f64));
+        values.push((b.ang_dot[k], -0.9 + 0.6 * k as f64));
+    }
+    for k in 0..4 {
+        values.push((b.quat[k], quat[k]));
+    }
+    for (k, c) in s.coords.iter().enumerate() {
+        values.push((c.q, 0.4 - 0.37 * k as f64));
+        values.push((c.qd, -0.6 + 0.29 * k as f64));
+        values.push((c.qdd, 0.8 - 0.23 * k as f64));
+    }
+    for (i, (f, n)) in ext.iter().enumerate() {
+        for r in 0..3 {
+            values.push((f[r], 0.5 - 0.1 * (i + r) as f64));
+            values.push((n[r], -0.2 + 0.07 * (i * r) as f64));
+        }
+    }
+    let close = |x: f64, y: f64, what: &str| {
+        assert!(
+            (x - y).abs() < 1e-12 * y.abs().max(1.0),
+            "{what}: {x} vs {y}"
+        );
+    };
+    for (qd, qdd, grav, with_ext) in [
+        (true, true, true, true),
+        (true, false, true, false),
+        (false, false, true, false),
+        (true, false, false, false),
+        (false, true, false, true),
+    ] {
+        let external = if with_ext { ext.clone() } else { Vec::new() };
+        let a = s.rnea(qd, qdd, grav, &external);
+        let w = s.rnea_world(qd, qdd, grav, &external);
+        assert_eq!((a.len(), w.len()), (9, 9));
+        for (k, (x, y)) in a.iter().zip(&w).enumerate() {
+            let what = format!("τ{k} (v {qd}, v̇ {qdd}, g {grav}, wrenches {with_ext})");
+            close(s.g.eval(*x, &values), s.g.eval(*y, &values), &what);
+        }
+    }
+    let a = s.mass_matrix_upper();
+    let w = s.mass_matrix_upper_world();
+    assert_eq!(a.len(), w.len());
+    for (((ka, la), ea), ((kb, lb), eb)) in a.iter().zip(&w) {
+        assert_eq!((ka, la), (kb, lb));
+        close(
+            s.g.eval(*ea, &values),
+            s.g.eval(*eb, &values),
+            &format!("H{ka}{la}"),
+        );
+    }
+    // In link frames the base pose never enters `H` (only gravity sees the quaternion).
+    let pose: Vec<_> = b.pos.iter().chain(&b.quat).copied().collect();
+    for (_, e) in &a {
+        assert!(s.g.free_vars(*e).iter().all(|v| !pose.contains(v)));
+    }
+}

@@ -1,0 +1,182 @@
+//! Floating-base robots against Pinocchio 4.1.0 (`buildModelFromUrdf(path, JointModelFreeFlyer())`),
+//! entry by entry at 1e-9 relative: `τ` (rnea), `H` (crba), `B` (nonLinearEffects), gravity
+//! (computeGeneralizedGravity), forward dynamics (aba), energies and the named frames' placement,
+//! world-aligned Jacobian and `J̇v`. The references are written by
+//! `scripts/pinocchio_floating_fixtures.py` (8 random states per robot, random unit quaternions).
+
+use cogdyn::cog_mechanism;
+use cogdyn::nalgebra::{SMatrix, SVector};
+
+cog_mechanism! {
+    /// Solo-12 (example-robot-data's `solo12.urdf`) on a free-flyer.
+    pub struct Solo12;
+    urdf: "models/solo12.urdf";
+    base: floating;
+    frames: [FL_FOOT, FR_FOOT, HL_FOOT, HR_FOOT];
+}
+
+cog_mechanism! {
+    /// The Panda (fingers locked) on a free-flyer: `panda_link0` is the floating base.
+    pub struct PandaFloating;
+    urdf: "models/panda.urdf";
+    base: floating;
+    lock: { panda_finger_joint1: 0.0, panda_finger_joint2: 0.0 };
+    frames: [panda_hand_tcp];
+}
+
+/// One fixture file: metadata rows (state −1) and per-state quantities.
+struct Fixture {
+    joints: Vec<String>,
+    frames: Vec<String>,
+    states: Vec<Vec<(String, Vec<f64>)>>,
+}
+
+impl Fixture {
+    fn parse(text: &str) -> Fixture {
+        let mut fx = Fixture {
+            joints: Vec::new(),
+            frames: Vec::new(),
+            states: Vec::new(),
+        };
+        for line in text.lines().skip(2) {
+            let mut cells = line.split(',');
+            let state: i64 = cells.next().unwrap().parse().unwrap();
+            let key = cells.next().unwrap().to_string();
+            let rest: Vec<&str> = cells.collect();
+            if state < 0 {
+                match key.as_str() {
+                    "joints" => fx.joints = rest.iter().map(|s| s.to_string()).collect(),
+                    "frames" => fx.frames = rest.iter().map(|s| s.to_string()).collect(),
+                    _ => {}
+                }
+                continue;
+            }
+            let s = state as usize;
+            if fx.states.len() <= s {
+                fx.states.resize_with(s + 1, Vec::new);
+            }
+            let values = rest.iter().map(|v| v.parse().unwrap()).collect();
+            fx.states[s].push((key, values));
+        }
+        fx
+    }
+}
+
+fn get<'a>(state: &'a [(String, Vec<f64>)], key: &str) -> &'a [f64] {
+    state
+        .iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.as_slice())
+        .unwrap_or_else(|| panic!("no row {key}"))
+}
+
+/// `‖a − b‖∞ ≤ 1e-9 max(‖b‖∞, 1e-3)`.
+fn check(a: &[f64], b: &[f64], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: length");
+    let scale = b.iter().fold(1e-3f64, |m, x| m.max(x.abs()));
+    let err = a
+        .iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(
+        err <= 1e-9 * scale,
+        "{what}: error {err:e} relative {:e}\n ours {a:?}\n pin  {b:?}",
+        err / scale
+    );
+}
+
+fn row_major<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<f64> {
+    (0..R)
+        .flat_map(|r| (0..C).map(move |c| m[(r, c)]))
+        .collect()
+}
+
+macro_rules! compare {
+    ($ty:ty, $nq:literal, $nv:literal, $file:literal, [$(($pos:ident, $rot:ident, $jac:ident, $acc:ident)),*]) => {{
+        let fx = Fixture::parse(include_str!($file));
+        // Same joint order as Pinocchio's (both number the tree depth-first in file order).
+        assert_eq!(<$ty>::JOINT_NAMES.to_vec(), fx.joints);
+        assert_eq!(<$ty>::FRAME_NAMES.to_vec(), fx.frames);
+        assert_eq!((<$ty>::NQ, <$ty>::NV), ($nq, $nv));
+        assert!(fx.states.len() >= 8);
+        let m = <$ty>::new();
+        for (s, st) in fx.states.iter().enumerate() {
+            let q = SVector::<f64, $nq>::from_column_slice(get(st, "q"));
+            let v = SVector::<f64, $nv>::from_column_slice(get(st, "v"));
+            let a = SVector::<f64, $nv>::from_column_slice(get(st, "a"));
+            let what = |k: &str| format!("{} state {s}: {k}", stringify!($ty));
+            check(&[m.potential_energy(&q)], get(st, "potential"), &what("potential"));
+            check(&row_major(&m.mass_matrix(&q)), get(st, "M"), &what("M"));
+            check(m.gravity_torques(&q).as_slice(), get(st, "g"), &what("g"));
+            check(m.bias(&q, &v).as_slice(), get(st, "nle"), &what("nle"));
+            check(m.inverse_dynamics(&q, &v, &a).as_slice(), get(st, "tau"), &what("tau"));
+            let (h, b) = m.mass_matrix_and_bias(&q, &v);
+            check(&row_major(&h), get(st, "M"), &what("one-pass M"));
+            check(b.as_slice(), get(st, "nle"), &what("one-pass nle"));
+            let tau_in = SVector::<f64, $nv>::from_column_slice(get(st, "tau_in"));
+            let qdd = m.forward_dynamics(&q, &v, &tau_in).expect("H is positive definite");
+            check(qdd.as_slice(), get(st, "qdd"), &what("aba"));
+            check(&[m.kinetic_energy(&q, &v)], get(st, "kinetic"), &what("kinetic"));
+            check(&[m.potential_energy(&q)], get(st, "potential"), &what("potential"));
+            $(
+                let f = stringify!($pos).trim_start_matches("frame_position_");
+                check(m.$pos(&q).as_slice(), get(st, &format!("pos_{f}")), &what("frame position"));
+                check(&row_major(&m.$rot(&q)), get(st, &format!("rot_{f}")), &what("frame rotation"));
+                check(&row_major(&m.$jac(&q)), get(st, &format!("Jwa_{f}")), &what("frame Jacobian"));
+                check(m.$acc(&q, &v).as_slice(), get(st, &format!("acc_{f}")), &what("frame J̇v"));
+            )*
+        }
+    }};
+}
+
+#[test]
+fn solo12_matches_pinocchio() {
+    compare!(
+        Solo12,
+        19,
+        18,
+        "fixtures/pinocchio/solo12_floating.csv",
+        [
+            (
+                frame_position_FL_FOOT,
+                frame_rotation_FL_FOOT,
+                frame_jacobian_FL_FOOT,
+                frame_acceleration_bias_FL_FOOT
+            ),
+            (
+                frame_position_FR_FOOT,
+                frame_rotation_FR_FOOT,
+                frame_jacobian_FR_FOOT,
+                frame_acceleration_bias_FR_FOOT
+            ),
+            (
+                frame_position_HL_FOOT,
+                frame_rotation_HL_FOOT,
+                frame_jacobian_HL_FOOT,
+                frame_acceleration_bias_HL_FOOT
+            ),
+            (
+                frame_position_HR_FOOT,
+                frame_rotation_HR_FOOT,
+                frame_jacobian_HR_FOOT,
+                frame_acceleration_bias_HR_FOOT
+            )
+        ]
+    );
+}
+
+#[test]
+fn floating_panda_matches_pinocchio() {
+    compare!(
+        PandaFloating,
+        14,
+        13,
+        "fixtures/pinocchio/panda_floating.csv",
+        [(
+            frame_position_panda_hand_tcp,
+            frame_rotation_panda_hand_tcp,
+            frame_jacobian_panda_hand_tcp,
+            frame_acceleration_bias_panda_hand_tcp
+        )]
+    );
+}
