@@ -1,6 +1,7 @@
 //! Floating-base robots against Pinocchio 4.1.0 (`buildModelFromUrdf(path, JointModelFreeFlyer())`),
 //! entry by entry at 1e-9 relative: `τ` (rnea), `H` (crba), `B` (nonLinearEffects), gravity
-//! (computeGeneralizedGravity), forward dynamics (aba), energies and the named frames' placement,
+//! (computeGeneralizedGravity), forward dynamics (aba), energies, centre of mass and its Jacobian,
+//! the centroidal momentum and its matrix (ccrba), and the named frames' placement,
 //! world-aligned Jacobian and `J̇v`. The references are written by
 //! `scripts/pinocchio_floating_fixtures.py` (8 random states per robot, random unit quaternions).
 
@@ -118,6 +119,10 @@ macro_rules! compare {
             check(qdd.as_slice(), get(st, "qdd"), &what("aba"));
             check(&[m.kinetic_energy(&q, &v)], get(st, "kinetic"), &what("kinetic"));
             check(&[m.potential_energy(&q)], get(st, "potential"), &what("potential"));
+            check(m.center_of_mass(&q).as_slice(), get(st, "com"), &what("com"));
+            check(&row_major(&m.center_of_mass_jacobian(&q)), get(st, "Jcom"), &what("Jcom"));
+            check(&row_major(&m.centroidal_momentum_matrix(&q)), get(st, "Ag"), &what("Ag"));
+            check(m.centroidal_momentum(&q, &v).as_slice(), get(st, "hg"), &what("hg"));
             $(
                 let f = stringify!($pos).trim_start_matches("frame_position_");
                 check(m.$pos(&q).as_slice(), get(st, &format!("pos_{f}")), &what("frame position"));

@@ -135,6 +135,12 @@ fn jac_rows(cols: &[[NodeId; 6]]) -> Vec<NodeId> {
         .collect()
 }
 
+fn jac3_rows(cols: &[V3]) -> Vec<NodeId> {
+    (0..3)
+        .flat_map(|r| cols.iter().map(move |c| c[r]))
+        .collect()
+}
+
 fn v6(a: &V3, b: &V3) -> [NodeId; 6] {
     [a[0], a[1], a[2], b[0], b[1], b[2]]
 }
@@ -523,6 +529,54 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         methods.extend(emit::method(&mut g, k));
     }
 
+    // Centre of mass and centroidal momentum.
+    let (com, jcom, ag) = g.s.centroidal();
+    let vs = g.s.velocity_symbols();
+    let hg: Vec<NodeId> = (0..6)
+        .map(|r| {
+            let terms: Vec<NodeId> = (ag.iter().zip(&vs))
+                .map(|(col, &v)| g.s.g.mul(col[r], v))
+                .collect();
+            g.s.g.sum(&terms)
+        })
+        .collect();
+    for k in [
+        Kernel::new(
+            "center_of_mass",
+            Args::Q,
+            com.to_vec(),
+            Shape::Vector(3),
+            vec!["Centre of mass of the whole mechanism, `c = Σ_i m_i c_i / Σ_i m_i` (world frame).".into()],
+        ),
+        Kernel::new(
+            "center_of_mass_jacobian",
+            Args::Q,
+            jac3_rows(&jcom),
+            Shape::Matrix(3, n),
+            vec!["Jacobian of the centre of mass (3 × DOF), `ċ = J_c v`, `J_c = Σ_i m_i G_i,lin / Σ_i m_i`.".into()],
+        ),
+        Kernel::new(
+            "centroidal_momentum_matrix",
+            Args::Q,
+            jac_rows(&ag),
+            Shape::Matrix(6, n),
+            vec![
+                "Centroidal momentum matrix `A_g` (6 × DOF): `h_g = A_g v`, linear momentum then angular momentum about the centre of mass, world axes.".into(),
+                String::new(),
+                "`A_g = Σ_i [m_i G_i,lin; m_i (c_i − c) × G_i,lin + R_i I_i R_iᵀ G_i,ang]`.".into(),
+            ],
+        ),
+        Kernel::new(
+            "centroidal_momentum",
+            Args::QQd,
+            hg,
+            Shape::Vector(6),
+            vec!["Centroidal momentum `h_g = A_g v = [m ċ; Σ_i m_i (c_i − c) × ċ_i + R_i I_i R_iᵀ ω_i]` (world axes, about the centre of mass). Without external forces and gravity it is constant along a motion.".into()],
+        ),
+    ] {
+        methods.extend(emit::method(&mut g, k));
+    }
+
     // Named frames.
     let mo_bias = g.s.motion(true, false, false);
     let mut externals: Vec<(V3, V3)> = vec![([g.s.g.zero(); 3], [g.s.g.zero(); 3]); nb];
@@ -632,6 +686,17 @@ fn struct_docs(g: &Gen) -> Vec<String> {
         m.frames.len()
     ));
     lines.extend(m.provenance.iter().cloned());
+    if m.floating() {
+        lines.extend([
+            String::new(),
+            format!(
+                "Floating base `{}`: a free-flyer with Pinocchio's conventions. The configuration `q` has `NQ = {}` entries, `[x, y, z, qx, qy, qz, qw, θ…]` (base position in the world, unit quaternion with the scalar last, then `JOINT_NAMES`); velocities, accelerations and forces have `NV = {}`, `[v; ω; θ̇…]` with the base's linear velocity (of its origin) and angular velocity in the base frame. `τ` rows 0–5 are the wrench on the base (force, then moment about its origin), base frame. The rotation is read from the quaternion without normalising it: keep it unit (`FloatingMechanism::forward_dynamics_checked` rejects one that is not, `cogdyn::floating::normalize` makes it so).",
+                m.bodies[0].name,
+                m.nq(),
+                m.nv()
+            ),
+        ]);
+    }
     if !m.loops.is_empty() {
         let names: Vec<String> = m.loops.iter().map(|l| format!("`{}`", l.name)).collect();
         lines.extend([
@@ -655,7 +720,10 @@ fn struct_docs(g: &Gen) -> Vec<String> {
             JointKind::Free => "free (floating base)",
         };
         let coordinate = format!("θ{}", j.coordinate + 1);
-        let value = if j.multiplier == 1.0 && j.offset == 0.0 {
+        let value = if j.kind == JointKind::Free {
+            "`q[0..7]` = position, quaternion `[qx, qy, qz, qw]`; `v[0..6]` = `[v; ω]`, base frame"
+                .to_string()
+        } else if j.multiplier == 1.0 && j.offset == 0.0 {
             coordinate
         } else {
             format!("{}·{coordinate} + {} (mimic)", j.multiplier, j.offset)
@@ -675,7 +743,7 @@ fn struct_docs(g: &Gen) -> Vec<String> {
         "```text".to_string(),
     ]);
     for (i, b) in m.bodies.iter().enumerate() {
-        let row: String = (0..m.coordinates.len())
+        let row: String = (0..m.nv())
             .map(|k| if g.s.moves(i, k) { "■ " } else { "· " })
             .collect();
         lines.push(format!("{row} {}", b.name));

@@ -976,6 +976,68 @@ impl Symbolic {
         self.g.scale(0.5, s)
     }
 
+    /// The velocity symbols in `v` order: the base's `[v; ω]` (floating), then `θ̇`.
+    pub fn velocity_symbols(&self) -> Vec<NodeId> {
+        let mut v: Vec<NodeId> = match &self.base {
+            Some(b) => b.lin.iter().chain(&b.ang).copied().collect(),
+            None => Vec::new(),
+        };
+        v.extend(self.coords.iter().map(|c| c.qd));
+        v
+    }
+
+    /// Centre of mass `c = Σ m_i c_i / m` (world), its Jacobian columns `Σ m_i G_i,lin / m`,
+    /// and the centroidal momentum matrix `A_g` (columns, linear rows then angular rows about
+    /// `c`, world axes): `A_g[:, k] = [Σ m_i G_i,lin; Σ m_i (c_i − c) × G_i,lin + R_i I_i R_iᵀ
+    /// G_i,ang]`, so that `h_g = A_g v`.
+    pub fn centroidal(&mut self) -> (V3, Vec<V3>, Vec<[NodeId; 6]>) {
+        let nb = self.bodies.len();
+        let nv = self.nv();
+        let zero = self.g.zero();
+        let masses: Vec<NodeId> = self.bodies.iter().map(|b| b.mass).collect();
+        let total = self.g.sum(&masses);
+        let mut first = [zero; 3];
+        for i in 0..nb {
+            let b = self.bodies[i].clone();
+            let mc = self.scale(b.mass, &b.cog);
+            first = self.vadd(&first, &mc);
+        }
+        let com = first.map(|x| self.g.div(x, total));
+        let mut lin = vec![[zero; 3]; nv];
+        let mut ang = vec![[zero; 3]; nv];
+        for i in 0..nb {
+            let b = self.bodies[i].clone();
+            let cols = self.cog_jacobian(i);
+            let r = self.vsub(&b.cog, &com);
+            for (k, col) in cols.iter().enumerate() {
+                if col.iter().all(|&x| self.g.is_zero(x)) {
+                    continue;
+                }
+                let v = [col[0], col[1], col[2]];
+                let w = [col[3], col[4], col[5]];
+                let mv = self.scale(b.mass, &v);
+                lin[k] = self.vadd(&lin[k], &mv);
+                let rm = self.cross(&r, &mv);
+                let local = self.mat_tr_vec(&b.rot, &w);
+                let il = self.mat_vec(&b.inertia, &local);
+                let iw = self.mat_vec(&b.rot, &il);
+                let a = self.vadd(&rm, &iw);
+                ang[k] = self.vadd(&ang[k], &a);
+            }
+        }
+        let jcom = lin
+            .iter()
+            .map(|c| c.map(|x| self.g.div(x, total)))
+            .collect();
+        let ag = (0..nv)
+            .map(|k| {
+                let (l, a) = (lin[k], ang[k]);
+                [l[0], l[1], l[2], a[0], a[1], a[2]]
+            })
+            .collect();
+        (com, jcom, ag)
+    }
+
     /// `V = −Σ_i m_i g · c_i`.
     pub fn potential_energy(&mut self) -> NodeId {
         let mut terms = Vec::new();

@@ -540,9 +540,7 @@ fn floating_base_recursions_equal_the_world_forms() {
         values.push((b.lin_dot[k], 1.1 - 0.8 * k as f64));
         values.push((b.ang_dot[k], -0.9 + 0.6 * k as f64));
     }
-    for k in 0..4 {
-        values.push((b.quat[k], quat[k]));
-    }
+    values.extend(b.quat.iter().copied().zip(quat));
     for (k, c) in s.coords.iter().enumerate() {
         values.push((c.q, 0.4 - 0.37 * k as f64));
         values.push((c.qd, -0.6 + 0.29 * k as f64));
