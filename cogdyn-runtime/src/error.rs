@@ -6,7 +6,8 @@ use core::fmt;
 ///
 /// Every fallible routine of the crate returns this type; none of them panics.
 ///
-/// It is `PartialEq` but not `Eq`: [`LoopNotClosed`](Self::LoopNotClosed) carries an `f64`.
+/// It is `PartialEq` but not `Eq`: [`LoopNotClosed`](Self::LoopNotClosed) and
+/// [`NotUnitQuaternion`](Self::NotUnitQuaternion) carry an `f64`.
 #[non_exhaustive]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DynamicsError {
@@ -48,10 +49,21 @@ pub enum DynamicsError {
         residual: f64,
     },
     /// The constraint Jacobian of the dependent joints `Φ_p` is singular here (a dead-centre or
-    /// change-point configuration): the dependent velocities are not determined.
+    /// change-point configuration): the dependent velocities are not determined. Also the
+    /// error of [`contact_dynamics`](crate::floating::contact_dynamics) when the contact rows `J`
+    /// are (numerically) linearly dependent, so that the contact forces are not determined.
     SingularConstraint,
     /// The actuators cannot drive the mechanism here: `Sᵀ W⁻¹ S` (actuator map `S`) is singular.
     SingularActuation,
+    /// The base orientation of a floating-base configuration is not a unit quaternion:
+    /// `|‖(qx, qy, qz, qw)‖ − 1|` exceeds the tolerance of
+    /// [`check_configuration`](crate::floating::check_configuration).
+    ///
+    /// Renormalise with [`floating::normalize`](crate::floating::normalize).
+    NotUnitQuaternion {
+        /// `‖(qx, qy, qz, qw)‖`, converted to `f64` (NaN when the scalar type cannot say).
+        norm: f64,
+    },
 }
 
 impl fmt::Display for DynamicsError {
@@ -80,11 +92,16 @@ impl fmt::Display for DynamicsError {
                  iterations; max |Φ| = {residual:e})"
             ),
             Self::SingularConstraint => f.write_str(
-                "the loop constraints are singular for the dependent joints (dead-centre configuration)",
+                "the constraints are singular (loop constraints at a dead centre for the dependent \
+                 joints, or linearly dependent contact rows)",
             ),
             Self::SingularActuation => {
                 f.write_str("the actuators cannot drive the mechanism in this configuration")
             }
+            Self::NotUnitQuaternion { norm } => write!(
+                f,
+                "the base orientation is not a unit quaternion (norm {norm})"
+            ),
         }
     }
 }

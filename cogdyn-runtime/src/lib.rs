@@ -1,6 +1,10 @@
 //! Runtime support of [cogdyn](https://docs.rs/cogdyn): the [`Mechanism`] trait that every
 //! generated mechanism implements, the [`DynamicsError`] type, the stack-only SPD solver
 //! [`solve_spd`], time integrators ([`integrate`]) and applied-force helpers ([`forces`]).
+//! Floating-base mechanisms (a free-flying base with Pinocchio's free-flyer conventions,
+//! `q = [p, quat, θ]`, `v = [v_lin, ω, θ̇]`) have their own trait [`FloatingMechanism`], the
+//! Lie-group maps `q ⊕ v` / `q₁ ⊖ q₀`, integrators on the manifold and rigid contacts by a KKT
+//! solve in [`floating`].
 //!
 //! A mechanism with joint coordinates `θ ∈ Rᴺ` obeys
 //!
@@ -78,6 +82,7 @@ extern crate std;
 
 pub mod closed;
 mod error;
+pub mod floating;
 pub mod forces;
 pub mod integrate;
 mod mechanism;
@@ -87,6 +92,7 @@ mod solve;
 mod test_models;
 
 pub use error::DynamicsError;
+pub use floating::FloatingMechanism;
 pub use mechanism::{Mechanism, check_finite};
 pub use solve::{solve_spd, solve_spd_tree};
 

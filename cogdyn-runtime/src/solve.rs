@@ -32,58 +32,96 @@ pub fn solve_spd<T: Real, const N: usize>(
     h: &SMatrix<T, N, N>,
     rhs: &SVector<T, N>,
 ) -> Result<SVector<T, N>, DynamicsError> {
-    // H = L D Lᵀ with unit lower-triangular L (overwriting the strict lower triangle of a copy)
-    // and D kept as reciprocals: one division per pivot and no square root, which is what a
-    // control loop pays for on every call. Positive pivots d_j ⇔ H positive definite.
-    let mut l = *h;
-    let mut d_all = SVector::<T, N>::zeros();
-    let mut inv_d = SVector::<T, N>::zeros();
-    let mut w = SVector::<T, N>::zeros();
-    for j in 0..N {
-        // w_k = L_jk d_k for k < j.
-        let mut d = l[(j, j)];
-        for k in 0..j {
-            w[k] = l[(j, k)] * d_all[k];
-            d -= l[(j, k)] * w[k];
-        }
-        // `!(d > 0)` also catches NaN; an infinite pivot would make the factor meaningless.
-        if !(d > T::zero() && d.is_finite()) {
-            return Err(DynamicsError::NotPositiveDefinite { pivot: j });
-        }
-        let r = T::one() / d;
-        d_all[j] = d;
-        inv_d[j] = r;
-        for i in (j + 1)..N {
-            let mut s = l[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * w[k];
-            }
-            l[(i, j)] = s * r;
-        }
-    }
+    let factor =
+        Ldlt::factor(h, T::zero()).map_err(|pivot| DynamicsError::NotPositiveDefinite { pivot })?;
     crate::check_finite("tau", rhs)?;
-    let mut x = *rhs;
-    // L z = rhs (unit diagonal), then y = D⁻¹ z.
-    for i in 0..N {
-        let mut s = x[i];
-        for k in 0..i {
-            s -= l[(i, k)] * x[k];
-        }
-        x[i] = s;
-    }
-    for i in 0..N {
-        x[i] *= inv_d[i];
-    }
-    // Lᵀ x = y (unit diagonal).
-    for i in (0..N).rev() {
-        let mut s = x[i];
-        for k in (i + 1)..N {
-            s -= l[(k, i)] * x[k];
-        }
-        x[i] = s;
-    }
+    let x = factor.solve(rhs);
     crate::check_finite("qdd", &x)?;
     Ok(x)
+}
+
+/// The square-root-free Cholesky factor `H = L D Lᵀ` of a symmetric positive definite matrix,
+/// kept for several solves with one factorisation (the contact solve of
+/// [`floating::contact_dynamics`](crate::floating::contact_dynamics) needs `H⁻¹ τ` and
+/// `H⁻¹ Jᵀ`). It is the factorisation of [`solve_spd`], which is `factor` followed by one
+/// `solve`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Ldlt<T, const N: usize> {
+    /// Unit lower-triangular `L` in the strict lower triangle (the rest is stale input).
+    l: SMatrix<T, N, N>,
+    /// `1 / d_j`.
+    inv_d: SVector<T, N>,
+}
+
+impl<T: Real, const N: usize> Ldlt<T, N> {
+    /// Factors `h` (lower triangle read), column by column with `w_k = L_jk d_k`:
+    /// `d_j = H_jj − Σ_{k<j} L_jk w_k`, `L_ij = (H_ij − Σ_{k<j} L_ik w_k) / d_j`.
+    ///
+    /// A pivot is accepted when `d_j > 0`, `d_j` is finite and `d_j > min_ratio · H_jj`
+    /// (`min_ratio = 0` is plain positive definiteness; a positive `min_ratio` rejects pivots
+    /// at the rounding level of their own diagonal, i.e. rows that are numerically dependent
+    /// on the rows before them).
+    ///
+    /// # Errors
+    /// The 0-based row `j` of the first rejected pivot.
+    pub(crate) fn factor(h: &SMatrix<T, N, N>, min_ratio: T) -> Result<Self, usize> {
+        // H = L D Lᵀ with unit lower-triangular L (overwriting the strict lower triangle of a
+        // copy) and D kept as reciprocals: one division per pivot and no square root, which is
+        // what a control loop pays for on every call. Positive pivots d_j ⇔ H positive definite.
+        let mut l = *h;
+        let mut d_all = SVector::<T, N>::zeros();
+        let mut inv_d = SVector::<T, N>::zeros();
+        let mut w = SVector::<T, N>::zeros();
+        for j in 0..N {
+            // w_k = L_jk d_k for k < j.
+            let mut d = l[(j, j)];
+            for k in 0..j {
+                w[k] = l[(j, k)] * d_all[k];
+                d -= l[(j, k)] * w[k];
+            }
+            // `!(d > 0)` also catches NaN; an infinite pivot would make the factor meaningless.
+            if !(d > T::zero() && d.is_finite() && d > min_ratio * h[(j, j)]) {
+                return Err(j);
+            }
+            let r = T::one() / d;
+            d_all[j] = d;
+            inv_d[j] = r;
+            for i in (j + 1)..N {
+                let mut s = l[(i, j)];
+                for k in 0..j {
+                    s -= l[(i, k)] * w[k];
+                }
+                l[(i, j)] = s * r;
+            }
+        }
+        Ok(Self { l, inv_d })
+    }
+
+    /// `x = H⁻¹ rhs`: `L z = rhs` forwards, `y = D⁻¹ z`, `Lᵀ x = y` backwards. No checks.
+    pub(crate) fn solve(&self, rhs: &SVector<T, N>) -> SVector<T, N> {
+        let l = &self.l;
+        let mut x = *rhs;
+        // L z = rhs (unit diagonal), then y = D⁻¹ z.
+        for i in 0..N {
+            let mut s = x[i];
+            for k in 0..i {
+                s -= l[(i, k)] * x[k];
+            }
+            x[i] = s;
+        }
+        for i in 0..N {
+            x[i] *= self.inv_d[i];
+        }
+        // Lᵀ x = y (unit diagonal).
+        for i in (0..N).rev() {
+            let mut s = x[i];
+            for k in (i + 1)..N {
+                s -= l[(k, i)] * x[k];
+            }
+            x[i] = s;
+        }
+        x
+    }
 }
 
 /// Solves `H x = rhs` for a symmetric positive definite `H` with the sparsity of a kinematic
