@@ -5,8 +5,8 @@
 //! world-aligned Jacobian and `J̇v`. The references are written by
 //! `scripts/pinocchio_floating_fixtures.py` (8 random states per robot, random unit quaternions).
 
-use cogdyn::cog_mechanism;
 use cogdyn::nalgebra::{SMatrix, SVector};
+use cogdyn::{FloatingMechanism, cog_mechanism, floating};
 
 cog_mechanism! {
     /// Solo-12 (example-robot-data's `solo12.urdf`) on a free-flyer.
@@ -123,6 +123,12 @@ macro_rules! compare {
             check(&row_major(&m.center_of_mass_jacobian(&q)), get(st, "Jcom"), &what("Jcom"));
             check(&row_major(&m.centroidal_momentum_matrix(&q)), get(st, "Ag"), &what("Ag"));
             check(m.centroidal_momentum(&q, &v).as_slice(), get(st, "hg"), &what("hg"));
+            // q ⊕ 0.1 v on SE(3) × Rⁿ, and back.
+            let dq = v * 0.1;
+            check(floating::integrate(&q, &dq).as_slice(), get(st, "integ"), &what("integrate"));
+            check(m.integrate(&q, &dq).as_slice(), get(st, "integ"), &what("trait integrate"));
+            let q1 = SVector::<f64, $nq>::from_column_slice(get(st, "integ"));
+            check(floating::difference::<f64, $nq, $nv>(&q, &q1).as_slice(), get(st, "diff"), &what("difference"));
             $(
                 let f = stringify!($pos).trim_start_matches("frame_position_");
                 check(m.$pos(&q).as_slice(), get(st, &format!("pos_{f}")), &what("frame position"));
@@ -184,4 +190,67 @@ fn floating_panda_matches_pinocchio() {
             frame_acceleration_bias_panda_hand_tcp
         )]
     );
+}
+
+/// Solo-12 on its four feet (bilateral point contacts, world-aligned linear rows of the foot
+/// Jacobians): `cogdyn::floating::contact_dynamics` against Pinocchio's `constraintDynamics`,
+/// accelerations and contact forces (the force of the ground on each foot). State 0 is the
+/// SRDF's standing pose with the torques that hold it (`λ_z = m g / 4` per foot, `v̇ = 0`).
+#[test]
+fn solo12_contacts_match_pinocchio() {
+    let fx = Fixture::parse(include_str!("fixtures/pinocchio/solo12_floating.csv"));
+    let m = Solo12::new();
+    for (s, st) in fx.states.iter().enumerate() {
+        let q = SVector::<f64, 19>::from_column_slice(get(st, "contact_q"));
+        let v = SVector::<f64, 18>::from_column_slice(get(st, "contact_v"));
+        let tau = SVector::<f64, 18>::from_column_slice(get(st, "contact_tau"));
+        let jacobians = [
+            m.frame_jacobian_FL_FOOT(&q),
+            m.frame_jacobian_FR_FOOT(&q),
+            m.frame_jacobian_HL_FOOT(&q),
+            m.frame_jacobian_HR_FOOT(&q),
+        ];
+        let biases = [
+            m.frame_acceleration_bias_FL_FOOT(&q, &v),
+            m.frame_acceleration_bias_FR_FOOT(&q, &v),
+            m.frame_acceleration_bias_HL_FOOT(&q, &v),
+            m.frame_acceleration_bias_HR_FOOT(&q, &v),
+        ];
+        let mut j = SMatrix::<f64, 12, 18>::zeros();
+        let mut gamma = SVector::<f64, 12>::zeros();
+        for f in 0..4 {
+            j.fixed_rows_mut::<3>(3 * f)
+                .copy_from(&jacobians[f].fixed_rows::<3>(0));
+            gamma
+                .fixed_rows_mut::<3>(3 * f)
+                .copy_from(&biases[f].fixed_rows::<3>(0));
+        }
+        let (h, b) = m.mass_matrix_and_bias(&q, &v);
+        let (a, lambda) =
+            floating::contact_dynamics(&h, &(tau - b), &j, &gamma).expect("four feet, full rank");
+        // State 0's accelerations are zero up to rounding: compare them absolutely.
+        let what = |k: &str| format!("Solo12 contact state {s}: {k}");
+        let ddq = get(st, "contact_ddq");
+        let scale = ddq.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+        let err = a
+            .iter()
+            .zip(ddq)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(err <= 1e-9 * scale, "{}: {err:e}", what("ddq"));
+        check(
+            lambda.as_slice(),
+            get(st, "contact_lambda"),
+            &what("lambda"),
+        );
+        if s == 0 {
+            let weight = 2.50000279 * 9.81;
+            for f in 0..4 {
+                assert!(
+                    (lambda[3 * f + 2] - weight / 4.0).abs() < 1e-9,
+                    "{}",
+                    what("λz")
+                );
+            }
+        }
+    }
 }
