@@ -22,12 +22,13 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::sync::OnceLock;
 
-const EXAMPLES: [&str; 5] = [
+const EXAMPLES: [&str; 6] = [
     "two_link",
     "four_bar",
     "redundant_four_bar",
     "slider_crank",
     "five_bar",
+    "solo12_standing",
 ];
 
 /// Builds the examples once (same profile as this test) and returns their executables by name.
@@ -362,6 +363,36 @@ fn five_bar_csv() {
         &cols,
         &torque_columns(&samples),
     );
+}
+
+/// The quadruped on four bilateral contacts: the ground carries its weight at rest, the feet
+/// stay put (Baumgarte-stabilised to micrometres), and the squat shifts load between the
+/// feet. Each `fz` is the contact solve's; their sum is checked against `m g` here.
+#[test]
+fn solo12_standing_csv() {
+    let text = run("solo12_standing", &["--csv"]);
+    let cols = parse_csv(
+        "solo12_standing",
+        &text,
+        "t,fz_FL,fz_FR,fz_HL,fz_HR,fz_sum,base_z,max_foot_drift",
+    );
+    let weight = 2.50000279 * 9.81;
+    assert!(
+        (cols[5][0] - weight).abs() < 1e-9 * weight,
+        "Σ fz at rest {}",
+        cols[5][0]
+    );
+    for f in 1..5 {
+        assert!((cols[f][0] - weight / 4.0).abs() < 1e-9, "fz at rest");
+        assert!(cols[f].iter().all(|&x| x > 0.0), "the feet push");
+    }
+    assert!(cols[7].iter().all(|&d| d < 1e-4), "feet stay put");
+    let (lo, hi) = cols[6]
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| {
+            (a.min(z), b.max(z))
+        });
+    assert!(hi - lo > 0.05, "the base squats: {lo}..{hi}");
 }
 
 /// Without `--csv`: a summary on stdout and the SVG plot at `--plot`.

@@ -93,7 +93,7 @@ fn row_major<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<f64>
 }
 
 macro_rules! compare {
-    ($ty:ty, $nq:literal, $nv:literal, $file:literal, [$(($pos:ident, $rot:ident, $jac:ident, $acc:ident)),*]) => {{
+    ($ty:ty, $nq:literal, $nv:literal, $file:literal, [$(($pos:ident, $rot:ident, $jac:ident, $jl:ident, $acc:ident)),*]) => {{
         let fx = Fixture::parse(include_str!($file));
         // Same joint order as Pinocchio's (both number the tree depth-first in file order).
         assert_eq!(<$ty>::JOINT_NAMES.to_vec(), fx.joints);
@@ -134,6 +134,7 @@ macro_rules! compare {
                 check(m.$pos(&q).as_slice(), get(st, &format!("pos_{f}")), &what("frame position"));
                 check(&row_major(&m.$rot(&q)), get(st, &format!("rot_{f}")), &what("frame rotation"));
                 check(&row_major(&m.$jac(&q)), get(st, &format!("Jwa_{f}")), &what("frame Jacobian"));
+                check(&row_major(&m.$jl(&q)), get(st, &format!("Jl_{f}")), &what("local frame Jacobian"));
                 check(m.$acc(&q, &v).as_slice(), get(st, &format!("acc_{f}")), &what("frame J̇v"));
             )*
         }
@@ -152,24 +153,28 @@ fn solo12_matches_pinocchio() {
                 frame_position_FL_FOOT,
                 frame_rotation_FL_FOOT,
                 frame_jacobian_FL_FOOT,
+                frame_jacobian_local_FL_FOOT,
                 frame_acceleration_bias_FL_FOOT
             ),
             (
                 frame_position_FR_FOOT,
                 frame_rotation_FR_FOOT,
                 frame_jacobian_FR_FOOT,
+                frame_jacobian_local_FR_FOOT,
                 frame_acceleration_bias_FR_FOOT
             ),
             (
                 frame_position_HL_FOOT,
                 frame_rotation_HL_FOOT,
                 frame_jacobian_HL_FOOT,
+                frame_jacobian_local_HL_FOOT,
                 frame_acceleration_bias_HL_FOOT
             ),
             (
                 frame_position_HR_FOOT,
                 frame_rotation_HR_FOOT,
                 frame_jacobian_HR_FOOT,
+                frame_jacobian_local_HR_FOOT,
                 frame_acceleration_bias_HR_FOOT
             )
         ]
@@ -187,6 +192,7 @@ fn floating_panda_matches_pinocchio() {
             frame_position_panda_hand_tcp,
             frame_rotation_panda_hand_tcp,
             frame_jacobian_panda_hand_tcp,
+            frame_jacobian_local_panda_hand_tcp,
             frame_acceleration_bias_panda_hand_tcp
         )]
     );

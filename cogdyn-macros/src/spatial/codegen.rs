@@ -588,6 +588,15 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         let (pos, rot) = g.s.frame_pose(frame.body, &frame.placement);
         let cols = g.s.frame_jacobian(frame.body, &frame.placement);
         let bias = g.s.frame_bias(frame.body, &frame.placement, &mo_bias);
+        // The same velocities in the frame's own axes: blockdiag(Rᵀ, Rᵀ) J.
+        let local_cols: Vec<[NodeId; 6]> = cols
+            .iter()
+            .map(|c| {
+                let l = g.s.mat_tr_vec(&rot, &[c[0], c[1], c[2]]);
+                let a = g.s.mat_tr_vec(&rot, &[c[3], c[4], c[5]]);
+                v6(&l, &a)
+            })
+            .collect();
         let fr = &frame.name;
         for k in [
             Kernel {
@@ -611,6 +620,15 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
                 shape: Shape::Matrix(6, n),
                 doc: vec![format!(
                     "Jacobian `J` (6 × DOF) of frame `{fr}` (on {on}): `[ṗ; ω] = J θ̇`, linear velocity of the frame origin then angular velocity, world frame."
+                )],
+            },
+            Kernel {
+                name: format!("frame_jacobian_local_{fname}"),
+                args: Args::Q,
+                outputs: jac_rows(&local_cols),
+                shape: Shape::Matrix(6, n),
+                doc: vec![format!(
+                    "Jacobian of frame `{fr}` in its own axes (Pinocchio's `LOCAL`): `[Rᵀ ṗ; Rᵀ ω] = J_local θ̇`, `J_local = diag(Rᵀ, Rᵀ) J` with `R` its world rotation."
                 )],
             },
             Kernel {
