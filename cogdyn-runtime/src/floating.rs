@@ -780,4 +780,6 @@ pub fn contact_dynamics<T: Real, const NV: usize, const NC: usize>(
 }
 
 #[cfg(test)]
+mod pinocchio_reference;
+#[cfg(test)]
 mod tests;

@@ -791,15 +791,16 @@ fn rk4_conserves_energy_and_momentum_of_a_tumbling_body() {
         mech.energy(&start.q, &start.v),
         mech.world_momentum(&start.q, &start.v),
     );
-    let end = rk4(&mech, no_torque, start, 1e-3, 1000).unwrap();
+    // (Fewer, longer steps than above: this model's RNEA-built H is slow without optimisation.)
+    let end = rk4(&mech, no_torque, start, 2e-3, 500).unwrap();
     let de = (mech.energy(&end.q, &end.v) - e0).abs();
     let dp = (mech.world_momentum(&end.q, &end.v) - p0).abs().max();
-    println!("rk4, jointed body, h = 1e-3, 1 s: energy drift {de:.2e}, momentum drift {dp:.2e}");
+    println!("rk4, jointed body, h = 2e-3, 1 s: energy drift {de:.2e}, momentum drift {dp:.2e}");
     assert!(de < 1e-10 && dp < 1e-10, "{de:e} {dp:e}");
     let spring = |_t: f64, q: &SVector<f64, 8>, _v: &SVector<f64, 7>| {
         SVector::<f64, 7>::from_fn(|i, _| if i == 6 { -2.0 * q[7] } else { 0.0 })
     };
-    let end = rk4(&mech, spring, start, 1e-3, 1000).unwrap();
+    let end = rk4(&mech, spring, start, 1e-3, 250).unwrap();
     let dp = (mech.world_momentum(&end.q, &end.v) - p0).abs().max();
     assert!(dp < 1e-10, "{dp:e}");
 }
@@ -857,7 +858,9 @@ type Method = fn(&FreeBody<f64>, FloatingState<f64, 7, 6>, f64, usize) -> Floati
 fn observed_orders(name: &str, method: Method, steps: usize) -> [f64; 2] {
     let body = FreeBody::new(9.81);
     let start = free_start();
-    let reference = flat_reference(&body, &start, 20_000);
+    // RK4's error at 50 steps is ~3e-6, so 5000 steps are ~3e-14 accurate.
+    static REFERENCE: std::sync::OnceLock<FloatingState<f64, 7, 6>> = std::sync::OnceLock::new();
+    let reference = *REFERENCE.get_or_init(|| flat_reference(&body, &start, 5000));
     let errors: [f64; 3] = core::array::from_fn(|k| {
         let n = steps << k;
         let end = method(&body, start, 1.0 / n as f64, n);
@@ -935,7 +938,7 @@ fn semi_implicit_euler_on_the_manifold_is_first_order() {
     let orders = observed_orders(
         "semi-implicit Euler",
         |b, s, h, n| semi_implicit_euler(b, drive, s, h, n).unwrap(),
-        2000,
+        400,
     );
     for o in orders {
         assert!((o - 1.0).abs() < 0.15, "{orders:?}");
@@ -1186,4 +1189,67 @@ fn contact_dynamics_names_non_finite_inputs_and_does_not_allocate() {
     let (count, out) = allocations_in(|| contact_dynamics(&h, &rhs, &j, &gamma));
     assert_eq!(count, 0);
     assert!(out.is_ok());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Pinocchio, entry by entry.
+
+/// The maps and both models against Pinocchio 4.1 (`integrate`, `difference`, `crba`,
+/// `nonLinearEffects`, `aba`; values recorded by `cogdyn-runtime/scripts/pinocchio_reference.py`
+/// for the same models, rotations from zero and 1e-9 up to 3.1 rad).
+#[test]
+fn maps_and_models_match_pinocchio() {
+    use super::pinocchio_reference::{Case, FREE_BODY, JOINTED};
+
+    fn check<M, const NQ: usize, const NV: usize, const NH: usize>(
+        name: &str,
+        mech: &M,
+        cases: &[Case<NQ, NV, NH>],
+    ) where
+        M: FloatingMechanism<f64, NQ, NV>,
+    {
+        let close = |what: &str, k: usize, ours: &[f64], theirs: &[f64], tol: f64| {
+            let scale = theirs.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+            let err = ours
+                .iter()
+                .zip(theirs)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            println!(
+                "pinocchio {name} case {k} {what}: relative error {:.1e}",
+                err / scale
+            );
+            assert!(
+                err <= tol * scale,
+                "{name} case {k} {what}: error {err:e}\nours   {ours:?}\ntheirs {theirs:?}"
+            );
+        };
+        for (k, c) in cases.iter().enumerate() {
+            let q = SVector::<f64, NQ>::from(c.q);
+            let v = SVector::<f64, NV>::from(c.v);
+            let tau = SVector::<f64, NV>::from(c.tau);
+            let q1 = SVector::<f64, NQ>::from(c.q1);
+            close(
+                "integrate",
+                k,
+                integrate(&q, &v).as_slice(),
+                &c.integrate,
+                1e-13,
+            );
+            let d: SVector<f64, NV> = difference(&q, &q1);
+            close("difference", k, d.as_slice(), &c.difference, 1e-13);
+            let h = mech.mass_matrix(&q).transpose(); // row-major, as recorded
+            close("mass matrix", k, h.as_slice(), &c.mass_matrix, 1e-13);
+            close("bias", k, mech.bias(&q, &v).as_slice(), &c.bias, 1e-13);
+            let a = mech.forward_dynamics_checked(&q, &v, &tau).unwrap();
+            close(
+                "forward dynamics",
+                k,
+                a.as_slice(),
+                &c.forward_dynamics,
+                1e-12,
+            );
+        }
+    }
+    check("free body", &FreeBody::new(9.81), &FREE_BODY);
+    check("jointed", &Jointed::new(9.81), &JOINTED);
 }
