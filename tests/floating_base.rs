@@ -206,3 +206,32 @@ fn floating_base_in_f32() {
     let t32 = m32.inverse_dynamics(&q.cast(), &v.cast(), &a.cast());
     assert!((t32.cast::<f64>() - t64).amax() < 1e-4 * t64.amax());
 }
+
+/// `∂g/∂q` of a floating base (tangent space, Pinocchio's convention) against central
+/// differences of `g(q ⊕ ±δ e_k)`, and `∂τ/∂v` against differences in `v`.
+#[test]
+fn floating_derivatives_by_differences() {
+    let m = Solo12::new();
+    let mut rng = Rng(17);
+    for _ in 0..4 {
+        let q: SVector<f64, 19> = random_q(&mut rng);
+        let v: SVector<f64, 18> = rng.vector(1.0);
+        let a: SVector<f64, 18> = rng.vector(1.0);
+        let h = 1e-6;
+        let dg = m.gravity_torques_derivative(&q);
+        let (dq, dv) = m.inverse_dynamics_derivatives(&q, &v, &a);
+        for k in 0..18 {
+            let mut e = SVector::<f64, 18>::zeros();
+            e[k] = h;
+            let (qp, qm) = (floating::integrate(&q, &e), floating::integrate(&q, &-e));
+            let fd = (m.gravity_torques(&qp) - m.gravity_torques(&qm)) / (2.0 * h);
+            assert_close(&dg.column(k).into_owned(), &fd, 1e-7, "∂g/∂q column");
+            let fd =
+                (m.inverse_dynamics(&qp, &v, &a) - m.inverse_dynamics(&qm, &v, &a)) / (2.0 * h);
+            assert_close(&dq.column(k).into_owned(), &fd, 1e-7, "∂τ/∂q column");
+            let fd = (m.inverse_dynamics(&q, &(v + e), &a) - m.inverse_dynamics(&q, &(v - e), &a))
+                / (2.0 * h);
+            assert_close(&dv.column(k).into_owned(), &fd, 1e-7, "∂τ/∂v column");
+        }
+    }
+}

@@ -29,6 +29,7 @@ cog_mechanism! {
 struct Fixture {
     joints: Vec<String>,
     frames: Vec<String>,
+    params: Vec<f64>,
     states: Vec<Vec<(String, Vec<f64>)>>,
 }
 
@@ -37,6 +38,7 @@ impl Fixture {
         let mut fx = Fixture {
             joints: Vec::new(),
             frames: Vec::new(),
+            params: Vec::new(),
             states: Vec::new(),
         };
         for line in text.lines().skip(2) {
@@ -48,6 +50,7 @@ impl Fixture {
                 match key.as_str() {
                     "joints" => fx.joints = rest.iter().map(|s| s.to_string()).collect(),
                     "frames" => fx.frames = rest.iter().map(|s| s.to_string()).collect(),
+                    "params" => fx.params = rest.iter().map(|v| v.parse().unwrap()).collect(),
                     _ => {}
                 }
                 continue;
@@ -101,6 +104,8 @@ macro_rules! compare {
         assert_eq!((<$ty>::NQ, <$ty>::NV), ($nq, $nv));
         assert!(fx.states.len() >= 8);
         let m = <$ty>::new();
+        // Pinocchio's toDynamicParameters of each joint body, the free-flyer's first.
+        check(m.inertial_parameters().as_slice(), &fx.params, "inertial parameters");
         for (s, st) in fx.states.iter().enumerate() {
             let q = SVector::<f64, $nq>::from_column_slice(get(st, "q"));
             let v = SVector::<f64, $nv>::from_column_slice(get(st, "v"));
@@ -123,6 +128,19 @@ macro_rules! compare {
             check(&row_major(&m.center_of_mass_jacobian(&q)), get(st, "Jcom"), &what("Jcom"));
             check(&row_major(&m.centroidal_momentum_matrix(&q)), get(st, "Ag"), &what("Ag"));
             check(m.centroidal_momentum(&q, &v).as_slice(), get(st, "hg"), &what("hg"));
+            // Derivatives in the tangent space (Pinocchio's: along q ⊕ dq).
+            let (dq, dv) = m.inverse_dynamics_derivatives(&q, &v, &a);
+            check(&row_major(&dq), get(st, "dtau_dq"), &what("dtau_dq"));
+            check(&row_major(&dv), get(st, "dtau_dv"), &what("dtau_dv"));
+            let (fq, fv, minv) = m
+                .forward_dynamics_derivatives(&q, &v, &tau_in)
+                .expect("regular");
+            check(&row_major(&fq), get(st, "ddq_dq"), &what("ddq_dq"));
+            check(&row_major(&fv), get(st, "ddq_dv"), &what("ddq_dv"));
+            check(&row_major(&minv), get(st, "Minv"), &what("Minv"));
+            // The regressor against τ, with Pinocchio's inertial parameters.
+            let y = m.regressor(&q, &v, &a);
+            check((y * m.inertial_parameters()).as_slice(), get(st, "tau"), &what("Y π"));
             // q ⊕ 0.1 v on SE(3) × Rⁿ, and back.
             let dq = v * 0.1;
             check(floating::integrate(&q, &dq).as_slice(), get(st, "integ"), &what("integrate"));

@@ -1036,12 +1036,14 @@ fn methods(g: &mut Gen) -> TokenStream {
         let tau = emit::outputs_of(&derivative_sources, "inverse_dynamics");
         let grav = emit::outputs_of(&derivative_sources, "gravity_torques");
         let (q, qd): (Vec<NodeId>, Vec<NodeId>) = g.sym.coords.iter().map(|c| (c.q, c.qd)).unzip();
+        let q = crate::derivatives::plain_directions(&g.sym.g, &q);
         let inputs = crate::derivatives::Inputs {
             tau: &tau,
             bias: &bias,
             grav: &grav,
             q: &q,
             qd: &qd,
+            coriolis: true,
         };
         let (kernels, real) = crate::derivatives::emit(g, |g| &mut g.sym.g, &inputs);
         out.extend(kernels);

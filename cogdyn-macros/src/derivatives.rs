@@ -19,14 +19,28 @@ use quote::quote;
 use crate::emit::{Args, Backend, Kernel, Shape};
 use crate::sym::{Graph, NodeId};
 
-/// The symbolic inputs: `τ`, `B` and `g` over the coordinates, and the coordinates' `q`, `q̇`
-/// variables.
+/// A tangent direction of the configuration: `d/dδ = Σ c · ∂/∂x` over `(x, c)`, variables `x`
+/// with coefficient expressions `c`. A plain coordinate is `[(θ_k, 1)]`; a floating base's
+/// rotation `δθ_k` (base frame, `q ⊕ δθ e_k`) moves the quaternion `u` as `½ u ⊗ (e_k, 0)`.
+pub type Direction = Vec<(NodeId, NodeId)>;
+
+/// The symbolic inputs: `τ`, `B` and `g` over the coordinates, the configuration's tangent
+/// directions (one per velocity coordinate) and the velocity variables.
 pub struct Inputs<'a> {
     pub tau: &'a [NodeId],
     pub bias: &'a [NodeId],
     pub grav: &'a [NodeId],
-    pub q: &'a [NodeId],
+    pub q: &'a [Direction],
     pub qd: &'a [NodeId],
+    /// Whether to emit `coriolis_matrix`: only where `q̇` are the coordinates' true rates. A
+    /// floating base's body-frame twist is not (its `½ ∂B/∂v` has `C v = B − g` but not
+    /// `Ḣ − 2C` skew-symmetric), so it has none yet.
+    pub coriolis: bool,
+}
+
+/// `[(x, 1)]` per variable: the directions of plain coordinates.
+pub fn plain_directions(g: &Graph, vars: &[NodeId]) -> Vec<Direction> {
+    vars.iter().map(|&x| vec![(x, g.one())]).collect()
 }
 
 /// Every derivative method of a tree: the kernels (returned first, any `SimdReal` scalar) and
@@ -43,6 +57,24 @@ pub fn emit<B: Backend>(
     (out, real_methods(b, x.tau.len()))
 }
 
+/// `[d e_i/dδ_k]` along tangent directions, row-major.
+fn directional_jacobian(g: &mut Graph, es: &[NodeId], dirs: &[Direction]) -> Vec<NodeId> {
+    let mut out = Vec::with_capacity(es.len() * dirs.len());
+    for &e in es {
+        for dir in dirs {
+            let terms: Vec<NodeId> = dir
+                .iter()
+                .map(|&(x, c)| {
+                    let d = g.diff(e, x);
+                    g.mul(c, d)
+                })
+                .collect();
+            out.push(g.sum(&terms));
+        }
+    }
+    out
+}
+
 /// `[∂e_i/∂x_k]`, row-major (`i` rows, `k` columns).
 fn jacobian(g: &mut Graph, es: &[NodeId], xs: &[NodeId]) -> Vec<NodeId> {
     es.iter()
@@ -57,12 +89,10 @@ fn jacobian(g: &mut Graph, es: &[NodeId], xs: &[NodeId]) -> Vec<NodeId> {
 /// `coriolis_matrix` (any `SimdReal` scalar).
 fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
     let n = x.tau.len();
-    let mut both = jacobian(g, x.tau, x.q);
+    let mut both = directional_jacobian(g, x.tau, x.q);
     both.extend(jacobian(g, x.tau, x.qd));
-    let dg = jacobian(g, x.grav, x.q);
-    let dc = jacobian(g, x.bias, x.qd);
-    let coriolis: Vec<NodeId> = dc.into_iter().map(|d| g.scale(0.5, d)).collect();
-    vec![
+    let dg = directional_jacobian(g, x.grav, x.q);
+    let mut out = vec![
         Kernel::new(
             "inverse_dynamics_derivatives",
             Args::QQdQdd,
@@ -83,6 +113,13 @@ fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
             Shape::Matrix(n, n),
             vec!["`∂g/∂q` of `gravity_torques` (entry `(i, k)` is `∂g_i/∂q_k`), symmetric: `g = ∂V/∂q`.".into()],
         ),
+    ];
+    if !x.coriolis {
+        return out;
+    }
+    let dc = jacobian(g, x.bias, x.qd);
+    let coriolis: Vec<NodeId> = dc.into_iter().map(|d| g.scale(0.5, d)).collect();
+    out.push(
         Kernel::new(
             "coriolis_matrix",
             Args::QQd,
@@ -97,7 +134,8 @@ fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
                 "symmetric in `j, k`.".into(),
             ],
         ),
-    ]
+    );
+    out
 }
 
 /// `mass_matrix_inverse` and `forward_dynamics_derivatives` (real scalars: they solve and
@@ -105,6 +143,7 @@ fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
 /// `solve_mass_matrix`.
 fn real_methods(b: &impl Backend, n: usize) -> TokenStream {
     let vec_n = b.coordinates_type();
+    let vec_q = b.configuration_type();
     let mat = quote!(::cogdyn::nalgebra::SMatrix<T, #n, #n>);
     let res = quote!(::core::result::Result);
     let err = quote!(::cogdyn::DynamicsError);
@@ -126,7 +165,7 @@ fn real_methods(b: &impl Backend, n: usize) -> TokenStream {
         /// As `solve_mass_matrix`: `NotPositiveDefinite` for an `H` that is not (e.g. a
         /// non-finite `q`), `NonFinite` when the inverse overflows.
         #[inline]
-        pub fn #inv(&self, q: &#vec_n) -> #res<#mat, #err> {
+        pub fn #inv(&self, q: &#vec_q) -> #res<#mat, #err> {
             let h = self.#mm(q);
             self.#inverse_of(&h)
         }
@@ -154,7 +193,7 @@ fn real_methods(b: &impl Backend, n: usize) -> TokenStream {
         /// `"dqdd_dq"` or `"dqdd_dqd"` (index in column-major order) when a derivative
         /// overflows; never `Ok` with a non-finite entry.
         #[inline]
-        pub fn #fdd(&self, q: &#vec_n, qd: &#vec_n, tau: &#vec_n) -> #res<(#mat, #mat, #mat), #err> {
+        pub fn #fdd(&self, q: &#vec_q, qd: &#vec_n, tau: &#vec_n) -> #res<(#mat, #mat, #mat), #err> {
             let (h, b) = self.#hb(q, qd);
             let qdd = self.#solve(&h, &(tau - b))?;
             let (dq, dqd) = self.#idd(q, qd, &qdd);

@@ -478,15 +478,16 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     let (one_pass, mut real_methods) =
         emit::forward_dynamics(&mut g, n, upper, &nonzero, bias.clone(), m.max_statements);
     methods.extend(one_pass);
-    // Tangent-space derivatives of a floating base are not generated yet.
-    if m.loops.is_empty() && m.derivatives && !m.floating() {
-        let (q, qd): (Vec<NodeId>, Vec<NodeId>) = g.s.coords.iter().map(|c| (c.q, c.qd)).unzip();
+    if m.loops.is_empty() && m.derivatives {
+        let q = g.s.tangent_directions();
+        let qd = g.s.velocity_symbols();
         let inputs = crate::derivatives::Inputs {
             tau: &tau,
             bias: &bias,
             grav: &grav,
             q: &q,
             qd: &qd,
+            coriolis: !m.floating(),
         };
         let (kernels, real) = crate::derivatives::emit(&mut g, |g| &mut g.s.g, &inputs);
         methods.extend(kernels);

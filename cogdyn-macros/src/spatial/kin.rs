@@ -986,6 +986,41 @@ impl Symbolic {
         v
     }
 
+    /// The configuration's tangent directions, one per velocity coordinate (Pinocchio's: the
+    /// derivative along `q ⊕ δ e_k`): a floating base's translation `δp_k` (base frame) moves
+    /// the position by `R e_k`; its rotation `δθ_k` (base frame) moves the quaternion
+    /// `u = (x, y, z, w)` by `½ u ⊗ (e_k, 0) = ½ (w e_k + (x, y, z) × e_k, −(x, y, z)·e_k)`;
+    /// a joint is its own coordinate.
+    pub fn tangent_directions(&mut self) -> Vec<crate::derivatives::Direction> {
+        let mut dirs = Vec::new();
+        if let Some(b) = self.base.clone() {
+            for k in 0..3 {
+                dirs.push((0..3).map(|m| (b.pos[m], b.rot[m][k])).collect());
+            }
+            let [x, y, z, w] = b.quat;
+            let half = |g: &mut Graph, e: NodeId| g.scale(0.5, e);
+            // e_x: (w, z, −y, −x)/2; e_y: (−z, w, x, −y)/2; e_z: (y, −x, w, −z)/2.
+            let cols = [[w, z, y, x], [z, w, x, y], [y, x, w, z]];
+            let signs = [
+                [1.0, 1.0, -1.0, -1.0],
+                [-1.0, 1.0, 1.0, -1.0],
+                [1.0, -1.0, 1.0, -1.0],
+            ];
+            for (col, sign) in cols.iter().zip(signs) {
+                let dir = (0..4)
+                    .map(|m| {
+                        let c = self.g.scale(sign[m], col[m]);
+                        (b.quat[m], half(&mut self.g, c))
+                    })
+                    .collect();
+                dirs.push(dir);
+            }
+        }
+        let one = self.g.one();
+        dirs.extend(self.coords.iter().map(|c| vec![(c.q, one)]));
+        dirs
+    }
+
     /// Centre of mass `c = Σ m_i c_i / m` (world), its Jacobian columns `Σ m_i G_i,lin / m`,
     /// and the centroidal momentum matrix `A_g` (columns, linear rows then angular rows about
     /// `c`, world axes): `A_g[:, k] = [Σ m_i G_i,lin; Σ m_i (c_i − c) × G_i,lin + R_i I_i R_iᵀ

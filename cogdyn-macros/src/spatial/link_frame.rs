@@ -415,14 +415,18 @@ impl Symbolic {
                 wrenches.push((z3, self.vadd(&iwd, &gyro)));
             }
             for mut wr in wrenches {
-                let mut tau = vec![zero; n];
+                let mut tau = vec![zero; self.slots()];
                 let mut i = j;
                 loop {
-                    tau[i] = match self.kind[i] {
-                        JointKind::Revolute => wr.1[2],
-                        JointKind::Prismatic => wr.0[2],
-                        JointKind::Free => unreachable!("no regressor for a floating base"),
-                    };
+                    let s = self.slot(i);
+                    match self.kind[i] {
+                        JointKind::Revolute => tau[s] = wr.1[2],
+                        JointKind::Prismatic => tau[s] = wr.0[2],
+                        JointKind::Free => {
+                            tau[s..s + 3].copy_from_slice(&wr.0);
+                            tau[s + 3..s + 6].copy_from_slice(&wr.1);
+                        }
+                    }
                     let Some(p) = self.parent[i] else { break };
                     wr = self.wrench_to_parent(i, &wr);
                     i = p;
