@@ -382,9 +382,9 @@ fn solo12_standing_csv() {
         "Σ fz at rest {}",
         cols[5][0]
     );
-    for f in 1..5 {
-        assert!((cols[f][0] - weight / 4.0).abs() < 1e-9, "fz at rest");
-        assert!(cols[f].iter().all(|&x| x > 0.0), "the feet push");
+    for fz in &cols[1..5] {
+        assert!((fz[0] - weight / 4.0).abs() < 1e-9, "fz at rest");
+        assert!(fz.iter().all(|&x| x > 0.0), "the feet push");
     }
     assert!(cols[7].iter().all(|&d| d < 1e-4), "feet stay put");
     let (lo, hi) = cols[6]
