@@ -9,11 +9,21 @@ Same bootstrap as scripts/pinocchio_fixtures.py (virtual environment target/pin-
 packages of scripts/requirements-fixtures.txt); copies the URDF files it uses into models/ and
 writes tests/fixtures/pinocchio/<model>_floating.csv. Not run by CI: the fixtures are committed.
 
-Models (both built with pinocchio.buildModelFromUrdf(path, pinocchio.JointModelFreeFlyer())):
+Models (all built with pinocchio.buildModelFromUrdf(path, pinocchio.JointModelFreeFlyer())):
 - solo12: example-robot-data's `solo_description/robots/solo12.urdf` (BSD-3-Clause, copied to
   models/solo12.urdf), 12 revolute joints, frames (URDF links) FL_FOOT, FR_FOOT, HL_FOOT, HR_FOOT;
 - panda_floating: models/panda.urdf with a free-flyer root, fingers locked at 0 with
   buildReducedModel exactly as scripts/pinocchio_fixtures.py does, frame `panda_hand_tcp`.
+- talos_floating: example-robot-data's `talos_data/robots/talos_reduced.urdf` (Apache-2.0,
+  copied to models/talos_reduced.urdf), 32 revolute joints, of which the two gripper joints
+  gripper_left_joint and gripper_right_joint (every joint of the model whose name contains
+  "gripper") are locked at 0 with buildReducedModel, leaving 30 (nq = 37, nv = 36); the twelve
+  gripper joints of the file that carry a <mimic> element are type="fixed" and so are rigid in
+  Pinocchio anyway. Frames (URDF links) left_sole_link, right_sole_link,
+  gripper_left_base_link, gripper_right_base_link; metadata row `locked` lists the locked joints.
+  Pinocchio numbers the joints depth-first with the children of a link in the order of their
+  joint names (urdfdom's), so its order (`joints` row: legs, torso, arms, head) is not the file's
+  definition order (torso, head, arms, legs); for solo12 and panda the two agree.
 
 Conventions are Pinocchio's: q = [x, y, z, qx, qy, qz, qw, joints...] (position of the base
 origin in the world, unit quaternion world <- base), v = [v_lin, omega, joint rates] with v_lin
@@ -27,14 +37,15 @@ body), base_joint (Pinocchio's name of the free-flyer, coordinates q[0:7], v[0:6
 n joints after the free-flyer, in velocity order v[6:], free-flyer NOT included), frames,
 frame_joints (parent joint of each frame), gravity, mass (total), params (toDynamicParameters
 of each Pinocchio joint body in joint order starting with the free-flyer's body, 10 each:
-m, mc, Ixx, Ixy, Iyy, Ixz, Iyz, Izz about the joint frame origin in joint axes), and for solo12
+m, mc, Ixx, Ixy, Iyy, Ixz, Iyz, Izz about the joint frame origin in joint axes), for
+talos_floating locked (the joints locked at 0, not among `joints`), and for solo12
 contact_frames.
 
 Per state s = 0..7 (fixed seed): q (nq; position uniform in [-1, 1]^3, normalised Gaussian
 quaternion, joints uniform in +-pi as in pinocchio_fixtures.py), v (nv, +-2), a (nv, +-4),
 tau = rnea(q, v, a), M = crba(q) upper triangle mirrored (nv x nv, checked against rnea
 columns), nle = nonLinearEffects(q, v), g = computeGeneralizedGravity(q), tau_in (nv, uniform in
-+-2 for solo12, +-20 for panda_floating, base entries included),
++-2 for solo12, +-20 for panda_floating and talos_floating, base entries included),
 qdd = aba(q, v, tau_in), kinetic, potential (1 each), com (3, world), Jcom (3 x nv),
 hg = computeCentroidalMomentum(q, v) (6: linear then angular, world axes, about the CoM),
 Ag = ccrba(q, v) (6 x nv), per frame F: pos_F (3, world), rot_F (3 x 3 world <- frame),
@@ -79,6 +90,8 @@ STANDING = {
     "HR_HAA": -0.1, "HR_HFE": -0.8, "HR_KFE": 1.6,
 }
 STANDING_HEIGHT = 0.235
+TALOS_FRAMES = ["left_sole_link", "right_sole_link", "gripper_left_base_link",
+                "gripper_right_base_link"]
 
 
 def bootstrap():
@@ -244,7 +257,7 @@ def static_torque(model, frames, q):
 
 
 def write(name, model, frames, source, root_link, contact_frames=None,
-          tau_range=20.0):
+          tau_range=20.0, locked=None):
     import numpy as np
     import pinocchio as pin
 
@@ -279,6 +292,8 @@ def write(name, model, frames, source, root_link, contact_frames=None,
         + [num(x) for i in range(1, model.njoints)
            for x in model.inertias[i].toDynamicParameters()],
     ]
+    if locked is not None:
+        rows.append(["-1", "locked"] + locked)
     if contact_frames:
         rows.append(["-1", "contact_frames"] + contact_frames)
     zero = np.zeros(nv)
@@ -357,9 +372,11 @@ def write(name, model, frames, source, root_link, contact_frames=None,
                                 pin.computeABADerivatives(model, data, q, v, tau_in)]
         minv = np.triu(minv) + np.triu(minv, 1).T
         close(minv @ m, np.eye(nv), 1e-8, "Minv")
-        fd = tangent_jacobian(model, lambda qq: pin.rnea(model, model.createData(), qq, v, a), q)
+        fd = tangent_jacobian(
+            model, lambda qq: pin.rnea(model, model.createData(), qq, v, a), q)
         close(dtau_dq, fd, 1e-6, f"{name} dtau_dq vs finite differences")
-        fd = tangent_jacobian(model, lambda qq: pin.aba(model, model.createData(), qq, v, tau_in), q)
+        fd = tangent_jacobian(
+            model, lambda qq: pin.aba(model, model.createData(), qq, v, tau_in), q)
         close(ddq_dq, fd, 1e-6, f"{name} ddq_dq vs finite differences")
         h = 1e-6
         fd = np.array([pin.rnea(model, model.createData(), q, v + h * e, a)
@@ -430,6 +447,25 @@ def main():
     write("panda_floating", reduced, ["panda_hand_tcp"],
           "example-robot-data panda_description/urdf/panda.urdf; free-flyer root; "
           "fingers locked at 0", root)
+
+    print("talos_floating:")
+    shutil.copyfile(os.path.join(robots_dir(), "talos_data", "robots", "talos_reduced.urdf"),
+                    os.path.join(models, "talos_reduced.urdf"))
+    path = os.path.join(models, "talos_reduced.urdf")
+    (root,) = urdf_report(path)
+    talos = pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer())
+    # Every Pinocchio joint whose name contains "gripper" (the twelve gripper joints of the file
+    # that carry <mimic> are type="fixed", so they are no joints of the model).
+    locked = [talos.names[i] for i in range(2, talos.njoints) if "gripper" in talos.names[i]]
+    moving = [j.get("name") for j in ET.parse(path).getroot().findall("joint")
+              if "gripper" in j.get("name") and j.get("type") != "fixed"]
+    if locked != moving or locked != ["gripper_left_joint", "gripper_right_joint"]:
+        fail(f"talos: gripper joints {locked} (URDF, not fixed: {moving})")
+    reduced = pin.buildReducedModel(talos, [talos.getJointId(n) for n in locked],
+                                    pin.neutral(talos))
+    write("talos_floating", reduced, TALOS_FRAMES,
+          "example-robot-data talos_data/robots/talos_reduced.urdf; free-flyer root; "
+          "gripper joints locked at 0", root, locked=locked)
 
 
 if __name__ == "__main__":
