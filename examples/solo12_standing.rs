@@ -100,10 +100,8 @@ fn holding_torques(m: &Solo12, q: &Q) -> (V, SVector<f64, 12>) {
 
 fn main() {
     let opts = support::Options::parse(9.81, "target/plots/solo12_standing.svg");
-    let m = Solo12 {
-        g: opts.gravity,
-        ..Solo12::new()
-    };
+    let mut m = Solo12::new();
+    m.g = opts.gravity;
     let mass: f64 = 2.50000279; // the URDF's links (the fixture script prints the same)
     let q0 = standing();
     let (tau0, lambda0) = holding_torques(&m, &q0);

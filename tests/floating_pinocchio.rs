@@ -17,6 +17,16 @@ cog_mechanism! {
 }
 
 cog_mechanism! {
+    /// PAL Robotics' Talos humanoid (example-robot-data's `talos_reduced.urdf`) on a free-flyer,
+    /// grippers locked: 30 joints, NQ = 37, NV = 36.
+    pub struct Talos;
+    urdf: "models/talos_reduced.urdf";
+    base: floating;
+    lock: { gripper_left_joint: 0.0, gripper_right_joint: 0.0 };
+    frames: [left_sole_link, right_sole_link, gripper_left_base_link, gripper_right_base_link];
+}
+
+cog_mechanism! {
     /// The Panda (fingers locked) on a free-flyer: `panda_link0` is the floating base.
     pub struct PandaFloating;
     urdf: "models/panda.urdf";
@@ -66,6 +76,61 @@ impl Fixture {
     }
 }
 
+impl Fixture {
+    /// Puts every row into our coordinate order. Pinocchio numbers sibling subtrees by joint
+    /// name (Talos: legs, torso, arms, head), we in file order: `perm[k]` is Pinocchio's index of
+    /// our joint `k`. Velocity-sized rows and the rows and columns of `nv × nv` matrices move
+    /// with it, configuration-sized rows by the same map after the base's 7 entries, the columns
+    /// of the `r × nv` Jacobians too, and the inertial parameters per body (10 each).
+    fn to_ours(&mut self, ours: &[&str], nq: usize, nv: usize) {
+        let mut sorted: Vec<&str> = ours.to_vec();
+        sorted.sort_unstable();
+        let mut theirs: Vec<&str> = self.joints.iter().map(String::as_str).collect();
+        theirs.sort_unstable();
+        assert_eq!(sorted, theirs, "the same joints");
+        let perm: Vec<usize> = (ours.iter())
+            .map(|n| self.joints.iter().position(|t| t == n).unwrap())
+            .collect();
+        let pv: Vec<usize> = (0..nv)
+            .map(|i| if i < 6 { i } else { 6 + perm[i - 6] })
+            .collect();
+        let pq: Vec<usize> = (0..nq)
+            .map(|i| if i < 7 { i } else { 7 + perm[i - 7] })
+            .collect();
+        let pick = |x: &[f64], map: &[usize]| map.iter().map(|&i| x[i]).collect::<Vec<f64>>();
+        let cols = |x: &[f64], r: usize| -> Vec<f64> {
+            (0..r)
+                .flat_map(|i| pv.iter().map(move |&j| x[i * nv + j]))
+                .collect()
+        };
+        for st in &mut self.states {
+            for (key, x) in st.iter_mut() {
+                let square = ["M", "dtau_dq", "dtau_dv", "ddq_dq", "ddq_dv", "Minv"];
+                *x = if square.contains(&key.as_str()) {
+                    (0..nv)
+                        .flat_map(|i| pv.iter().map(move |&j| (i, j)))
+                        .map(|(i, j)| x[pv[i] * nv + j])
+                        .collect()
+                } else if x.len() == nq && ["q", "integ", "contact_q"].contains(&key.as_str()) {
+                    pick(x, &pq)
+                } else if x.len() == nv {
+                    pick(x, &pv)
+                } else if x.len() == 3 * nv || x.len() == 6 * nv {
+                    cols(x, x.len() / nv)
+                } else {
+                    x.clone()
+                };
+            }
+        }
+        let bodies: Vec<usize> = std::iter::once(0)
+            .chain(perm.iter().map(|&p| p + 1))
+            .collect();
+        self.params = (bodies.iter())
+            .flat_map(|&b| self.params[10 * b..10 * b + 10].to_vec())
+            .collect();
+    }
+}
+
 fn get<'a>(state: &'a [(String, Vec<f64>)], key: &str) -> &'a [f64] {
     state
         .iter()
@@ -97,9 +162,8 @@ fn row_major<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<f64>
 
 macro_rules! compare {
     ($ty:ty, $nq:literal, $nv:literal, $file:literal, [$(($pos:ident, $rot:ident, $jac:ident, $jl:ident, $acc:ident)),*]) => {{
-        let fx = Fixture::parse(include_str!($file));
-        // Same joint order as Pinocchio's (both number the tree depth-first in file order).
-        assert_eq!(<$ty>::JOINT_NAMES.to_vec(), fx.joints);
+        let mut fx = Fixture::parse(include_str!($file));
+        fx.to_ours(&<$ty>::JOINT_NAMES, $nq, $nv);
         assert_eq!(<$ty>::FRAME_NAMES.to_vec(), fx.frames);
         assert_eq!((<$ty>::NQ, <$ty>::NV), ($nq, $nv));
         assert!(fx.states.len() >= 8);
@@ -277,4 +341,44 @@ fn solo12_contacts_match_pinocchio() {
             }
         }
     }
+}
+
+#[test]
+fn floating_talos_matches_pinocchio() {
+    compare!(
+        Talos,
+        37,
+        36,
+        "fixtures/pinocchio/talos_floating.csv",
+        [
+            (
+                frame_position_left_sole_link,
+                frame_rotation_left_sole_link,
+                frame_jacobian_left_sole_link,
+                frame_jacobian_local_left_sole_link,
+                frame_acceleration_bias_left_sole_link
+            ),
+            (
+                frame_position_right_sole_link,
+                frame_rotation_right_sole_link,
+                frame_jacobian_right_sole_link,
+                frame_jacobian_local_right_sole_link,
+                frame_acceleration_bias_right_sole_link
+            ),
+            (
+                frame_position_gripper_left_base_link,
+                frame_rotation_gripper_left_base_link,
+                frame_jacobian_gripper_left_base_link,
+                frame_jacobian_local_gripper_left_base_link,
+                frame_acceleration_bias_gripper_left_base_link
+            ),
+            (
+                frame_position_gripper_right_base_link,
+                frame_rotation_gripper_right_base_link,
+                frame_jacobian_gripper_right_base_link,
+                frame_jacobian_local_gripper_right_base_link,
+                frame_acceleration_bias_gripper_right_base_link
+            )
+        ]
+    );
 }
