@@ -474,7 +474,22 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     for k in kernels {
         methods.extend(emit::method(&mut g, k));
     }
-    let nonzero = emit::nonzero_upper(&g.s.g, n, &upper);
+    let mut nonzero = emit::nonzero_upper(&g.s.g, n, &upper);
+    if m.floating() {
+        // The base's 6 × 6 block has structural zeros (`m 1`, `[h]×`), but it is eliminated as
+        // a dense chain: the pattern is then a tree's (the base's six coordinates in a row, the
+        // joints below), and the solve stays the tree's (`solve_spd_tree` above the budget,
+        // instead of the dense `solve_spd`).
+        // Every joint hangs below the base, so its column is taken as full in the base rows too.
+        for c in 0..n {
+            for r in 0..=c.min(5) {
+                if !nonzero.contains(&(r, c)) {
+                    nonzero.push((r, c));
+                }
+            }
+        }
+        nonzero.sort_unstable();
+    }
     let (one_pass, mut real_methods) =
         emit::forward_dynamics(&mut g, n, upper, &nonzero, bias.clone(), m.max_statements);
     methods.extend(one_pass);
@@ -532,15 +547,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
 
     // Centre of mass and centroidal momentum.
     let (com, jcom, ag) = g.s.centroidal();
-    let vs = g.s.velocity_symbols();
-    let hg: Vec<NodeId> = (0..6)
-        .map(|r| {
-            let terms: Vec<NodeId> = (ag.iter().zip(&vs))
-                .map(|(col, &v)| g.s.g.mul(col[r], v))
-                .collect();
-            g.s.g.sum(&terms)
-        })
-        .collect();
+    let hg = g.s.centroidal_momentum(&com).to_vec();
     for k in [
         Kernel::new(
             "center_of_mass",
@@ -572,7 +579,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             Args::QQd,
             hg,
             Shape::Vector(6),
-            vec!["Centroidal momentum `h_g = A_g v = [m ċ; Σ_i m_i (c_i − c) × ċ_i + R_i I_i R_iᵀ ω_i]` (world axes, about the centre of mass). Without external forces and gravity it is constant along a motion.".into()],
+            vec!["Centroidal momentum `h_g = A_g v = [m ċ; Σ_i m_i (c_i − c) × ċ_i + R_i I_i R_iᵀ ω_i]` (world axes, about the centre of mass), from the bodies' velocities (not through `A_g`). Without external forces and gravity it is constant along a motion.".into()],
         ),
     ] {
         methods.extend(emit::method(&mut g, k));

@@ -936,11 +936,28 @@ impl Symbolic {
 
     /// `T = ½ Σ_i (m_i |v_ci|² + ω_iᵀ I_w ω_i)` with velocities by the same recursion.
     pub fn kinetic_energy(&mut self) -> NodeId {
+        let mut terms = Vec::new();
+        for (i, (vc, w)) in self.body_velocities().into_iter().enumerate() {
+            let b = self.bodies[i].clone();
+            let v2 = self.dot(&vc, &vc);
+            terms.push(self.g.mul(b.mass, v2));
+            let local = self.mat_tr_vec(&b.rot, &w);
+            let il = self.mat_vec(&b.inertia, &local);
+            terms.push(self.dot(&local, &il));
+        }
+        let s = self.g.sum(&terms);
+        self.g.scale(0.5, s)
+    }
+
+    /// Per body, world frame: the COG velocity `v_ci` and the angular velocity `ω_i`, by the
+    /// parent-first recursion `v_i = v_p + ω_p × r_i (+ z_i θ̇_i)`, `ω_i = ω_p (+ z_i θ̇_i)`,
+    /// `v_ci = v_i + ω_i × ρ_i` (a floating base starts at `R v_b`, `R ω_b`).
+    pub fn body_velocities(&mut self) -> Vec<(V3, V3)> {
         let zero = self.g.zero();
         let n = self.bodies.len();
         let mut omega: Vec<V3> = Vec::with_capacity(n);
         let mut vel: Vec<V3> = Vec::with_capacity(n);
-        let mut terms = Vec::new();
+        let mut out = Vec::with_capacity(n);
         for i in 0..n {
             let (w_p, v_p) = match self.parent[i] {
                 None => ([zero; 3], [zero; 3]),
@@ -964,16 +981,32 @@ impl Symbolic {
             };
             let wrho = self.cross(&w, &b.rho);
             let vc = self.vadd(&v, &wrho);
-            let v2 = self.dot(&vc, &vc);
-            terms.push(self.g.mul(b.mass, v2));
-            let local = self.mat_tr_vec(&b.rot, &w);
-            let il = self.mat_vec(&b.inertia, &local);
-            terms.push(self.dot(&local, &il));
+            out.push((vc, w));
             omega.push(w);
             vel.push(v);
         }
-        let s = self.g.sum(&terms);
-        self.g.scale(0.5, s)
+        out
+    }
+
+    /// The centroidal momentum `h_g = [Σ m_i v_ci; Σ (m_i c_i × v_ci + R_i I_i R_iᵀ ω_i) − c × P]`
+    /// (world axes, angular part about the centre of mass `com`), from the body velocities.
+    pub fn centroidal_momentum(&mut self, com: &V3) -> [NodeId; 6] {
+        let zero = self.g.zero();
+        let (mut lin, mut ang) = ([zero; 3], [zero; 3]);
+        for (i, (vc, w)) in self.body_velocities().into_iter().enumerate() {
+            let b = self.bodies[i].clone();
+            let p = self.scale(b.mass, &vc);
+            lin = self.vadd(&lin, &p);
+            let cp = self.cross(&b.cog, &p);
+            let local = self.mat_tr_vec(&b.rot, &w);
+            let il = self.mat_vec(&b.inertia, &local);
+            let iw = self.mat_vec(&b.rot, &il);
+            let a = self.vadd(&cp, &iw);
+            ang = self.vadd(&ang, &a);
+        }
+        let cl = self.cross(com, &lin);
+        let ang = self.vsub(&ang, &cl);
+        [lin[0], lin[1], lin[2], ang[0], ang[1], ang[2]]
     }
 
     /// The velocity symbols in `v` order: the base's `[v; ω]` (floating), then `θ̇`.
