@@ -82,7 +82,7 @@ impl Fixture {
     /// our joint `k`. Velocity-sized rows and the rows and columns of `nv × nv` matrices move
     /// with it, configuration-sized rows by the same map after the base's 7 entries, the columns
     /// of the `r × nv` Jacobians too, and the inertial parameters per body (10 each).
-    fn to_ours(&mut self, ours: &[&str], nq: usize, nv: usize) {
+    fn reorder_to(&mut self, ours: &[&str], nq: usize, nv: usize) {
         let mut sorted: Vec<&str> = ours.to_vec();
         sorted.sort_unstable();
         let mut theirs: Vec<&str> = self.joints.iter().map(String::as_str).collect();
@@ -163,7 +163,7 @@ fn row_major<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> Vec<f64>
 macro_rules! compare {
     ($ty:ty, $nq:literal, $nv:literal, $file:literal, [$(($pos:ident, $rot:ident, $jac:ident, $jl:ident, $acc:ident)),*]) => {{
         let mut fx = Fixture::parse(include_str!($file));
-        fx.to_ours(&<$ty>::JOINT_NAMES, $nq, $nv);
+        fx.reorder_to(&<$ty>::JOINT_NAMES, $nq, $nv);
         assert_eq!(<$ty>::FRAME_NAMES.to_vec(), fx.frames);
         assert_eq!((<$ty>::NQ, <$ty>::NV), ($nq, $nv));
         assert!(fx.states.len() >= 8);
