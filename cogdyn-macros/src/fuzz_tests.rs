@@ -128,6 +128,33 @@ const SPATIAL_ARM: &str = r#"
     frame tip { link: tool, xyz: [0.0, 0.0, 0.05], rpy: [0.0, 0.0, PI] }
 "#;
 
+const SPATIAL_FLOATING: &str = r#"
+    /// A floating base with a branch and a prismatic joint.
+    pub struct Flyer;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, 0.0, -g];
+    link torso { mass: 3.0, inertia: [0.05, 0.06, 0.04], cog: [0.0, 0.0, 0.05] }
+    link arm { mass: 0.8, inertia: [0.004, 0.005, 0.002], cog: [0.0, 0.1, 0.0] }
+    link leg { mass: 1.1, inertia: [0.006, 0.007, 0.003], cog: [0.0, 0.0, -0.15] }
+    link foot { mass: 0.2, inertia: [1e-4, 1e-4, 1e-4] }
+    joint root: free { child: torso }
+    joint shoulder: revolute { parent: torso, child: arm, xyz: [0.1, 0.2, 0.3], axis: [1.0, 0.0, 0.0] }
+    joint hip: prismatic { parent: torso, child: leg, xyz: [0.0, -0.1, -0.2], axis: [0.0, 0.0, 1.0] }
+    joint ankle: fixed { parent: leg, child: foot, xyz: [0.0, 0.0, -0.3] }
+    frame sole { link: foot }
+"#;
+
+/// [`URDF`] on a floating base (without the derivative kernels, which the other seeds cover:
+/// a floating base's expansion is the most expensive of the seeds).
+const URDF_FLOATING: &str = r#"
+    #[cogdyn(derivatives = false)]
+    pub struct RobotFloating;
+    urdf: "PATH";
+    base: floating;
+    frames: [tool];
+"#;
+
 const SPATIAL_LOOP: &str = r#"
     pub struct SpatialFourBar;
     spatial;
@@ -1942,6 +1969,8 @@ fn fuzz() -> (usize, String, String) {
         ("cart_pole", CART_POLE, None, 8),
         ("spatial_arm", SPATIAL_ARM, None, 10),
         ("spatial_loop", SPATIAL_LOOP, None, 8),
+        ("spatial_floating", SPATIAL_FLOATING, None, 4),
+        ("urdf_floating", URDF_FLOATING, Some(URDF), 2),
         ("urdf_plain", URDF_PLAIN, Some(URDF), 7),
         ("urdf_rich", URDF_RICH, Some(URDF), 6),
         ("urdf_loop", URDF_LOOP, Some(FOUR_BAR_URDF), 5),
