@@ -235,3 +235,21 @@ fn floating_derivatives_by_differences() {
         }
     }
 }
+
+/// `inverse_dynamics_with_wrenches` on a floating base: `τ + J_fᵀ w_f` with the frame's
+/// world-aligned Jacobian (`w_f`: force and moment about the frame origin, world axes, what the
+/// robot exerts on the environment there).
+#[test]
+fn floating_inverse_dynamics_with_wrenches() {
+    let m = Solo12::new();
+    let mut rng = Rng(23);
+    for _ in 0..4 {
+        let q: SVector<f64, 19> = random_q(&mut rng);
+        let v: SVector<f64, 18> = rng.vector(1.0);
+        let a: SVector<f64, 18> = rng.vector(1.0);
+        let w: SVector<f64, 6> = rng.vector(5.0);
+        let with = m.inverse_dynamics_with_wrenches(&q, &v, &a, &[w]);
+        let expect = m.inverse_dynamics(&q, &v, &a) + m.frame_jacobian_FL_FOOT(&q).transpose() * w;
+        assert_close(&with, &expect, 1e-12, "τ + Jᵀ w");
+    }
+}

@@ -24,6 +24,9 @@ cog_mechanism! {
     base: floating;
     lock: { gripper_left_joint: 0.0, gripper_right_joint: 0.0 };
     frames: [left_sole_link, right_sole_link, gripper_left_base_link, gripper_right_base_link];
+    /// Gravity along −z (m/s²): Pinocchio's default, 0 for the free-floating test.
+    param g = 9.81;
+    gravity: [0.0, 0.0, -g];
 }
 
 cog_mechanism! {
@@ -381,4 +384,37 @@ fn floating_talos_matches_pinocchio() {
             )
         ]
     );
+}
+
+/// The humanoid floating in space (no gravity), every joint driven by a PD law: internal
+/// forces, so the centroidal momentum is constant. Over 1 s the drift is RK4's own (it falls
+/// about 16-fold per halving of the step); at 0.25 ms it stays below 1e-8 of the momentum.
+#[test]
+fn free_floating_talos_conserves_momentum() {
+    let mut m = Talos::new();
+    m.g = 0.0;
+    let fx = Fixture::parse(include_str!("fixtures/pinocchio/talos_floating.csv"));
+    let st = &fx.states[0];
+    let q0 = SVector::<f64, 37>::from_column_slice(get(st, "q"));
+    let v0 = SVector::<f64, 36>::from_column_slice(get(st, "v")) * 0.25;
+    let inertia = m.mass_matrix(&q0).diagonal();
+    let pd = |_t: f64, q: &SVector<f64, 37>, v: &SVector<f64, 36>| {
+        let mut tau = SVector::<f64, 36>::zeros();
+        let wn = 2.0 * std::f64::consts::PI * 2.0;
+        for k in 0..30 {
+            let i = inertia[6 + k];
+            tau[6 + k] = wn * wn * i * (q0[7 + k] - q[7 + k]) - 2.0 * wn * i * v[6 + k];
+        }
+        tau
+    };
+    let h0 = m.centroidal_momentum(&q0, &v0);
+    let drift = |dt: f64, steps: usize| {
+        let s0 = floating::FloatingState::new(0.0, q0, v0);
+        let s1 = floating::rk4(&m, pd, s0, dt, steps).expect("a regular motion");
+        (m.centroidal_momentum(&s1.q, &s1.v) - h0).amax() / h0.amax()
+    };
+    let (coarse, fine) = (drift(5e-4, 2000), drift(2.5e-4, 4000));
+    eprintln!("talos momentum drift: {coarse:e} at 0.5 ms, {fine:e} at 0.25 ms");
+    assert!(fine <= 1e-8, "momentum drift {fine:e} (relative)");
+    assert!(coarse / fine > 10.0, "fourth order: {coarse:e} → {fine:e}");
 }
