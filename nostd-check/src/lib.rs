@@ -1,8 +1,9 @@
 //! A `#![no_std]` user of cogdyn, built in CI: `cargo build -p nostd-check`.
 //!
-//! It defines a tree (the paper's two-link arm) and an implicitly closed loop (a five-bar) with
-//! [`cog_mechanism!`] and exposes `f32` entry points, the scalar of a microcontroller, for
-//! inverse dynamics, forward dynamics and one integrator step of each. The crate is a library,
+//! It defines a tree (the paper's two-link arm), an implicitly closed loop (a five-bar) and a
+//! floating base (a one-legged hopper) with [`cog_mechanism!`] and exposes `f32` entry points,
+//! the scalar of a microcontroller, for inverse dynamics, forward dynamics, a rigid contact and
+//! one integrator step of each. The crate is a library,
 //! so it needs no `#[panic_handler]`; cogdyn is used without its `std` feature, so nalgebra
 //! computes `sin`, `cos` and `sqrt` with `libm`.
 //!
@@ -12,8 +13,9 @@
 
 use core::f32::consts::FRAC_PI_3;
 
+use cogdyn::floating::{self, FloatingState};
 use cogdyn::integrate::{State, rk4_step, semi_implicit_euler_step};
-use cogdyn::nalgebra::{Vector2, Vector4};
+use cogdyn::nalgebra::{SVector, Vector2, Vector4};
 use cogdyn::{DynamicsError, Mechanism, cog_mechanism};
 
 cog_mechanism! {
@@ -51,6 +53,59 @@ cog_mechanism! {
     joint b_r: revolute { parent: proximal_r, child: distal_r, at: [0.15, 0.0] }
 
     loop e: revolute { parent: distal_l, child: distal_r, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
+cog_mechanism! {
+    /// A floating body with one leg: a free-flyer base (`NQ = 8`, `NV = 7`) and a foot frame.
+    pub struct Hopper;
+
+    spatial;
+    gravity: [0.0, 0.0, -9.81];
+
+    link body { mass: 2.0, inertia: [0.02, 0.03, 0.025], cog: [0.0, 0.0, 0.05] }
+    link leg { mass: 0.3, inertia: [0.002, 0.002, 0.0005], cog: [0.0, 0.0, -0.1] }
+    joint base: free { child: body }
+    joint hip: revolute { parent: body, child: leg, axis: [0.0, 1.0, 0.0] }
+    frame foot { link: leg, xyz: [0.0, 0.0, -0.2] }
+}
+
+/// One semi-implicit Euler step of the hopper on the manifold (`q ⊕ h v`), hip torque held.
+///
+/// # Errors
+/// Any error of forward dynamics (`NotUnitQuaternion` for a bad start configuration).
+pub fn hopper_step(
+    hopper: &Hopper<f32>,
+    state: &FloatingState<f32, 8, 7>,
+    hip_torque: f32,
+    dt: f32,
+) -> Result<FloatingState<f32, 8, 7>, DynamicsError> {
+    let mut tau = SVector::<f32, 7>::zeros();
+    tau[6] = hip_torque;
+    floating::semi_implicit_euler_step(hopper, |_, _, _| tau, state, dt)
+}
+
+/// `(v̇, λ)` of the hopper standing on its foot (a rigid point contact: the ground force `λ`).
+///
+/// # Errors
+/// As [`floating::contact_dynamics`].
+pub fn hopper_on_its_foot(
+    hopper: &Hopper<f32>,
+    q: &SVector<f32, 8>,
+    v: &SVector<f32, 7>,
+    hip_torque: f32,
+) -> Result<(SVector<f32, 7>, SVector<f32, 3>), DynamicsError> {
+    let (h, b) = hopper.mass_matrix_and_bias(q, v);
+    let j = hopper
+        .frame_jacobian_foot(q)
+        .fixed_rows::<3>(0)
+        .into_owned();
+    let gamma = hopper
+        .frame_acceleration_bias_foot(q, v)
+        .fixed_rows::<3>(0)
+        .into_owned();
+    let mut tau = SVector::<f32, 7>::zeros();
+    tau[6] = hip_torque;
+    floating::contact_dynamics(&h, &(tau - b), &j, &gamma)
 }
 
 /// The two-link arm in `f32` with gravity 9.81 m/s².
@@ -173,6 +228,19 @@ mod tests {
         let two = two_link_step(&arm, &half, tau, 5e-4).unwrap();
         assert!((one.q - two.q).amax() < 1e-5 && (one.qd - two.qd).amax() < 1e-5);
         assert!((one.qd - start.qd).amax() > 1e-5, "the step moves");
+    }
+
+    #[test]
+    fn floating_entry_points() {
+        let hopper = Hopper::<f32>::default();
+        let q = floating::neutral::<f32, 8>();
+        let v = SVector::<f32, 7>::zeros();
+        // On its foot, straight below the COG of the whole: the ground carries the weight.
+        let (a, lambda) = hopper_on_its_foot(&hopper, &q, &v, 0.0).unwrap();
+        assert!((lambda[2] - 2.3 * 9.81).abs() < 1e-3 && a.amax() < 1e-3);
+        // In the air it falls at g.
+        let next = hopper_step(&hopper, &FloatingState::new(0.0, q, v), 0.0, 1e-2).unwrap();
+        assert!((next.v[2] + 9.81e-2).abs() < 1e-4);
     }
 
     #[test]
