@@ -17,7 +17,10 @@
 //! Models: two_link, panda and the synthetic scaling models chain8, chain16, chain32, tree31
 //! (`benches/common/synthetic.rs`, release builds only; open chains: any `cogdyn::Mechanism`,
 //! see [`Derivatives`]; chain32 is built with `#[cogdyn(derivatives = false)]` and has no
-//! derivative rows), four_bar and five_bar (closed loops, no derivative methods). Adding an
+//! derivative rows), four_bar and five_bar (closed loops, no derivative methods), and the
+//! floating-base robots solo12 and panda_floating (`benches/common/floating.rs`, release builds
+//! only; `cogdyn::FloatingMechanism`, `q` of `NQ = NV + 1` entries with a unit quaternion, no
+//! derivative rows; their states files say `nq=NQ base=floating`). Adding an
 //! open chain is one `tree_model!` line in `models()` below (with its gravity vector, as the
 //! C++ side must set it), one type in the `derivatives!` (or `no_derivatives!`) list, plus a
 //! row in the script's `MODELS` table; its states file names the coordinates (`joints=`), which
@@ -30,6 +33,10 @@ mod common;
 #[cfg(not(debug_assertions))]
 #[path = "../benches/common/synthetic.rs"]
 mod synthetic;
+// The floating-base robots likewise (Solo-12: 12 joints on a free-flyer).
+#[cfg(not(debug_assertions))]
+#[path = "../benches/common/floating.rs"]
+mod floating;
 
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -37,6 +44,8 @@ use std::io::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
+#[cfg(not(debug_assertions))]
+use cogdyn::FloatingMechanism;
 use cogdyn::nalgebra::{SMatrix, SVector};
 use cogdyn::{DynamicsError, Mechanism};
 use common::TreeState;
@@ -89,17 +98,19 @@ fn names(prefix: &str, n: usize) -> String {
 /// The states file of a model; `rows` are (q, qd, qdd, tau, H, bias, tau_act). `joints`: the
 /// coordinate names, for the C++ side to check its joint order (open chains). `derivatives`:
 /// a `<model>.derivatives.csv` comes with it (the C++ side then checks and times them).
+/// `NQ`: the length of `q`, `N` for every model but a floating base (`NQ = N + 1`, the first
+/// line then also says `nq=NQ base=floating`, and `joints` are the joints after the free-flyer).
 #[allow(clippy::type_complexity, clippy::too_many_arguments)]
-fn write_states<const N: usize, const A: usize>(
+fn write_states<const NQ: usize, const N: usize, const A: usize>(
     dir: &Path,
     model: &str,
     closed: bool,
     derivatives: bool,
     gravity: [f64; 3],
-    joints: Option<&[&str; N]>,
+    joints: Option<&[&str]>,
     actuated: &[usize; A],
     rows: &[(
-        SVector<f64, N>,
+        SVector<f64, NQ>,
         SVector<f64, N>,
         SVector<f64, N>,
         SVector<f64, N>,
@@ -122,9 +133,12 @@ fn write_states<const N: usize, const A: usize>(
     if let Some(j) = joints {
         write!(s, " joints={}", j.join(",")).unwrap();
     }
+    if NQ != N {
+        write!(s, " nq={NQ} base=floating").unwrap();
+    }
     writeln!(s).unwrap();
     let header = [
-        names("q", N),
+        names("q", NQ),
         names("qd", N),
         names("qdd", N),
         names("tau", N),
@@ -320,7 +334,7 @@ fn tree_states<const N: usize, M: Derivatives<N>>(
         false,
         M::AVAILABLE,
         gravity,
-        Some(&M::JOINT_NAMES),
+        Some(&M::JOINT_NAMES[..]),
         &actuated,
         &rows,
     );
@@ -362,6 +376,67 @@ fn tree_time<const N: usize, M: Derivatives<N>>(
     });
 }
 
+/// A floating-base robot: its states file (`joints` = the joints after the free-flyer, `tau`
+/// from `inverse_dynamics`, as for the open chains), after checking here that cogdyn's
+/// `forward_dynamics(q, v, tau)` returns the state's `a` (to 1e-9 relative: the C++ side checks
+/// aba against the same `a`).
+#[cfg(not(debug_assertions))]
+fn floating_states<const NQ: usize, const NV: usize, const NJ: usize>(
+    dir: &Path,
+    model: &str,
+    gravity: [f64; 3],
+    m: &impl FloatingMechanism<f64, NQ, NV>,
+    joints: &[&str; NJ],
+    states: &[floating::FloatingState<NQ, NV>],
+) {
+    let actuated: [usize; NV] = std::array::from_fn(|i| i);
+    let mut worst = 0.0f64;
+    let rows: Vec<_> = states
+        .iter()
+        .map(|s| {
+            let tau = m.inverse_dynamics(&s.q, &s.v, &s.a);
+            let (h, b) = (m.mass_matrix(&s.q), m.bias(&s.q, &s.v));
+            let a = m
+                .forward_dynamics(&s.q, &s.v, &tau)
+                .unwrap_or_else(|e| panic!("{model}: forward_dynamics: {e:?}"));
+            worst = worst.max((a - s.a).amax() / s.a.amax().max(1e-12));
+            (s.q, s.v, s.a, tau, h, b, tau)
+        })
+        .collect();
+    assert!(
+        worst < 1e-9,
+        "{model}: forward_dynamics(inverse_dynamics(a)) differs from a by {worst:e} relative"
+    );
+    println!("{model}: forward_dynamics round trip, max rel. difference {worst:.1e}");
+    write_states(
+        dir,
+        model,
+        false,
+        false,
+        gravity,
+        Some(&joints[..]),
+        &actuated,
+        &rows,
+    );
+}
+
+#[cfg(not(debug_assertions))]
+fn floating_time<const NQ: usize, const NV: usize>(
+    t: &mut Timer,
+    model: &str,
+    m: &impl FloatingMechanism<f64, NQ, NV>,
+    states: &[floating::FloatingState<NQ, NV>],
+) {
+    t.time(model, "inverse_dynamics", states, |s| {
+        m.inverse_dynamics(&s.q, &s.v, &s.a)
+    });
+    t.time(model, "mass_matrix", states, |s| m.mass_matrix(&s.q));
+    t.time(model, "bias", states, |s| m.bias(&s.q, &s.v));
+    t.time(model, "forward_dynamics", states, |s| {
+        m.forward_dynamics(&s.q, &s.v, &s.tau)
+    });
+}
+
 /// Every benchmark model: (name, write its states, time it).
 fn models() -> Vec<(&'static str, Writer, Runner)> {
     let mut v: Vec<(&'static str, Writer, Runner)> = Vec::new();
@@ -378,6 +453,24 @@ fn models() -> Vec<(&'static str, Writer, Runner)> {
                 $name,
                 Box::new(move |dir: &Path| tree_states(dir, $name, $gravity, &m, &states)),
                 Box::new(move |t: &mut Timer| tree_time(t, $name, &m2, &s2)),
+            ));
+        }};
+    }
+
+    // A floating-base robot: the `FloatingMechanism` kernels (inverse dynamics, H, bias,
+    // forward dynamics); no derivatives.
+    #[cfg(not(debug_assertions))]
+    macro_rules! floating_model {
+        ($name:expr, $m:expr, $states:expr, $joints:expr, $gravity:expr) => {{
+            let m = $m;
+            let states = $states(&m);
+            let (m2, s2) = (m.clone(), states.clone());
+            v.push((
+                $name,
+                Box::new(move |dir: &Path| {
+                    floating_states(dir, $name, $gravity, &m, &$joints, &states)
+                }),
+                Box::new(move |t: &mut Timer| floating_time(t, $name, &m2, &s2)),
             ));
         }};
     }
@@ -490,6 +583,22 @@ fn models() -> Vec<(&'static str, Writer, Runner)> {
         synthetic::states,
         common::SPATIAL_GRAVITY
     );
+    #[cfg(not(debug_assertions))]
+    floating_model!(
+        "solo12",
+        floating::solo12(),
+        floating::solo12_states,
+        floating::Solo12::<f64>::JOINT_NAMES,
+        common::SPATIAL_GRAVITY
+    );
+    #[cfg(not(debug_assertions))]
+    floating_model!(
+        "panda_floating",
+        floating::panda_floating(),
+        floating::panda_floating_states,
+        floating::PandaFloating::<f64>::JOINT_NAMES,
+        common::SPATIAL_GRAVITY
+    );
     loop_model!(
         "four_bar",
         common::four_bar(),
@@ -513,7 +622,8 @@ type Runner = Box<dyn Fn(&mut Timer)>;
 fn usage() -> ! {
     eprintln!(
         "usage: bench_timing states DIR | bench_timing time SAMPLES OUT.csv [MODEL...]\n\
-         models: two_link four_bar five_bar panda chain8 chain16 chain32 tree31"
+         models: two_link four_bar five_bar panda chain8 chain16 chain32 tree31 solo12\n\
+         panda_floating (chain8 … panda_floating: release builds only)"
     );
     std::process::exit(2);
 }

@@ -6,7 +6,8 @@
 #
 # Environment knobs: ROUNDS (interleaved rounds, default 10), SAMPLES (samples per function per
 # round and side, default 10), OPT (-O level of both sides, default 3), PIN_VENV (default
-# target/pin-venv), PYTHON (to create the venv, default python3).
+# target/pin-venv), PYTHON (to create the venv, default python3); CARGO_TARGET_DIR is honoured
+# when looking for the Rust binary.
 #
 # Output: the table on stdout, target/peer-bench/pinocchio.csv
 # (model,function,cogdyn_ns,pinocchio_ns,ratio: medians in ns, ratio = pinocchio_ns / cogdyn_ns),
@@ -23,13 +24,18 @@ OUT=target/peer-bench
 # ---------------------------------------------------------------------------------------------
 # The models: cogdyn name (a model of examples/bench_timing.rs) and the Pinocchio model spec
 # (a planar model built in code in scripts/pinocchio_bench.cpp, or NAME=urdf:PATH[:LOCKED,...]
-# with the listed joints locked at their neutral position by buildReducedModel).
+# with the listed joints locked at their neutral position by buildReducedModel, or
+# NAME=urdf-floating:PATH[:LOCKED,...], the same on a free-flyer root joint).
 #
 # panda: the 7-DOF Franka Panda from models/panda.urdf, the file cogdyn's `urdf:` reads
 # (byte-for-byte example-robot-data's, which the `pin` wheel also ships), fingers locked at 0.
 # chain8/16/32, tree31: the synthetic scaling models (scripts/make_tree_urdf.py writes the files;
 # benches/common/synthetic.rs reads the same ones). Every open chain but chain32 (built with
 # #[cogdyn(derivatives = false)]) also gets the derivative rows.
+# solo12, panda_floating: floating bases (cogdyn `base: floating;`, Pinocchio
+# buildModel(path, JointModelFreeFlyer(), model); NQ = NV + 1, random unit quaternions):
+# Solo-12 from models/solo12.urdf (NQ 19, NV 18) and the Panda above on a free-flyer (NQ 14,
+# NV 13). benches/common/floating.rs; no derivative rows.
 # A URDF row switches the C++ build to the URDF-enabled variant (PINOCCHIO_BENCH_URDF).
 MODELS=(
   "two_link two_link"
@@ -40,6 +46,8 @@ MODELS=(
   "chain16  chain16=urdf:models/chain16.urdf"
   "chain32  chain32=urdf:models/chain32.urdf"
   "tree31   tree31=urdf:models/tree31.urdf"
+  "solo12   solo12=urdf-floating:models/solo12.urdf"
+  "panda_floating panda_floating=urdf-floating:models/panda.urdf:panda_finger_joint1,panda_finger_joint2"
 )
 # ---------------------------------------------------------------------------------------------
 
@@ -75,7 +83,7 @@ for row in "${MODELS[@]}"; do
   spec=${spec//@PREFIX@/$PREFIX}
   NAMES+=("$name")
   SPECS+=("$spec")
-  case $spec in *=urdf:*) URDF=1 ;; esac
+  case $spec in *=urdf:* | *=urdf-floating:*) URDF=1 ;; esac
 done
 
 mkdir -p "$OUT"
@@ -118,12 +126,13 @@ fi
 say "building examples/bench_timing.rs (release, opt-level $OPT)"
 env -u RUSTFLAGS -u CARGO_ENCODED_RUSTFLAGS CARGO_PROFILE_RELEASE_OPT_LEVEL="$OPT" \
   cargo build --quiet --release --example bench_timing
-RUST=target/release/examples/bench_timing
+RUST=${CARGO_TARGET_DIR:-target}/release/examples/bench_timing
 
 # 4. The same states for both sides, and the check: Pinocchio must return the same torques,
 #    mass matrices, biases and accelerations as cogdyn for every state before any timing, and
 #    for the open chains with derivative methods the same derivatives (computeRNEADerivatives,
 #    computeABADerivatives) and Coriolis matrices (computeCoriolisMatrix), to 1e-9 relative.
+#    Floating bases: the same four checks, q with its quaternion, v and a in the base frame.
 rm -rf "$OUT/states"
 "$RUST" states "$OUT/states" >&2
 say "checking that both sides agree on every benchmark state"
@@ -174,14 +183,16 @@ order = ["inverse_dynamics", "mass_matrix", "bias", "forward_dynamics",
 keys = sorted(cog, key=lambda k: (models.index(k[0]) if k[0] in models else 99,
                                   order.index(k[1]) if k[1] in order else 99, k[1]))
 
+w = max([9] + [len(m) for m in models])
+
 def mmm(v):
     return f"{min(v):9.1f} {statistics.median(v):9.1f} {max(v):9.1f}"
 
 print(f"cogdyn vs Pinocchio {version}: ns per call, min / median / max over all samples "
       f"(-O{opt}, generic x86-64 flags on both sides); ratio = Pinocchio median / cogdyn median")
 print()
-head = (f"{'model':9} {'function':28} {'cogdyn':>9} {'':9} {'':9}   {'Pinocchio':22} {'':>9} {'':9} {'':9}  {'ratio':>6}\n"
-        f"{'':9} {'':28} {'min':>9} {'median':>9} {'max':>9}   {'algorithm':22} {'min':>9} {'median':>9} {'max':>9}  {'':>6}")
+head = (f"{'model':{w}} {'function':28} {'cogdyn':>9} {'':9} {'':9}   {'Pinocchio':22} {'':>9} {'':9} {'':9}  {'ratio':>6}\n"
+        f"{'':{w}} {'':28} {'min':>9} {'median':>9} {'max':>9}   {'algorithm':22} {'min':>9} {'median':>9} {'max':>9}  {'':>6}")
 print(head)
 print("-" * len(head.splitlines()[1]))
 rows = []
@@ -192,10 +203,10 @@ for k in keys:
         p = pin[k]
         pm = statistics.median(p)
         ratio = pm / cm
-        print(f"{k[0]:9} {k[1]:28} {mmm(c)}   {algo[k]:22} {mmm(p)}  {ratio:5.2f}x")
+        print(f"{k[0]:{w}} {k[1]:28} {mmm(c)}   {algo[k]:22} {mmm(p)}  {ratio:5.2f}x")
         rows.append(f"{k[0]},{k[1]},{cm:.1f},{pm:.1f},{ratio:.3f}")
     else:
-        print(f"{k[0]:9} {k[1]:28} {mmm(c)}   (none)")
+        print(f"{k[0]:{w}} {k[1]:28} {mmm(c)}   (none)")
         rows.append(f"{k[0]},{k[1]},{cm:.1f},,")
 with open(out, "w") as f:
     f.write("model,function,cogdyn_ns,pinocchio_ns,ratio\n")
@@ -208,5 +219,7 @@ print("independent coordinates, loop-closure position solve).")
 print("open chains: inverse_dynamics_derivatives = (dtau/dq, dtau/dqd) vs computeRNEADerivatives,")
 print("which also fills M = dtau/dqdd; forward_dynamics_derivatives = (dqdd/dq, dqdd/dqd, H^-1) vs")
 print("computeABADerivatives (the same three); coriolis_matrix = C(q, qd) vs computeCoriolisMatrix.")
+print("floating bases (solo12, panda_floating): q = [p, unit quaternion, joints], v and a in the")
+print("base frame (Pinocchio's free-flyer); the same four functions.")
 print(f"written: {out}")
 EOF

@@ -12,8 +12,9 @@
 //   pinocchio_bench describe MODEL...                   joints, placements and inertias
 //
 // MODEL is a planar model built below (two_link, four_bar, five_bar) or, when compiled with
-// -DPINOCCHIO_BENCH_URDF, `NAME=urdf:PATH[:LOCKED_JOINT,...]` (the locked joints are fixed at
-// their neutral position with buildReducedModel).
+// -DPINOCCHIO_BENCH_URDF, `NAME=urdf:PATH[:LOCKED_JOINT,...]` (fixed base; the locked joints are
+// fixed at their neutral position with buildReducedModel) or `NAME=urdf-floating:PATH[:LOCKED...]`
+// (the same on a free-flyer root joint, pin::JointModelFreeFlyer: nq = nv + 1).
 //
 // Compiled header-only (no PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION) so that the script's -O level
 // and CPU flags reach Pinocchio's algorithms, exactly as rustc's reach the generated Rust code.
@@ -54,7 +55,8 @@ using ConstraintDataVec = PINOCCHIO_STD_VECTOR_WITH_EIGEN_ALLOCATOR(ConstraintDa
 // ---------------------------------------------------------------------------------------------
 // Models. Numbers as in benches/common/mod.rs; gravity is set from the states file. URDF models
 // (the Panda: models/panda.urdf, the file cogdyn's `urdf:` reads) are loaded with
-// pin::urdf::buildModel (fixed base, root = the file's root link) and reduced.
+// pin::urdf::buildModel (fixed base, root = the file's root link, or with a JointModelFreeFlyer
+// root joint for `urdf-floating:`) and reduced.
 
 struct Bench {
   pin::Model model;
@@ -126,9 +128,11 @@ static Bench build(const std::string & spec, std::string & name) {
     throw std::runtime_error("unknown planar model `" + name + "`");
   }
   std::string rest = spec.substr(eq + 1);
-  if (rest.rfind("urdf:", 0) != 0) throw std::runtime_error("bad model spec `" + spec + "`");
+  const bool floating = rest.rfind("urdf-floating:", 0) == 0;
+  if (!floating && rest.rfind("urdf:", 0) != 0)
+    throw std::runtime_error("bad model spec `" + spec + "`");
 #ifdef PINOCCHIO_BENCH_URDF
-  rest = rest.substr(5);
+  rest = rest.substr(floating ? 14 : 5);
   std::string path = rest, locked;
   std::string::size_type colon = rest.find(':');
   if (colon != std::string::npos) {
@@ -136,7 +140,10 @@ static Bench build(const std::string & spec, std::string & name) {
     locked = rest.substr(colon + 1);
   }
   pin::Model full;
-  pin::urdf::buildModel(path, full);
+  if (floating)
+    pin::urdf::buildModel(path, pin::JointModelFreeFlyer(), full);
+  else
+    pin::urdf::buildModel(path, full);
   std::vector<pin::JointIndex> lock;
   std::stringstream ss(locked);
   for (std::string j; std::getline(ss, j, ',');) {
@@ -156,8 +163,14 @@ static Bench build(const std::string & spec, std::string & name) {
 // States: DIR/MODEL.csv, written by examples/bench_timing.rs.
 //
 //   # nv=N nact=A closed=0|1 derivatives=0|1 gravity=gx,gy,gz actuated=i,j,...[ joints=NAME,...]
+//     [ nq=NQ base=floating]
 //   header
-//   q[N], qd[N], qdd[N], tau[N], H[N*N] (row-major), bias[N], tau_act[A]   one state per row
+//   q[NQ], qd[N], qdd[N], tau[N], H[N*N] (row-major), bias[N], tau_act[A]   one state per row
+//
+// NQ = N unless the line says otherwise. `base=floating` (NQ = N + 1): q = [x, y, z, qx, qy, qz,
+// qw, joints...] and qd, qdd, tau = [linear, angular (base frame), joints...], the conventions
+// of Pinocchio's free-flyer; the model's first joint must be a JointModelFreeFlyer and `joints`
+// names the joints after it.
 //
 // For a closed loop, q is closed, qd = E qda and qdd = E qdda + γ; tau, H and bias are the cut
 // tree's (cogdyn `tree_*`); tau_act are the actuator torques that produce that motion.
@@ -182,8 +195,9 @@ struct Derivs {
 };
 
 struct States {
-  int nv = 0, nact = 0;
+  int nq = 0, nv = 0, nact = 0;
   bool closed = false;
+  bool floating = false;
   bool derivatives = false;
   Eigen::Vector3d gravity = Eigen::Vector3d::Zero();
   std::vector<int> actuated;
@@ -209,6 +223,11 @@ static States read_states(const std::string & dir, const std::string & name) {
   std::string line;
   std::getline(in, line);
   s.nv = std::stoi(meta(line, "nv"));
+  const std::string nq = meta(line, "nq", false);
+  s.nq = nq.empty() ? s.nv : std::stoi(nq);
+  s.floating = meta(line, "base", false) == "floating";
+  if (s.floating != (s.nq != s.nv))
+    throw std::runtime_error("states: nq != nv without base=floating (or the reverse) in " + name);
   s.nact = std::stoi(meta(line, "nact"));
   s.closed = meta(line, "closed") == "1";
   s.derivatives = meta(line, "derivatives") == "1";
@@ -230,7 +249,7 @@ static States read_states(const std::string & dir, const std::string & name) {
     std::vector<double> v;
     std::stringstream ls(line);
     for (std::string f; std::getline(ls, f, ',');) v.push_back(std::strtod(f.c_str(), nullptr));
-    if (int(v.size()) != 5 * n + n * n + s.nact)
+    if (int(v.size()) != s.nq + 4 * n + n * n + s.nact)
       throw std::runtime_error("states: wrong number of columns in " + name);
     State st;
     int k = 0;
@@ -239,7 +258,7 @@ static States read_states(const std::string & dir, const std::string & name) {
       k += len;
       return x;
     };
-    st.q = take(n);
+    st.q = take(s.nq);
     st.qd = take(n);
     st.qdd = take(n);
     st.tau = take(n);
@@ -301,16 +320,31 @@ struct Runner {
     if (bench.model.nv != states.nv)
       throw std::runtime_error(name + ": Pinocchio model has nv = " + std::to_string(bench.model.nv) +
                                ", the states " + std::to_string(states.nv));
-    if (bench.model.nq != bench.model.nv)
-      throw std::runtime_error(name + ": nq != nv (only revolute/prismatic joints are benchmarked)");
+    if (bench.model.nq != states.nq)
+      throw std::runtime_error(name + ": Pinocchio model has nq = " + std::to_string(bench.model.nq) +
+                               ", the states " + std::to_string(states.nq));
+    // A floating base: joint 1 is the free-flyer (q[0..7], v[0..6]); every other joint is
+    // revolute or prismatic (one coordinate each).
+    const int first = states.floating ? 2 : 1;  // first one-coordinate joint
+    const int dq = states.floating ? 7 : 0, dv = states.floating ? 6 : 0;
+    if (states.floating &&
+        (bench.model.njoints < 2 || bench.model.joints[1].shortname() != "JointModelFreeFlyer" ||
+         bench.model.joints[1].idx_q() != 0 || bench.model.joints[1].idx_v() != 0))
+      throw std::runtime_error(name + ": base=floating, but Pinocchio's first joint is not a free-flyer");
+    for (int j = first; j < bench.model.njoints; ++j)
+      if (bench.model.joints[j].nq() != 1 || bench.model.joints[j].nv() != 1)
+        throw std::runtime_error(name + ": joint " + bench.model.names[j] +
+                                 " is not a one-coordinate joint (only revolute/prismatic joints"
+                                 " after the free-flyer are benchmarked)");
     if (!states.joints.empty()) {
-      bool same = int(states.joints.size()) == bench.model.njoints - 1;
-      for (int j = 1; same && j < bench.model.njoints; ++j)
-        same = bench.model.names[j] == states.joints[j - 1] && bench.model.joints[j].nv() == 1 &&
-               bench.model.joints[j].idx_v() == j - 1;
+      bool same = int(states.joints.size()) == bench.model.njoints - first;
+      for (int j = first; same && j < bench.model.njoints; ++j)
+        same = bench.model.names[j] == states.joints[j - first] &&
+               bench.model.joints[j].idx_q() == dq + j - first &&
+               bench.model.joints[j].idx_v() == dv + j - first;
       if (!same) {
         std::string got;
-        for (int j = 1; j < bench.model.njoints; ++j) got += " " + bench.model.names[j];
+        for (int j = first; j < bench.model.njoints; ++j) got += " " + bench.model.names[j];
         throw std::runtime_error(name + ": Pinocchio's joints (" + got +
                                  " ) are not cogdyn's coordinates in cogdyn's order");
       }
@@ -355,15 +389,16 @@ static bool check(Runner & r, const std::string & dir) {
   }
   const double tol = 1e-8;
   bool ok = e_id < tol && e_h < tol && e_b < tol && e_fd < tol && e_cfd < tol;
-  std::printf("%-10s nv=%d %4zu states  max rel. difference: rnea %.1e  crba %.1e  nle %.1e  aba %.1e",
-              r.name.c_str(), r.states.nv, r.states.rows.size(), e_id, e_h, e_b, e_fd);
+  std::printf("%-14s nq=%d nv=%d %4zu states  max rel. difference: rnea %.1e  crba %.1e  nle %.1e"
+              "  aba %.1e",
+              r.name.c_str(), r.states.nq, r.states.nv, r.states.rows.size(), e_id, e_h, e_b, e_fd);
   if (r.states.closed) std::printf("  constraintDynamics %.1e", e_cfd);
   std::printf("  %s\n", ok ? "ok" : "MISMATCH");
   // cogdyn's derivatives and Coriolis matrix (open chains that have them; closed loops have
   // none), each matrix to 1e-9 relative to its largest entry.
   if (!r.states.derivatives) {
     if (!r.states.closed)
-      std::printf("%-10s no derivative methods on the cogdyn side: derivatives not compared\n",
+      std::printf("%-14s no derivative methods on the cogdyn side: derivatives not compared\n",
                   r.name.c_str());
     return ok;
   }
@@ -386,7 +421,7 @@ static bool check(Runner & r, const std::string & dir) {
   }
   const double dtol = 1e-9;
   bool dok = e_dq < dtol && e_dv < dtol && e_aq < dtol && e_av < dtol && e_minv < dtol && e_c < dtol;
-  std::printf("%-10s nv=%d %4zu states  max rel. difference: computeRNEADerivatives dq %.1e dv %.1e"
+  std::printf("%-14s nv=%d %4zu states  max rel. difference: computeRNEADerivatives dq %.1e dv %.1e"
               "  computeABADerivatives dq %.1e dv %.1e Minv %.1e  computeCoriolisMatrix %.1e  %s\n",
               r.name.c_str(), r.states.nv, d.size(), e_dq, e_dv, e_aq, e_av, e_minv, e_c,
               dok ? "ok" : "MISMATCH");
