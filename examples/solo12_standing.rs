@@ -9,7 +9,7 @@
 //! ```
 //!
 //! with `J` the stacked linear rows of the four generated foot Jacobians (12 × 18) and `λ` the
-//! ground's force on each foot. The joints follow a squat (hips and knees ±0.25 rad at 1 Hz)
+//! ground's force on each foot. The joints follow a squat (hips ±0.25 rad, knees ±0.5 rad at 1 Hz)
 //! by PD around the torques that hold the standing pose, which are computed first from the
 //! same equations with `v̇ = 0` (the minimum-norm contact forces that carry the base).
 //!
@@ -209,7 +209,7 @@ fn main() {
     let z_max = rows.iter().map(|r| r[6]).fold(f64::NEG_INFINITY, f64::max);
     let drift = rows.iter().map(|r| r[7]).fold(0.0, f64::max);
     println!(
-        "squat (hips, knees ±0.25 rad at 1 Hz, PD Kp = {kp}, Kd = {kd}), {} s at {} Hz, semi-implicit Euler:",
+        "squat (hips ±0.25 rad, knees ±0.5 rad at 1 Hz, PD Kp = {kp}, Kd = {kd}), {} s at {} Hz, semi-implicit Euler:",
         steps as f64 * dt,
         1.0 / dt
     );

@@ -136,8 +136,10 @@ fn main() {
     for &(k, x) in &arms {
         target[k] = x;
     }
-    // Gains from each joint's own inertia (the diagonal of H at the start): a 4 Hz, critically
-    // damped response on every joint, heavy hip or light wrist alike.
+    // Gains from each joint's inertia (the diagonal of H at the start, which counts the distal
+    // bodies with the base held): about a 4 Hz, well damped response on every joint, heavy hip
+    // or light wrist alike (faster and more damped than that on the floating robot, whose
+    // effective joint inertias are smaller).
     let (wn, zeta) = (2.0 * core::f64::consts::PI * 4.0, 1.0);
     let inertia = m.mass_matrix(&q0).diagonal();
     let (kp, kd): (Vec<f64>, Vec<f64>) = (0..30)
@@ -189,19 +191,19 @@ fn main() {
     let quat = state.q.fixed_rows::<4>(3);
     let angle = 2.0 * quat.fixed_rows::<3>(0).norm().atan2(quat[3]);
     println!(
-        "in space (gravity {} m/s²), arms swung by PD ({} Hz, critically damped, gains from H's diagonal), RK4 at {} Hz for {} s:",
+        "in space (gravity {} m/s²), arms swung by PD (gains for {} Hz from H's diagonal), RK4 at {} Hz for {} s:",
         opts.gravity,
         wn / (2.0 * core::f64::consts::PI),
         1.0 / dt,
         steps as f64 * dt
     );
     println!(
-        "  centroidal momentum (N s, N m s): {:.1e} at the start, largest change {:.1e} (the integrator's error)",
+        "  centroidal momentum (N s, N m s): {:.1e} at the start, largest change {:.1e} (without gravity: the integrator's error)",
         h0.amax(),
         drift
     );
     println!(
-        "  the base turned by {:.2}° while the total momentum stayed zero; its angular velocity peaked at {:.3} rad/s",
+        "  the base turned by {:.2}° (without gravity the total momentum stays zero); its angular velocity peaked at {:.3} rad/s",
         angle.to_degrees(),
         rows.iter()
             .map(|r| (r[1] * r[1] + r[2] * r[2] + r[3] * r[3]).sqrt())

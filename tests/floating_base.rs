@@ -253,3 +253,24 @@ fn floating_inverse_dynamics_with_wrenches() {
         assert_close(&with, &expect, 1e-12, "τ + Jᵀ w");
     }
 }
+
+cog_mechanism! {
+    /// `tips:` keeps the path to `foot_a`; the battery fixed to the floating trunk stays.
+    pub struct OneLeg;
+    urdf: "tests/fixtures/urdf/floating_tips.urdf";
+    base: floating;
+    tips: [foot_a];
+}
+
+/// With a floating base, `tips:` drops the branches off the paths but not the links fixed to
+/// the base: the mass is trunk + battery + leg a + foot a (leg b dropped).
+#[test]
+fn tips_keep_what_is_fixed_to_a_floating_base() {
+    assert_eq!(OneLeg::<f64>::JOINT_NAMES, ["hip_a"]);
+    let h = OneLeg::new().mass_matrix(&floating::neutral::<f64, 8>());
+    assert!(
+        (h[(0, 0)] - (3.0 + 0.7 + 0.4 + 0.1)).abs() < 1e-12,
+        "mass {}",
+        h[(0, 0)]
+    );
+}

@@ -101,6 +101,7 @@ fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
             vec![
                 "`(∂τ/∂q, ∂τ/∂q̇)` of `inverse_dynamics` at `(q, q̇, q̈)`: entry `(i, k)` is `∂τ_i/∂q_k`"
                     .into(),
+                "(for a floating base, in the tangent space: along `q ⊕ δ e_k`, as Pinocchio's)".into(),
                 "(`∂τ/∂q̈` is `mass_matrix`). Forward-mode derivatives of the same expressions as".into(),
                 "`inverse_dynamics`, sharing its sines and kinematics; a coordinate reaches only the".into(),
                 "bodies it moves.".into(),
@@ -111,7 +112,10 @@ fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
             Args::Q,
             dg,
             Shape::Matrix(n, n),
-            vec!["`∂g/∂q` of `gravity_torques` (entry `(i, k)` is `∂g_i/∂q_k`), symmetric: `g = ∂V/∂q`.".into()],
+            vec![
+                "`∂g/∂q` of `gravity_torques` (entry `(i, k)` is `∂g_i/∂q_k`; for a floating base, along `q ⊕ δ e_k`).".into(),
+                "Symmetric for a fixed base (`g = ∂V/∂q`); not in a floating base's tangent space.".into(),
+            ],
         ),
     ];
     if !x.coriolis {

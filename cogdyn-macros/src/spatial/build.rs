@@ -509,6 +509,19 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         ));
     }
     check_frame_names(input, &frames)?;
+    if let (Some(j), Some(b)) = (joints.first(), bodies.first())
+        && j.kind == JointKind::Free
+        && b.parts.is_empty()
+        && joints.iter().filter(|c| c.parent == Some(0)).count() == 1
+    {
+        return Err(syn::Error::new(
+            input.name.span(),
+            format!(
+                "the floating base `{}` has no mass and a single joint below it: that joint and the base can move the same way, so the mass matrix is singular; float the link below it (`root:`) or give the base mass",
+                b.name
+            ),
+        ));
+    }
     if let (Some(raw), Some(j)) = (raw_loops.first(), joints.first())
         && j.kind == JointKind::Free
     {
@@ -730,9 +743,46 @@ fn urdf_kept(cx: &mut Cx, tree: &Tree, us: &UrdfSettings, path: &Name, root: usi
                 l = tree.joints[j].parent.expect("file joints have parents");
             }
         }
+        // A floating base is a body: the links fixed to it (off every path to a tip) are part
+        // of its mass, not ground to drop.
+        if us.floating {
+            let mut changed = true;
+            while changed {
+                changed = false;
+                for j in &tree.joints {
+                    if let Some(p) = j.parent
+                        && j.kind == RawKind::Fixed
+                        && p < n_links
+                        && on_path[p]
+                        && keep[j.child]
+                        && !on_path[j.child]
+                        && is_fixed_to_root(tree, p, root)
+                    {
+                        on_path[j.child] = true;
+                        changed = true;
+                    }
+                }
+            }
+        }
         keep = on_path;
     }
     keep
+}
+
+/// Whether link `l` is joined to `root` by fixed joints only.
+fn is_fixed_to_root(tree: &Tree, mut l: usize, root: usize) -> bool {
+    loop {
+        if l == root {
+            return true;
+        }
+        match tree.joints.iter().find(|j| j.child == l) {
+            Some(j) if j.kind == RawKind::Fixed => match j.parent {
+                Some(p) => l = p,
+                None => return false,
+            },
+            _ => return false,
+        }
+    }
 }
 
 /// Which joints are coordinates, locked (`lock:`) or, with `actuated:`, left out; the locked
@@ -895,8 +945,8 @@ fn file_error(cx: &mut Cx, path: &Name, span: Span, line: usize, msg: &str) {
 
 type Built = (Tree, Vec<Use>, Vec<String>, Option<String>);
 
-/// The name of the free-flyer joint of `base: floating;` and of a DSL `free` joint's
-/// velocity names' prefix when none is written (Pinocchio's `root_joint`).
+/// The name of the free-flyer joint of `base: floating;` (Pinocchio's `root_joint`), shown in
+/// the docs' joint table and `BODY_JOINTS`; it cannot be locked, actuated or mimicked.
 pub const FLOATING_BASE: &str = "root_joint";
 
 fn from_urdf(
@@ -1574,8 +1624,12 @@ fn link_names(tree: &Tree) -> Vec<String> {
     tree.links.iter().map(|l| l.name.clone()).collect()
 }
 
+/// The joints a name may refer to (not the floating base's free-flyer).
 fn joint_names(tree: &Tree) -> Vec<String> {
-    tree.joints.iter().map(|j| j.name.clone()).collect()
+    (tree.joints.iter())
+        .filter(|j| j.kind != RawKind::Moving(JointKind::Free))
+        .map(|j| j.name.clone())
+        .collect()
 }
 
 /// Why a numeric inertia (about the COG) cannot belong to a rigid body, if it cannot: its

@@ -236,7 +236,15 @@ pub fn read(text: &str, span: proc_macro2::Span) -> Result<Urdf, UrdfError> {
             "revolute" | "continuous" => RawKind::Moving(JointKind::Revolute),
             "prismatic" => RawKind::Moving(JointKind::Prismatic),
             "fixed" => RawKind::Fixed,
-            "floating" | "planar" => {
+            "floating" => {
+                return err(
+                    j.attr_line("type"),
+                    format!(
+                        "joint `{name}` has type `floating`, which is not read from the file: float its child link with `root: \"<child>\"; base: floating;`"
+                    ),
+                );
+            }
+            "planar" => {
                 return err(
                     j.attr_line("type"),
                     format!(
