@@ -24,7 +24,10 @@ use cogdyn::floating::{self, FloatingState};
 use cogdyn::nalgebra::SVector;
 
 cog_mechanism! {
-    /// Talos on a free-flyer, grippers locked.
+    /// Talos on a free-flyer, grippers locked. Without the derivative kernels, which this
+    /// example does not call (they are a third of the build; `tests/floating_pinocchio.rs`
+    /// checks Talos's against Pinocchio).
+    #[cogdyn(derivatives = false)]
     pub struct Talos;
     urdf: "models/talos_reduced.urdf";
     base: floating;
@@ -89,7 +92,7 @@ fn main() {
         let vr = SVector::<f64, 36>::from_fn(|i, _| 0.1 * ((i * 7 % 11) as f64 - 5.0));
         let ar = SVector::<f64, 36>::from_fn(|i, _| 0.2 * ((i * 5 % 13) as f64 - 6.0));
         let (qb, vb, ab) = (black_box(q0), black_box(vr), black_box(ar));
-        let rows: [(&str, f64); 5] = [
+        let rows: [(&str, f64); 4] = [
             (
                 "inverse_dynamics",
                 ns_per_call(|| m.inverse_dynamics(&qb, &vb, &ab)),
@@ -102,10 +105,6 @@ fn main() {
             (
                 "forward_dynamics",
                 ns_per_call(|| m.forward_dynamics(&qb, &vb, &ab)),
-            ),
-            (
-                "inverse_dynamics_derivatives",
-                ns_per_call(|| m.inverse_dynamics_derivatives(&qb, &vb, &ab)),
             ),
         ];
         println!(

@@ -21,19 +21,13 @@ cog_mechanism! {
 }
 
 cog_mechanism! {
-    /// Solo-12 in space: no gravity, so nothing outside acts on it.
-    pub struct Solo12Space;
-    urdf: "models/solo12.urdf";
-    base: floating;
-    gravity: [0.0, 0.0, 0.0];
-    frames: [FL_FOOT];
-}
-
-cog_mechanism! {
+    /// Solo-12; `g = 0` puts it in space, where nothing outside acts on it.
     pub struct Solo12;
     urdf: "models/solo12.urdf";
     base: floating;
     frames: [FL_FOOT];
+    param g = 9.81;
+    gravity: [0.0, 0.0, -g];
 }
 
 fn cross(v: &Vector3<f64>) -> Matrix3<f64> {
@@ -139,7 +133,8 @@ fn power_balance_on_the_manifold() {
 /// a floating robot stays constant, and with zero torques so does its energy.
 #[test]
 fn free_floating_solo_conserves_momentum_and_energy() {
-    let m = Solo12Space::new();
+    let mut m = Solo12::new();
+    m.g = 0.0;
     let mut rng = Rng(9);
     let q0: SVector<f64, 19> = random_q(&mut rng);
     let v0: SVector<f64, 18> = rng.vector(1.0);

@@ -621,6 +621,7 @@ impl<T: ::cogdyn::SimdReal> TwoLink<T> {
         )
     }
     #[doc = " `(∂τ/∂q, ∂τ/∂q\u{307})` of `inverse_dynamics` at `(q, q\u{307}, q\u{308})`: entry `(i, k)` is `∂τ_i/∂q_k`"]
+    #[doc = " (for a floating base, in the tangent space: along `q ⊕ δ e_k`, as Pinocchio's)"]
     #[doc = " (`∂τ/∂q\u{308}` is `mass_matrix`). Forward-mode derivatives of the same expressions as"]
     #[doc = " `inverse_dynamics`, sharing its sines and kinematics; a coordinate reaches only the"]
     #[doc = " bodies it moves."]
@@ -701,7 +702,8 @@ impl<T: ::cogdyn::SimdReal> TwoLink<T> {
             ),
         )
     }
-    #[doc = " `∂g/∂q` of `gravity_torques` (entry `(i, k)` is `∂g_i/∂q_k`), symmetric: `g = ∂V/∂q`."]
+    #[doc = " `∂g/∂q` of `gravity_torques` (entry `(i, k)` is `∂g_i/∂q_k`; for a floating base, along `q ⊕ δ e_k`)."]
+    #[doc = " Symmetric for a fixed base (`g = ∂V/∂q`); not in a floating base's tangent space."]
     #[doc = " "]
     #[doc = " Cost: 2 additions, 4 multiplications, 0 divisions, 2 trigonometric and 0 square-root calls."]
     #[inline]

@@ -145,12 +145,14 @@ const SPATIAL_FLOATING: &str = r#"
     frame sole { link: foot }
 "#;
 
-/// [`URDF`] on a floating base (without the derivative kernels, which the other seeds cover:
+/// [`URDF`] from `l1` down on a floating base (`base` is massless: floated, it would make `H`
+/// singular), without the derivative kernels, which the other seeds cover:
 /// a floating base's expansion is the most expensive of the seeds).
 const URDF_FLOATING: &str = r#"
     #[cogdyn(derivatives = false)]
     pub struct RobotFloating;
     urdf: "PATH";
+    root: "l1";
     base: floating;
     frames: [tool];
 "#;

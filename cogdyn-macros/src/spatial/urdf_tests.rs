@@ -259,15 +259,16 @@ fn joint_types_and_axes() {
             "<link name=\"a\">{{I}}</link>\n<joint name=\"j\" type=\"{ty}\"><parent link=\"base\"/><child link=\"a\"/>\n{axis}</joint>"
         )
     };
-    for ty in ["floating", "planar"] {
-        assert_err(
-            &j(ty, ""),
-            5,
-            &format!(
-                "joint `j` has type `{ty}`, which is not supported (only revolute, continuous, prismatic and fixed joints)"
-            ),
-        );
-    }
+    assert_err(
+        &j("planar", ""),
+        5,
+        "joint `j` has type `planar`, which is not supported (only revolute, continuous, prismatic and fixed joints)",
+    );
+    assert_err(
+        &j("floating", ""),
+        5,
+        "joint `j` has type `floating`, which is not read from the file: float its child link with `root: \"<child>\"; base: floating;`",
+    );
     assert_err(
         &j("spherical", ""),
         5,
