@@ -1317,17 +1317,9 @@ fn dsl_joints(cx: &mut Cx, input: &Input, tree: &mut Tree, active: &mut Vec<Stri
             );
             continue;
         }
-        if let Some(other) = &child_of[child] {
-            cx.error(
-                name.span(),
-                format!(
-                    "link `{}` already has the parent joint `{other}` (a tree gives every link one parent)",
-                    tree.links[child].name
-                ),
-            );
+        if !claim_child(cx, tree, name, &n, child, &mut child_of) {
             continue;
         }
-        child_of[child] = Some(n.clone());
         tree.joints.push(RawJoint {
             name: n,
             kind: k,
@@ -1337,6 +1329,30 @@ fn dsl_joints(cx: &mut Cx, input: &Input, tree: &mut Tree, active: &mut Vec<Stri
             axis,
         });
     }
+}
+
+/// Records joint `n` as the parent joint of `child`, or reports that the link has one already
+/// (a tree gives every link one parent).
+fn claim_child(
+    cx: &mut Cx,
+    tree: &Tree,
+    name: &syn::Ident,
+    n: &str,
+    child: usize,
+    child_of: &mut [Option<String>],
+) -> bool {
+    if let Some(other) = &child_of[child] {
+        cx.error(
+            name.span(),
+            format!(
+                "link `{}` already has the parent joint `{other}` (a tree gives every link one parent)",
+                tree.links[child].name
+            ),
+        );
+        return false;
+    }
+    child_of[child] = Some(n.to_string());
+    true
 }
 
 /// `joint NAME: free { child: LINK }` (`parent: ground` may be written): the floating base. Its
@@ -1368,17 +1384,9 @@ fn free_joint(
         (name.span(), format!("joint `{n}` needs `child`"))
     });
     let Some(Some(child)) = child else { return };
-    if let Some(other) = &child_of[child] {
-        cx.error(
-            name.span(),
-            format!(
-                "link `{}` already has the parent joint `{other}` (a tree gives every link one parent)",
-                tree.links[child].name
-            ),
-        );
+    if !claim_child(cx, tree, name, n, child, child_of) {
         return;
     }
-    child_of[child] = Some(n.to_string());
     tree.joints.push(RawJoint {
         name: n.to_string(),
         kind: RawKind::Moving(JointKind::Free),

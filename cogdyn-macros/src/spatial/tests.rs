@@ -426,33 +426,10 @@ fn link_frame_recursions_equal_the_world_forms() {
     let m = super::build::build(&parsed).unwrap_or_else(|e| panic!("{e}"));
     let mut s = super::kin::Symbolic::build(&m);
     let nb = s.bodies.len();
-    // External wrenches: symbols, world frame, about each body origin.
-    let ext: Vec<_> = (0..nb)
-        .map(|i| {
-            let f = [0, 1, 2].map(|r| s.g.var(&format!("f{i}_{r}"), "f", None));
-            let n = [0, 1, 2].map(|r| s.g.var(&format!("n{i}_{r}"), "n", None));
-            (f, n)
-        })
-        .collect();
+    let ext = wrench_symbols(&mut s);
     let mut values = vec![(s.params[0], 1.3)];
-    for (k, c) in s.coords.iter().enumerate() {
-        values.push((c.q, 0.4 - 0.37 * k as f64));
-        values.push((c.qd, -0.6 + 0.29 * k as f64));
-        values.push((c.qdd, 0.8 - 0.23 * k as f64));
-    }
-    for (i, (f, n)) in ext.iter().enumerate() {
-        for r in 0..3 {
-            values.push((f[r], 0.5 - 0.1 * (i + r) as f64));
-            values.push((n[r], -0.2 + 0.07 * (i * r) as f64));
-        }
-    }
-    let close = |x: f64, y: f64, what: &str| {
-        assert!(
-            (x - y).abs() < 1e-12 * y.abs().max(1.0),
-            "{what}: {x} vs {y}"
-        );
-    };
-    for (qd, qdd, grav, with_ext) in [
+    push_test_values(&s, &ext, &mut values);
+    let cases = [
         (true, true, true, true),
         (true, true, true, false),
         (true, false, true, false),
@@ -461,29 +438,8 @@ fn link_frame_recursions_equal_the_world_forms() {
         (false, true, false, false),
         (true, false, false, true),
         (false, false, true, true),
-    ] {
-        let external = if with_ext { ext.clone() } else { Vec::new() };
-        let a = s.rnea(qd, qdd, grav, &external);
-        let b = s.rnea_world(qd, qdd, grav, &external);
-        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
-            let what = format!(
-                "τ{} (θ̇ {qd}, θ̈ {qdd}, g {grav}, wrenches {with_ext})",
-                k + 1
-            );
-            close(s.g.eval(*x, &values), s.g.eval(*y, &values), &what);
-        }
-    }
-    let a = s.mass_matrix_upper();
-    let b = s.mass_matrix_upper_world();
-    assert_eq!(a.len(), b.len());
-    for (((ka, la), ea), ((kb, lb), eb)) in a.iter().zip(&b) {
-        assert_eq!((ka, la), (kb, lb));
-        close(
-            s.g.eval(*ea, &values),
-            s.g.eval(*eb, &values),
-            &format!("H{ka}{la}"),
-        );
-    }
+    ];
+    let a = assert_link_frame_equals_world(&mut s, &values, &ext, &cases);
     // In link frames the root joints' coordinates never enter `H`.
     let roots: Vec<_> = (0..nb)
         .filter(|&k| s.parent[k].is_none())
@@ -517,14 +473,7 @@ fn floating_base_recursions_equal_the_world_forms() {
     assert!(m.floating());
     assert_eq!((m.nq(), m.nv()), (10, 9));
     let mut s = super::kin::Symbolic::build(&m);
-    let nb = s.bodies.len();
-    let ext: Vec<_> = (0..nb)
-        .map(|i| {
-            let f = [0, 1, 2].map(|r| s.g.var(&format!("f{i}_{r}"), "f", None));
-            let n = [0, 1, 2].map(|r| s.g.var(&format!("n{i}_{r}"), "n", None));
-            (f, n)
-        })
-        .collect();
+    let ext = wrench_symbols(&mut s);
     let b = s.base.clone().unwrap();
     // A unit quaternion, a position, a base twist and its rate.
     let quat = {
@@ -541,6 +490,42 @@ fn floating_base_recursions_equal_the_world_forms() {
         values.push((b.ang_dot[k], -0.9 + 0.6 * k as f64));
     }
     values.extend(b.quat.iter().copied().zip(quat));
+    push_test_values(&s, &ext, &mut values);
+    let cases = [
+        (true, true, true, true),
+        (true, false, true, false),
+        (false, false, true, false),
+        (true, false, false, false),
+        (false, true, false, true),
+    ];
+    let a = assert_link_frame_equals_world(&mut s, &values, &ext, &cases);
+    assert_eq!(s.rnea(true, true, true, &[]).len(), 9);
+    // In link frames the base pose never enters `H` (only gravity sees the quaternion).
+    let pose: Vec<_> = b.pos.iter().chain(&b.quat).copied().collect();
+    for (_, e) in &a {
+        assert!(s.g.free_vars(*e).iter().all(|v| !pose.contains(v)));
+    }
+}
+
+type Wrenches = Vec<(super::kin::V3, super::kin::V3)>;
+
+/// External wrenches as symbols: force and moment (world frame, about each body origin).
+fn wrench_symbols(s: &mut super::kin::Symbolic) -> Wrenches {
+    (0..s.bodies.len())
+        .map(|i| {
+            let f = [0, 1, 2].map(|r| s.g.var(&format!("f{i}_{r}"), "f", None));
+            let n = [0, 1, 2].map(|r| s.g.var(&format!("n{i}_{r}"), "n", None));
+            (f, n)
+        })
+        .collect()
+}
+
+/// Values of the joint coordinates (rates, accelerations) and of the wrench symbols.
+fn push_test_values(
+    s: &super::kin::Symbolic,
+    ext: &Wrenches,
+    values: &mut Vec<(crate::sym::NodeId, f64)>,
+) {
     for (k, c) in s.coords.iter().enumerate() {
         values.push((c.q, 0.4 - 0.37 * k as f64));
         values.push((c.qd, -0.6 + 0.29 * k as f64));
@@ -552,42 +537,42 @@ fn floating_base_recursions_equal_the_world_forms() {
             values.push((n[r], -0.2 + 0.07 * (i * r) as f64));
         }
     }
+}
+
+/// The link-frame `τ` (for each `(θ̇, θ̈, gravity, wrenches)` case) and `H` equal the world-frame
+/// forms at `values`, to 1e-12; returns the link-frame `H` entries.
+fn assert_link_frame_equals_world(
+    s: &mut super::kin::Symbolic,
+    values: &[(crate::sym::NodeId, f64)],
+    ext: &Wrenches,
+    cases: &[(bool, bool, bool, bool)],
+) -> Vec<((usize, usize), crate::sym::NodeId)> {
     let close = |x: f64, y: f64, what: &str| {
         assert!(
             (x - y).abs() < 1e-12 * y.abs().max(1.0),
             "{what}: {x} vs {y}"
         );
     };
-    for (qd, qdd, grav, with_ext) in [
-        (true, true, true, true),
-        (true, false, true, false),
-        (false, false, true, false),
-        (true, false, false, false),
-        (false, true, false, true),
-    ] {
+    for &(qd, qdd, grav, with_ext) in cases {
         let external = if with_ext { ext.clone() } else { Vec::new() };
         let a = s.rnea(qd, qdd, grav, &external);
-        let w = s.rnea_world(qd, qdd, grav, &external);
-        assert_eq!((a.len(), w.len()), (9, 9));
-        for (k, (x, y)) in a.iter().zip(&w).enumerate() {
-            let what = format!("τ{k} (v {qd}, v̇ {qdd}, g {grav}, wrenches {with_ext})");
-            close(s.g.eval(*x, &values), s.g.eval(*y, &values), &what);
+        let b = s.rnea_world(qd, qdd, grav, &external);
+        assert_eq!(a.len(), b.len());
+        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+            let what = format!("τ{k} (θ̇ {qd}, θ̈ {qdd}, g {grav}, wrenches {with_ext})");
+            close(s.g.eval(*x, values), s.g.eval(*y, values), &what);
         }
     }
     let a = s.mass_matrix_upper();
-    let w = s.mass_matrix_upper_world();
-    assert_eq!(a.len(), w.len());
-    for (((ka, la), ea), ((kb, lb), eb)) in a.iter().zip(&w) {
+    let b = s.mass_matrix_upper_world();
+    assert_eq!(a.len(), b.len());
+    for (((ka, la), ea), ((kb, lb), eb)) in a.iter().zip(&b) {
         assert_eq!((ka, la), (kb, lb));
         close(
-            s.g.eval(*ea, &values),
-            s.g.eval(*eb, &values),
+            s.g.eval(*ea, values),
+            s.g.eval(*eb, values),
             &format!("H{ka}{la}"),
         );
     }
-    // In link frames the base pose never enters `H` (only gravity sees the quaternion).
-    let pose: Vec<_> = b.pos.iter().chain(&b.quat).copied().collect();
-    for (_, e) in &a {
-        assert!(s.g.free_vars(*e).iter().all(|v| !pose.contains(v)));
-    }
+    a
 }
