@@ -19,6 +19,7 @@ mod common;
 use std::hint::black_box;
 
 use cogdyn::Mechanism;
+use cogdyn::closed::ClosedMechanism;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 /// Times `f` on the states in turn: one state per iteration.

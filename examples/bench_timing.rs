@@ -46,6 +46,7 @@ use std::time::Instant;
 
 #[cfg(not(debug_assertions))]
 use cogdyn::FloatingMechanism;
+use cogdyn::closed::ClosedMechanism;
 use cogdyn::nalgebra::{SMatrix, SVector};
 use cogdyn::{DynamicsError, Mechanism};
 use common::TreeState;

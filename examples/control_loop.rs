@@ -29,6 +29,7 @@ mod support;
 use std::time::Instant;
 
 use cogdyn::DynamicsError;
+use cogdyn::closed::ClosedMechanism;
 use cogdyn::cog_mechanism;
 use cogdyn::integrate::{State, rk4_step};
 use cogdyn::nalgebra::{Vector2, Vector4};
@@ -100,27 +101,29 @@ fn reference(t: f64) -> (Vector2<f64>, Vector2<f64>, Vector2<f64>) {
     (out[0].into(), out[1].into(), out[2].into())
 }
 
-/// The five-bar warm-started in the assembly with the elbows outward and the end effector
-/// above the base, at `θa = (120°, 60°)`.
+/// The five-bar in the assembly mode with the elbows outward and the end effector above the
+/// base, at `θa = (120°, 60°)`.
 fn five_bar(m: f64, payload: f64, g: f64) -> FiveBar {
     let mut linkage = FiveBar::new();
     (linkage.m, linkage.payload, linkage.g) = (m, payload, g);
     // Distal links at ±51.3° from the horizontal: b_l = 51.3° − 120°, b_r = 128.7° − 60°.
     let b = 1.198_730_308_535_33;
-    linkage.set_configuration(Vector4::new(120f64.to_radians(), -b, 60f64.to_radians(), b));
+    linkage.assembly_mode = Vector4::new(120f64.to_radians(), -b, 60f64.to_radians(), b);
     linkage
 }
 
-/// Computed torque: `τ = Ĥ(θ̈ref + Kd ė + Kp e) + B̂` from the controller's model.
+/// Computed torque: `τ = Ĥ(θ̈ref + Kd ė + Kp e) + B̂` from the controller's model, whose loop
+/// solve is warm-started from the controller's last closed configuration `warm`.
 fn control(
     model: &FiveBar,
+    warm: &mut Vector4<f64>,
     t: f64,
     q: &Vector2<f64>,
     qd: &Vector2<f64>,
 ) -> Result<Vector2<f64>, DynamicsError> {
     let (r, rd, rdd) = reference(t);
     let command = rdd + (rd - qd) * (2.0 * OMEGA) + (r - q) * (OMEGA * OMEGA);
-    let closed = model.solve(q)?;
+    let closed = model.solve_from(q, warm)?;
     model.inverse_dynamics_at(&closed.q, qd, &command)
 }
 
@@ -137,6 +140,10 @@ fn simulate(model_error: f64, g: f64) -> Result<Run, DynamicsError> {
     let plant = five_bar(0.2, PAYLOAD, g);
     let scale = 1.0 + model_error;
     let model = five_bar(0.2 * scale, PAYLOAD * scale, g);
+    // The plant follows the motion with a warm-started tracker, the controller keeps its own
+    // last closed configuration.
+    let sim = plant.tracking(plant.assembly_mode);
+    let mut warm = model.assembly_mode;
     let duration = (WAYPOINTS.len() - 1) as f64;
     let steps = (duration / DT).round() as usize;
 
@@ -155,16 +162,16 @@ fn simulate(model_error: f64, g: f64) -> Result<Run, DynamicsError> {
             break;
         }
         let start = Instant::now();
-        let tau = control(&model, t, &state.q, &state.qd);
+        let tau = control(&model, &mut warm, t, &state.q, &state.qd);
         compute_ns.push(start.elapsed().as_nanos() as u64);
         // Zero-order hold: `τ` acts on the plant until the next sample. The actuators are the
         // independent coordinates, so the actuator torques are the generalized forces on θa.
         let tau = tau?;
         for _ in 0..SUBSTEPS {
-            state = rk4_step(&plant, |_, _, _| tau, &state, h)?;
+            state = rk4_step(&sim, |_, _, _| tau, &state, h)?;
         }
     }
-    let closed = plant.solve(&state.q)?;
+    let closed = sim.solve(&state.q)?;
     let final_residual = plant.loop_residual(&closed.q).amax();
     Ok(Run {
         rows,

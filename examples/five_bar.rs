@@ -16,6 +16,7 @@ mod support;
 
 use cogdyn::cog_mechanism;
 use cogdyn::nalgebra::{Vector2, Vector4};
+use cogdyn::prelude::*;
 
 cog_mechanism! {
     /// A five-bar with actuators at both ground pivots, cut at the end effector.
@@ -50,18 +51,21 @@ fn main() {
     let deg = f64::to_radians;
     let (left0, left1) = (deg(120.0), deg(90.0));
     let (right0, right1) = (deg(60.0), deg(45.0));
-    // Elbows out, end effector above the base: a rough guess, the first solve refines it.
-    arm.set_configuration(Vector4::new(left0, deg(-70.0), right0, deg(70.0)));
+    // Elbows out, end effector above the base: a rough guess, the first solve refines it;
+    // every solve is warm-started from the previous closed configuration.
+    let mut warm = Vector4::new(left0, deg(-70.0), right0, deg(70.0));
 
     let mut rows = Vec::new();
     let mut iterations = 0;
     for t in support::sample_times() {
         let (l, dl, ddl) = support::quintic(left0, left1, 1.0, t);
         let (r, dr, ddr) = support::quintic(right0, right1, 1.0, t);
-        let result = arm.solve(&Vector2::new(l, r)).and_then(|asm| {
-            iterations += asm.iterations;
-            arm.inverse_dynamics_at(&asm.q, &Vector2::new(dl, dr), &Vector2::new(ddl, ddr))
-        });
+        let result = arm
+            .solve_from(&Vector2::new(l, r), &mut warm)
+            .and_then(|asm| {
+                iterations += asm.iterations;
+                arm.inverse_dynamics_at(&asm.q, &Vector2::new(dl, dr), &Vector2::new(ddl, ddr))
+            });
         match result {
             // `+ 0.0` turns the −0 of a decreasing profile at rest into 0 for the CSV.
             Ok(tau) => rows.push([t, l, r, dl, dr, ddl, ddr, tau[0], tau[1]].map(|v| v + 0.0)),

@@ -16,6 +16,7 @@ mod support;
 
 use cogdyn::cog_mechanism;
 use cogdyn::nalgebra::{Vector1, Vector3};
+use cogdyn::prelude::*;
 
 cog_mechanism! {
     /// Fig. 4(b): a four-bar with one actuator at D, cut at the coupler–rocker joint C.
@@ -46,16 +47,19 @@ fn main() {
     linkage.g = opts.gravity;
     let (start, end) = (60f64.to_radians(), 120f64.to_radians());
     // The open parallelogram: crank parallel to the rocker, coupler parallel to the ground.
-    linkage.set_configuration(Vector3::new(start, -start, start));
+    // Every solve is warm-started from the previous closed configuration.
+    let mut warm = Vector3::new(start, -start, start);
 
     let mut rows = Vec::new();
     let mut iterations = 0;
     for t in support::sample_times() {
         let (th, dth, ddth) = support::quintic(start, end, 1.0, t);
-        let result = linkage.solve(&Vector1::new(th)).and_then(|asm| {
-            iterations += asm.iterations;
-            linkage.inverse_dynamics_at(&asm.q, &Vector1::new(dth), &Vector1::new(ddth))
-        });
+        let result = linkage
+            .solve_from(&Vector1::new(th), &mut warm)
+            .and_then(|asm| {
+                iterations += asm.iterations;
+                linkage.inverse_dynamics_at(&asm.q, &Vector1::new(dth), &Vector1::new(ddth))
+            });
         match result {
             Ok(tau) => rows.push([t, th, dth, ddth, tau[0]]),
             Err(e) => {

@@ -17,6 +17,7 @@ mod support;
 
 use cogdyn::cog_mechanism;
 use cogdyn::nalgebra::{Vector1, Vector2, Vector3};
+use cogdyn::prelude::*;
 
 cog_mechanism! {
     /// Fig. 4(c): a four-bar with actuators at A and D, cut at the coupler–rocker joint C.
@@ -47,7 +48,8 @@ fn main() {
     linkage.g = opts.gravity;
     let (start, end) = (60f64.to_radians(), 120f64.to_radians());
     // The open parallelogram: crank parallel to the rocker, coupler parallel to the ground.
-    linkage.set_configuration(Vector3::new(start, -start, start));
+    // Every solve is warm-started from the previous closed configuration.
+    let mut warm = Vector3::new(start, -start, start);
     // The tree index of the second actuator, D; its motion follows from A's through the loop.
     let d = RedundantFourBar::<f64>::ACTUATED[1];
 
@@ -57,7 +59,7 @@ fn main() {
         let (tha, dtha, ddtha) = support::quintic(start, end, 1.0, t);
         let (thd, dthd, ddthd) = support::quintic(start, end, 1.0, t);
         let (qa, qda, qdda) = (Vector1::new(tha), Vector1::new(dtha), Vector1::new(ddtha));
-        let result = linkage.solve(&qa).and_then(|asm| {
+        let result = linkage.solve_from(&qa, &mut warm).and_then(|asm| {
             iterations += asm.iterations;
             // Two drives for one degree of freedom: they must describe the same motion.
             let (qd, qdd) = linkage.joint_motion(&asm.q, &qda, &qdda)?;
@@ -104,7 +106,7 @@ fn main() {
         peak(8)
     );
     // Preload: actuator torques P·τ0 that move nothing (here along (1, −1)).
-    let q = linkage.configuration();
+    let q = warm;
     if let Ok(p) = linkage.null_space_at(&q) {
         let z = p * Vector2::new(1.0, 0.0);
         println!(

@@ -15,6 +15,7 @@ mod support;
 
 use cogdyn::cog_mechanism;
 use cogdyn::nalgebra::{Vector1, Vector3};
+use cogdyn::prelude::*;
 
 cog_mechanism! {
     /// A slider-crank with the crank driven, cut at the rod–slider pin B.
@@ -46,19 +47,22 @@ fn main() {
     linkage.g = opts.gravity;
     let (start, end) = (0.0, 2.0 * std::f64::consts::PI);
     // Crank and rod stretched along +x: x_B = 0.05 + 0.20 (the x_B > 0 assembly).
-    linkage.set_configuration(Vector3::new(0.0, 0.0, 0.25));
+    // Every solve is warm-started from the previous closed configuration.
+    let mut warm = Vector3::new(0.0, 0.0, 0.25);
 
     let mut rows = Vec::new();
     let mut iterations = 0;
     let (mut x_min, mut x_max) = (f64::INFINITY, f64::NEG_INFINITY);
     for t in support::sample_times() {
         let (th, dth, ddth) = support::quintic(start, end, 1.0, t);
-        let result = linkage.solve(&Vector1::new(th)).and_then(|asm| {
-            iterations += asm.iterations;
-            x_min = x_min.min(asm.q[2]);
-            x_max = x_max.max(asm.q[2]);
-            linkage.inverse_dynamics_at(&asm.q, &Vector1::new(dth), &Vector1::new(ddth))
-        });
+        let result = linkage
+            .solve_from(&Vector1::new(th), &mut warm)
+            .and_then(|asm| {
+                iterations += asm.iterations;
+                x_min = x_min.min(asm.q[2]);
+                x_max = x_max.max(asm.q[2]);
+                linkage.inverse_dynamics_at(&asm.q, &Vector1::new(dth), &Vector1::new(ddth))
+            });
         match result {
             Ok(tau) => rows.push([t, th, dth, ddth, tau[0]]),
             Err(e) => {

@@ -36,8 +36,10 @@ pub mod language {}
 /// the documentation only).
 ///
 /// [`TwoLinkArm`](example::TwoLinkArm) is the planar arm of [`language`]'s example,
-/// [`SpatialArm`](example::SpatialArm) a spatial arm with a named frame. Every method's doc
-/// shows its formula and its operation count.
+/// [`SpatialArm`](example::SpatialArm) a spatial arm with a named frame,
+/// [`FourBar`](example::FourBar) a closed loop (its closed-loop API is the
+/// [`ClosedMechanism`](crate::closed::ClosedMechanism) impl). Every method's doc shows its
+/// formula and its operation count.
 #[cfg(doc)]
 pub mod example {
     crate::cog_mechanism! {
@@ -66,6 +68,21 @@ pub mod example {
         joint shoulder: revolute { parent: base, child: upper, xyz: [0.0, 0.0, 0.1], axis: [0.0, 1.0, 0.0] }
         joint elbow: revolute { parent: upper, child: fore, xyz: [0.0, 0.0, 0.3], axis: [0.0, 1.0, 0.0] }
         frame tool { link: fore, xyz: [0.0, 0.0, 0.25] }
+    }
+
+    crate::cog_mechanism! {
+        /// The paper's Fig. 4(b) four-bar, driven at D and closed at run time at C.
+        pub struct FourBar;
+        /// Gravity in m/s², along −y.
+        param g = 9.81;
+        gravity: [0.0, -g];
+        link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+        link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+        link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+        joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
+        joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
+        joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], active }
+        loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
     }
 }
 pub use cogdyn_runtime::*;

@@ -22,7 +22,7 @@
 
 mod common;
 
-use cogdyn::closed::Assembly;
+use cogdyn::closed::ClosedMechanism;
 use cogdyn::integrate::{State, rk4};
 use cogdyn::nalgebra::{SMatrix, SVector, Vector1, Vector2};
 use cogdyn::{DynamicsError, Mechanism, cog_mechanism};
@@ -123,163 +123,28 @@ cog_mechanism! {
 }
 
 // ---------------------------------------------------------------------------------------------
-// One interface over the generated closed-loop types, so that the checks are written once.
-// `N` tree coordinates (= links here), `D` independent coordinates, `A` actuators, `C` loop rows.
+// The generated closed-loop types share `cogdyn::closed::ClosedMechanism`; this adds the one
+// inherent method whose array length (the link count) a trait cannot carry, so that the checks
+// are written once. `N` tree coordinates (= links here), `D` independent coordinates, `A`
+// actuators, `C` loop rows.
 
-trait Closed<const N: usize, const D: usize, const A: usize, const C: usize> {
-    const INDEPENDENT: [usize; D];
-    const ACTUATED: [usize; A];
-    fn set_configuration(&self, q: SVector<f64, N>);
-    fn configuration(&self) -> SVector<f64, N>;
-    fn assemble(
-        &self,
-        qa: &SVector<f64, D>,
-        guess: &SVector<f64, N>,
-    ) -> Result<Assembly<f64, N>, DynamicsError>;
-    fn solve(&self, qa: &SVector<f64, D>) -> Result<Assembly<f64, N>, DynamicsError>;
-    fn loop_residual(&self, q: &SVector<f64, N>) -> SVector<f64, C>;
-    fn joint_motion(
-        &self,
-        q: &SVector<f64, N>,
-        qda: &SVector<f64, D>,
-        qdda: &SVector<f64, D>,
-    ) -> Result<(SVector<f64, N>, SVector<f64, N>), DynamicsError>;
+trait Closed<const N: usize, const D: usize, const A: usize, const C: usize>:
+    ClosedMechanism<f64, N, D, C, A>
+{
     fn cog_jacobians_at(
         &self,
         q: &SVector<f64, N>,
     ) -> Result<[SMatrix<f64, 3, D>; N], DynamicsError>;
-    fn mass_matrix_at(&self, q: &SVector<f64, N>) -> Result<SMatrix<f64, D, D>, DynamicsError>;
-    fn bias_at(
-        &self,
-        q: &SVector<f64, N>,
-        qda: &SVector<f64, D>,
-    ) -> Result<SVector<f64, D>, DynamicsError>;
-    fn actuator_map(&self, q: &SVector<f64, N>) -> Result<SMatrix<f64, A, D>, DynamicsError>;
-    fn inverse_dynamics_at(
-        &self,
-        q: &SVector<f64, N>,
-        qda: &SVector<f64, D>,
-        qdda: &SVector<f64, D>,
-    ) -> Result<SVector<f64, A>, DynamicsError>;
-    fn null_space_at(&self, q: &SVector<f64, N>) -> Result<SMatrix<f64, A, A>, DynamicsError>;
-    fn forward_dynamics_at(
-        &self,
-        q: &SVector<f64, N>,
-        qda: &SVector<f64, D>,
-        tau: &SVector<f64, A>,
-    ) -> Result<SVector<f64, D>, DynamicsError>;
-    fn constraint_forces_at(
-        &self,
-        q: &SVector<f64, N>,
-        qda: &SVector<f64, D>,
-        qdda: &SVector<f64, D>,
-        tau: &SVector<f64, A>,
-    ) -> Result<SVector<f64, C>, DynamicsError>;
-    fn kinetic_energy_at(
-        &self,
-        q: &SVector<f64, N>,
-        qda: &SVector<f64, D>,
-    ) -> Result<f64, DynamicsError>;
-    fn tree_potential_energy(&self, q: &SVector<f64, N>) -> f64;
 }
 
 macro_rules! closed {
     ($ty:ident, $n:literal, $d:literal, $a:literal, $c:literal) => {
         impl Closed<$n, $d, $a, $c> for $ty {
-            const INDEPENDENT: [usize; $d] = <$ty>::INDEPENDENT;
-            const ACTUATED: [usize; $a] = <$ty>::ACTUATED;
-            fn set_configuration(&self, q: SVector<f64, $n>) {
-                <$ty>::set_configuration(self, q)
-            }
-            fn configuration(&self) -> SVector<f64, $n> {
-                <$ty>::configuration(self)
-            }
-            fn assemble(
-                &self,
-                qa: &SVector<f64, $d>,
-                guess: &SVector<f64, $n>,
-            ) -> Result<Assembly<f64, $n>, DynamicsError> {
-                <$ty>::assemble(self, qa, guess)
-            }
-            fn solve(&self, qa: &SVector<f64, $d>) -> Result<Assembly<f64, $n>, DynamicsError> {
-                <$ty>::solve(self, qa)
-            }
-            fn loop_residual(&self, q: &SVector<f64, $n>) -> SVector<f64, $c> {
-                <$ty>::loop_residual(self, q)
-            }
-            fn joint_motion(
-                &self,
-                q: &SVector<f64, $n>,
-                qda: &SVector<f64, $d>,
-                qdda: &SVector<f64, $d>,
-            ) -> Result<(SVector<f64, $n>, SVector<f64, $n>), DynamicsError> {
-                <$ty>::joint_motion(self, q, qda, qdda)
-            }
             fn cog_jacobians_at(
                 &self,
                 q: &SVector<f64, $n>,
             ) -> Result<[SMatrix<f64, 3, $d>; $n], DynamicsError> {
                 <$ty>::cog_jacobians_at(self, q)
-            }
-            fn mass_matrix_at(
-                &self,
-                q: &SVector<f64, $n>,
-            ) -> Result<SMatrix<f64, $d, $d>, DynamicsError> {
-                <$ty>::mass_matrix_at(self, q)
-            }
-            fn bias_at(
-                &self,
-                q: &SVector<f64, $n>,
-                qda: &SVector<f64, $d>,
-            ) -> Result<SVector<f64, $d>, DynamicsError> {
-                <$ty>::bias_at(self, q, qda)
-            }
-            fn actuator_map(
-                &self,
-                q: &SVector<f64, $n>,
-            ) -> Result<SMatrix<f64, $a, $d>, DynamicsError> {
-                <$ty>::actuator_map(self, q)
-            }
-            fn inverse_dynamics_at(
-                &self,
-                q: &SVector<f64, $n>,
-                qda: &SVector<f64, $d>,
-                qdda: &SVector<f64, $d>,
-            ) -> Result<SVector<f64, $a>, DynamicsError> {
-                <$ty>::inverse_dynamics_at(self, q, qda, qdda)
-            }
-            fn null_space_at(
-                &self,
-                q: &SVector<f64, $n>,
-            ) -> Result<SMatrix<f64, $a, $a>, DynamicsError> {
-                <$ty>::null_space_at(self, q)
-            }
-            fn forward_dynamics_at(
-                &self,
-                q: &SVector<f64, $n>,
-                qda: &SVector<f64, $d>,
-                tau: &SVector<f64, $a>,
-            ) -> Result<SVector<f64, $d>, DynamicsError> {
-                <$ty>::forward_dynamics_at(self, q, qda, tau)
-            }
-            fn constraint_forces_at(
-                &self,
-                q: &SVector<f64, $n>,
-                qda: &SVector<f64, $d>,
-                qdda: &SVector<f64, $d>,
-                tau: &SVector<f64, $a>,
-            ) -> Result<SVector<f64, $c>, DynamicsError> {
-                <$ty>::constraint_forces_at(self, q, qda, qdda, tau)
-            }
-            fn kinetic_energy_at(
-                &self,
-                q: &SVector<f64, $n>,
-                qda: &SVector<f64, $d>,
-            ) -> Result<f64, DynamicsError> {
-                <$ty>::kinetic_energy_at(self, q, qda)
-            }
-            fn tree_potential_energy(&self, q: &SVector<f64, $n>) -> f64 {
-                <$ty>::tree_potential_energy(self, q)
             }
         }
     };
@@ -348,11 +213,12 @@ where
     let start = abs.joint_coords(guess).tree;
     let mut q0 = SVector::<f64, N>::from_column_slice(&start);
     for (k, x) in q0.iter_mut().enumerate() {
-        if !M::INDEPENDENT.contains(&k) {
+        if !M::PARTITION.independent.contains(&k) {
             *x += 0.02;
         }
     }
-    m.set_configuration(q0);
+    // The caller owns the warm start; the stateless `solve` starts from `assembly_mode`.
+    let mut warm = q0;
 
     let mut out = Tracked {
         reference: Vec::new(),
@@ -362,22 +228,18 @@ where
     };
     let mut forces: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
     for s in &reference {
-        let qa = independent(&M::INDEPENDENT, &M::ACTUATED, &s.drive, 0);
-        let qda = independent(&M::INDEPENDENT, &M::ACTUATED, &s.drive, 1);
-        let qdda = independent(&M::INDEPENDENT, &M::ACTUATED, &s.drive, 2);
+        let qa = independent(&M::PARTITION.independent, &M::ACTUATED, &s.drive, 0);
+        let qda = independent(&M::PARTITION.independent, &M::ACTUATED, &s.drive, 1);
+        let qdda = independent(&M::PARTITION.independent, &M::ACTUATED, &s.drive, 2);
         let asm = m
-            .solve(&qa)
+            .solve_from(&qa, &mut warm)
             .unwrap_or_else(|e| panic!("{name} at t = {}: {e}", s.t));
         let q = asm.q;
         assert!(
             m.loop_residual(&q).amax() <= 1e-12,
             "{name}: loops not closed"
         );
-        assert_eq!(
-            m.configuration(),
-            q,
-            "{name}: solve remembers the configuration"
-        );
+        assert_eq!(warm, q, "{name}: solve_from keeps the configuration");
         let at = |what: &str| format!("{name}, t = {}: {what}", s.t);
 
         // Joint positions, rates, accelerations of the cut tree.
@@ -496,9 +358,11 @@ where
             assert_close(acc.as_slice(), qdda.as_slice(), 1e-10, 1.0, &at("preload"));
         }
 
-        // The `Mechanism` impl (independent coordinates, generalized forces `Sᵀτ`).
+        // The `Mechanism` impl (independent coordinates, generalized forces `Sᵀτ`), through a
+        // tracker warm-started at the closed `q` (so it closes to exactly `q`).
+        let sim = m.tracking(q);
         let tau_a = s_map.transpose() * tau;
-        let tau_m = Mechanism::inverse_dynamics(m, &qa, &qda, &qdda);
+        let tau_m = Mechanism::inverse_dynamics(&sim, &qa, &qda, &qdda);
         assert_close(
             tau_m.as_slice(),
             tau_a.as_slice(),
@@ -507,16 +371,24 @@ where
             &at("Mechanism τa"),
         );
         let h = m.mass_matrix_at(&q).unwrap();
-        assert_eq!(Mechanism::mass_matrix(m, &qa), h, "{}", at("Mechanism H"));
-        assert_eq!(Mechanism::bias(m, &qa, &qda), m.bias_at(&q, &qda).unwrap());
+        assert_eq!(
+            Mechanism::mass_matrix(&sim, &qa),
+            h,
+            "{}",
+            at("Mechanism H")
+        );
+        assert_eq!(
+            Mechanism::bias(&sim, &qa, &qda),
+            m.bias_at(&q, &qda).unwrap()
+        );
         let g0 = m.bias_at(&q, &SVector::zeros()).unwrap();
         assert_eq!(
-            Mechanism::gravity_torques(m, &qa),
+            Mechanism::gravity_torques(&sim, &qa),
             g0,
             "{}",
             at("Mechanism g")
         );
-        let e_mech = Mechanism::energy(m, &qa, &qda);
+        let e_mech = Mechanism::energy(&sim, &qa, &qda);
         assert_close(
             &[e_mech],
             &[abs.energy(st)],
@@ -585,8 +457,8 @@ fn check_power_balance<M, const N: usize, const D: usize, const A: usize, const 
         let de = fd4(
             &mut |t| {
                 let drive = quintic_all(profiles, 1.0, t);
-                let qa = independent(&M::INDEPENDENT, &M::ACTUATED, &drive, 0);
-                let qda = independent(&M::INDEPENDENT, &M::ACTUATED, &drive, 1);
+                let qa = independent(&M::PARTITION.independent, &M::ACTUATED, &drive, 0);
+                let qda = independent(&M::PARTITION.independent, &M::ACTUATED, &drive, 1);
                 let q = m.assemble(&qa, &run.q[i]).expect("neighbour assembles").q;
                 m.kinetic_energy_at(&q, &qda).unwrap() + m.tree_potential_energy(&q)
             },
@@ -651,8 +523,8 @@ fn redundant_four_bar_gives_the_minimum_norm_torques() {
     );
     // Parallelogram: S = [1, 1]ᵀ, so the minimum-norm split is half the single actuator's
     // torque each.
-    let single = FourBar::new();
-    single.set_configuration(run.q[0]);
+    let mut single = FourBar::new();
+    single.assembly_mode = run.q[0];
     for (q, tau) in run.q.iter().zip(&run.tau) {
         let s = fb.actuator_map(q).unwrap();
         assert_close(s.as_slice(), &[1.0, 1.0], 1e-10, 1.0, "S");
@@ -669,7 +541,7 @@ fn redundant_four_bar_gives_the_minimum_norm_torques() {
     let k = 37;
     let s = &run.reference[k];
     let t_single = single
-        .inverse_dynamics(
+        .actuator_torques(
             &Vector1::new(s.drive[1][0]),
             &Vector1::new(s.drive[1][1]),
             &Vector1::new(s.drive[1][2]),
@@ -679,7 +551,6 @@ fn redundant_four_bar_gives_the_minimum_norm_torques() {
 
     // Weighted minimum norm, W = diag(1, 3), against the reference's.
     fb.actuator_weights = Vector2::new(1.0, 3.0);
-    fb.set_configuration(run.q[0]);
     let run_w = track(
         "redundant four-bar, W = diag(1, 3)",
         &fb,
@@ -745,11 +616,11 @@ fn track_cut_slider_crank() -> (Vec<Sample>, Vec<SVector<f64, 3>>, Vec<f64>) {
         .track_quintic(&guess, &[(0.0, 2.0 * PI)], 1.0, &example_times(), None)
         .unwrap();
     let cut = SliderCrankCutAtSlide::new();
-    cut.set_configuration(SVector::from_column_slice(&abs.joint_coords(&guess).tree));
+    let mut warm = SVector::from_column_slice(&abs.joint_coords(&guess).tree);
     let (mut qs, mut taus) = (vec![], vec![]);
     for s in &reference {
         let [th, thd, thdd] = s.drive[0];
-        let q = cut.solve(&Vector1::new(th)).unwrap().q;
+        let q = cut.solve_from(&Vector1::new(th), &mut warm).unwrap().q;
         let tau = cut
             .inverse_dynamics_at(&q, &Vector1::new(thd), &Vector1::new(thdd))
             .unwrap();
@@ -782,17 +653,14 @@ fn slider_crank_cut_at_the_slide_gives_the_same_torques() {
     let mut pin = SliderCrank::new();
     pin.offset = 0.03;
     let beta = (0.03f64 / SLIDER_CRANK_L).asin();
-    pin.set_configuration(SVector::from([
-        0.0,
-        beta,
-        SLIDER_CRANK_R + SLIDER_CRANK_L * beta.cos(),
-    ]));
+    let mut warm = SVector::from([0.0, beta, SLIDER_CRANK_R + SLIDER_CRANK_L * beta.cos()]);
     let tau_pin: Vec<f64> = reference
         .iter()
         .map(|s| {
             let [th, thd, thdd] = s.drive[0];
-            let qa = (Vector1::new(th), Vector1::new(thd), Vector1::new(thdd));
-            pin.inverse_dynamics(&qa.0, &qa.1, &qa.2).unwrap()[0]
+            let q = pin.solve_from(&Vector1::new(th), &mut warm).unwrap().q;
+            pin.inverse_dynamics_at(&q, &Vector1::new(thd), &Vector1::new(thdd))
+                .unwrap()[0]
         })
         .collect();
     assert_close(
@@ -876,12 +744,12 @@ fn explicit_parallelogram_gives_the_implicit_four_bar_torques() {
     let explicit = Parallelogram::new();
     let implicit = FourBar::new();
     let (th0, thf) = (deg(60.0), deg(120.0));
-    implicit.set_configuration(SVector::from([th0, -th0, th0]));
+    let mut warm = SVector::from([th0, -th0, th0]);
     let (mut got, mut want) = (vec![], vec![]);
     for t in example_times() {
         let [th, thd, thdd] = quintic_all(&[(th0, thf)], 1.0, t)[0];
         let (qa, qda, qdda) = (Vector1::new(th), Vector1::new(thd), Vector1::new(thdd));
-        let q = implicit.solve(&qa).unwrap().q;
+        let q = implicit.solve_from(&qa, &mut warm).unwrap().q;
         assert_close(
             explicit.joint_positions(&qa).as_slice(),
             q.as_slice(),
@@ -934,26 +802,105 @@ fn explicit_parallelogram_gives_the_implicit_four_bar_torques() {
 // ---------------------------------------------------------------------------------------------
 // Simulation and the loop solve.
 
+/// A generated closed type is a plain value: `Copy + Send + Sync` (checked at compile time), the
+/// same call gives the same answer whatever was called before, it can be shared across threads,
+/// and the stateless `Mechanism` impl (every solve from `assembly_mode`) integrates the same
+/// motion as a warm-started tracker while the motion stays in the mode's basin.
+#[test]
+fn closed_types_are_stateless_values() {
+    const fn value<T: Copy + Send + Sync>() {}
+    const _: () = {
+        value::<FourBar>();
+        value::<RedundantFourBar>();
+        value::<SliderCrank>();
+        value::<SliderCrankCutAtSlide>();
+        value::<FiveBar>();
+        value::<WattSixBar>();
+        value::<Parallelogram>();
+        value::<FourBar<f32>>();
+    };
+    let mut fb = FourBar::new();
+    let th0 = deg(-40.0);
+    fb.assembly_mode = SVector::from([th0, -th0, th0]);
+    let (qa1, qa2) = (Vector1::new(deg(-60.0)), Vector1::new(deg(-120.0)));
+    let first = fb.solve(&qa1).unwrap();
+    let other = fb.solve(&qa2).unwrap();
+    assert_eq!(fb.solve(&qa1).unwrap(), first, "no history");
+    assert_ne!(first.q, other.q);
+    // Shared by two threads at once: the answers of a serial run.
+    let h = |qa: &Vector1<f64>| Mechanism::mass_matrix(&fb, qa);
+    let (h1, h2) = std::thread::scope(|sc| {
+        let a = sc.spawn(|| h(&qa1));
+        let b = sc.spawn(|| h(&qa2));
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    assert_eq!((h1, h2), (h(&qa1), h(&qa2)));
+    assert!(h1[0] > 0.0 && h2[0] > 0.0);
+    // Stateless vs tracking: the same free swing for 1 s.
+    let start = State::new(0.0, Vector1::new(th0), Vector1::new(0.0));
+    let free = |_t: f64, _q: &SVector<f64, 1>, _qd: &SVector<f64, 1>| SVector::<f64, 1>::zeros();
+    let sim = fb.tracking(fb.assembly_mode);
+    let (mut a, mut b, mut lowest) = (start, start, 0.0f64);
+    for _ in 0..10 {
+        a = rk4(&fb, free, a, 1e-3, 100).unwrap();
+        b = rk4(&sim, free, b, 1e-3, 100).unwrap();
+        assert!(
+            (a.q - b.q).amax() <= 1e-12 && (a.qd - b.qd).amax() <= 1e-11,
+            "{a:?} {b:?}"
+        );
+        lowest = lowest.min(a.q[0]);
+    }
+    assert!(
+        lowest < deg(-135.0),
+        "it swung through the bottom: {lowest}"
+    );
+}
+
+/// `solve` walks from the assembly mode to far crank angles and stays in the open
+/// parallelogram (`θA = θD`, `θB = −θD`); a single Newton solve from the same guess does not.
+#[test]
+fn stateless_solve_keeps_the_assembly_mode_far_from_it() {
+    let mut fb = FourBar::new();
+    let th0 = deg(-40.0);
+    fb.assembly_mode = SVector::from([th0, -th0, th0]);
+    let mut flips = 0;
+    for k in 0..36 {
+        let th = deg(-175.0 + 10.0 * k as f64);
+        if th.abs() < deg(6.0) {
+            continue; // the flat change point
+        }
+        let q = fb.solve(&Vector1::new(th)).unwrap().q;
+        let open = wrap(q[0] - th).abs() < 1e-9 && wrap(q[1] + th).abs() < 1e-9;
+        assert!(open, "θD = {:.0}°: {q:?}", th.to_degrees());
+        let one_shot = fb.assemble(&Vector1::new(th), &fb.assembly_mode);
+        flips += usize::from(one_shot.is_ok_and(|a| wrap(a.q[0] - th).abs() > 1e-6));
+    }
+    println!("four-bar: {flips} of 34 one-shot Newton solves left the open mode");
+    assert!(flips > 0, "the continuation is needed");
+}
+
 #[test]
 fn free_four_bar_stays_closed_and_conserves_energy() {
     let fb = FourBar::new();
     // Released from rest 40° below the ground line: it swings between −40° and −140°, clear of
     // the flat change points 0 and ±180°.
     let th0 = deg(-40.0);
-    fb.set_configuration(SVector::from([th0, -th0, th0]));
+    let sim = fb.tracking(SVector::from([th0, -th0, th0]));
     let start = State::new(0.0, Vector1::new(th0), Vector1::new(0.0));
-    let e0 = fb.energy(&start.q, &start.qd);
+    let e0 = sim.energy(&start.q, &start.qd);
+    // (`f64::max` ignores NaN: a failed solve must not pass for zero drift.)
+    assert!(e0.is_finite());
     let (dt, chunk, chunks) = (1e-3, 100, 100);
     let free = |_t: f64, _q: &SVector<f64, 1>, _qd: &SVector<f64, 1>| SVector::<f64, 1>::zeros();
     let mut s = start;
     let (mut drift, mut residual, mut lowest) = (0.0f64, 0.0f64, 0.0f64);
     for _ in 0..chunks {
-        s = rk4(&fb, free, s, dt, chunk).expect("integration");
-        drift = drift.max((fb.energy(&s.q, &s.qd) - e0).abs());
-        residual = residual.max(fb.loop_residual(&fb.configuration()).amax());
+        s = rk4(&sim, free, s, dt, chunk).expect("integration");
+        drift = drift.max((sim.energy(&s.q, &s.qd) - e0).abs());
+        residual = residual.max(fb.loop_residual(&sim.configuration()).amax());
         lowest = lowest.min(s.q[0]);
     }
-    let residual_end = fb.loop_residual(&fb.configuration()).amax();
+    let residual_end = fb.loop_residual(&sim.configuration()).amax();
     let scale = 2.0 * FOUR_BAR_M * G * FOUR_BAR_L;
     println!(
         "free four-bar, RK4 dt = {dt} s to t = {:.3} s: loop residual after 10 s {residual_end:.2e} m \
@@ -968,7 +915,7 @@ fn free_four_bar_stays_closed_and_conserves_energy() {
     assert!(drift <= 1e-8 * scale, "energy drift {drift:e} J");
     assert!(lowest < deg(-135.0), "it swung through the bottom");
     // Still the open parallelogram.
-    let q = fb.configuration();
+    let q = sim.configuration();
     assert!(wrap(q[0] - q[2]).abs() < 1e-9 && wrap(q[1] + q[2]).abs() < 1e-9);
     // The same RK4 on the parallelogram's closed-form equation (2I + 1.5mL²)θ̈ = −2mgL cos θ.
     let (l, m, i) = (FOUR_BAR_L, FOUR_BAR_M, FOUR_BAR_I);
@@ -997,11 +944,11 @@ fn free_four_bar_stays_closed_and_conserves_energy() {
 fn warm_started_newton_iterations_along_the_four_bar_motion() {
     let fb = FourBar::new();
     let (th0, thf) = (deg(60.0), deg(120.0));
-    fb.set_configuration(SVector::from([th0, -th0, th0]));
+    let mut warm = SVector::from([th0, -th0, th0]);
     let mut its = Vec::new();
     for t in example_times() {
         let th = quintic_all(&[(th0, thf)], 1.0, t)[0][0];
-        let asm = fb.solve(&Vector1::new(th)).unwrap();
+        let asm = fb.solve_from(&Vector1::new(th), &mut warm).unwrap();
         assert!(asm.residual <= 2.3e-13);
         its.push(asm.iterations);
     }
@@ -1036,8 +983,8 @@ fn unreachable_configurations_are_loop_not_closed() {
     let mut sc = SliderCrank::new();
     sc.offset = 0.3;
     let guess = SVector::from([0.5, 0.5, 0.2]);
-    sc.set_configuration(guess);
-    let err = sc.solve(&Vector1::new(0.5)).unwrap_err();
+    let mut warm = guess;
+    let err = sc.solve_from(&Vector1::new(0.5), &mut warm).unwrap_err();
     assert!(
         matches!(err, DynamicsError::LoopNotClosed { .. }),
         "{err:?}"
@@ -1051,11 +998,11 @@ fn unreachable_configurations_are_loop_not_closed() {
             "{residual} vs {gap}"
         );
     }
-    assert_eq!(sc.configuration(), guess, "the warm start is kept on error");
+    assert_eq!(warm, guess, "the warm start is kept on error");
     // Offset 0.18 m: reachable with the crank up, not with the crank down (needs
     // sin θ ≥ −0.4).
     sc.offset = 0.18;
-    sc.set_configuration(SVector::from([PI / 2.0, -0.9, 0.1]));
+    sc.assembly_mode = SVector::from([PI / 2.0, -0.9, 0.1]);
     let up = sc.solve(&Vector1::new(PI / 2.0)).unwrap();
     assert!(sc.loop_residual(&up.q).amax() <= 1e-12);
     let err = sc.solve(&Vector1::new(-PI / 2.0)).unwrap_err();
@@ -1124,9 +1071,10 @@ fn the_flat_parallelogram_is_a_singular_constraint() {
         fb.constraint_forces_at(&flat, &one, &z, &z),
         Err(DynamicsError::SingularConstraint)
     );
-    fb.set_configuration(flat);
+    let mut fb = fb;
+    fb.assembly_mode = flat;
     assert_eq!(
-        fb.inverse_dynamics(&z, &one, &z),
+        fb.actuator_torques(&z, &one, &z),
         Err(DynamicsError::SingularConstraint)
     );
     assert_eq!(
@@ -1184,9 +1132,9 @@ fn a_loop_tolerance_below_rounding_still_converges() {
 #[test]
 fn non_finite_inputs_are_typed_errors() {
     let nan = f64::NAN;
-    let fb = FourBar::new();
+    let mut fb = FourBar::new();
     let (th0, z) = (deg(60.0), Vector1::new(0.0));
-    fb.set_configuration(SVector::from([th0, -th0, th0]));
+    fb.assembly_mode = SVector::from([th0, -th0, th0]);
     let nf = |argument: &'static str, index: usize| DynamicsError::NonFinite { argument, index };
     assert_eq!(fb.solve(&Vector1::new(nan)).unwrap_err(), nf("q", 0));
     assert_eq!(
@@ -1195,7 +1143,7 @@ fn non_finite_inputs_are_typed_errors() {
         nf("guess", 1)
     );
     assert_eq!(
-        fb.inverse_dynamics(&Vector1::new(f64::INFINITY), &z, &z)
+        fb.actuator_torques(&Vector1::new(f64::INFINITY), &z, &z)
             .unwrap_err(),
         nf("q", 0)
     );
@@ -1216,8 +1164,18 @@ fn non_finite_inputs_are_typed_errors() {
         nf("tau", 0)
     );
     assert!(Mechanism::inverse_dynamics(&fb, &Vector1::new(nan), &z, &z)[0].is_nan());
-    // The remembered configuration survived every failure.
-    assert_eq!(fb.configuration(), SVector::from([th0, -th0, th0]));
+    // A tracker's warm start survives every failure.
+    let sim = fb.tracking(fb.assembly_mode);
+    assert!(
+        sim.inverse_dynamics_checked(&Vector1::new(nan), &z, &z)
+            .is_err()
+    );
+    assert!(
+        sim.forward_dynamics_checked(&q, &Vector1::new(nan), &z)
+            .is_err()
+    );
+    assert!(Mechanism::mass_matrix(&sim, &Vector1::new(nan))[0].is_nan());
+    assert_eq!(sim.configuration(), fb.assembly_mode);
     let five = FiveBar::new();
     assert_eq!(five.solve(&Vector2::new(1.0, nan)).unwrap_err(), nf("q", 1));
 

@@ -18,7 +18,7 @@
 //! at the `f32` rounding level; with `assemble_with` and a 1e-7 tolerance it matches `f64` to
 //! about 5e-7 rad (and `τD` to 3e-7 of its peak).
 
-use cogdyn::closed::LoopOptions;
+use cogdyn::closed::{ClosedMechanism, LoopOptions};
 use cogdyn::cog_mechanism;
 use cogdyn::integrate::{State, rk4};
 use cogdyn::nalgebra::{SVector, Vector1, Vector2, Vector3};
@@ -124,26 +124,20 @@ fn two_link_inverse_and_forward_dynamics_in_f32() {
 }
 
 /// The four-bar example's run in scalar `T`: `(θ of the closed tree, τD)` per sample. The loop
-/// is closed warm-started from the last sample, as `solve` does, with `options`.
+/// is closed warm-started from the last sample (as `solve_from` does) with `options`.
 fn four_bar_run<T: Real>(
     linkage: &FourBar<T>,
     options: &LoopOptions<T>,
     convert: impl Fn(f64) -> T,
 ) -> Vec<(SVector<T, 3>, SVector<T, 1>)> {
     let (start, end) = (60f64.to_radians(), 120f64.to_radians());
-    linkage.set_configuration(Vector3::new(
-        convert(start),
-        convert(-start),
-        convert(start),
-    ));
+    let mut warm = Vector3::new(convert(start), convert(-start), convert(start));
     times()
         .map(|t| {
             let (th, dth, ddth) = quintic(start, end, t);
             let qa = Vector1::new(convert(th));
-            let asm = linkage
-                .assemble_with(&qa, &linkage.configuration(), options)
-                .unwrap();
-            linkage.set_configuration(asm.q);
+            let asm = linkage.assemble_with(&qa, &warm, options).unwrap();
+            warm = asm.q;
             let tau = linkage
                 .inverse_dynamics_at(
                     &asm.q,
@@ -230,16 +224,14 @@ fn simulations_in_f32() {
     // The four-bar on a spring at D, released from rest at θD = 60° under gravity.
     let start = 60f64.to_radians();
     let fb64 = FourBar::<f64>::default();
-    fb64.set_configuration(Vector3::new(start, -start, start));
     let fb32 = FourBar::<f32>::default();
-    fb32.set_configuration(v32(&Vector3::new(start, -start, start)));
     let end64 = simulate(
-        &fb64,
+        &fb64.tracking(Vector3::new(start, -start, start)),
         spring,
         State::new(0.0, Vector1::new(start), Vector1::zeros()),
     );
     let end32 = simulate(
-        &fb32,
+        &fb32.tracking(v32(&Vector3::new(start, -start, start))),
         spring,
         State::new(0.0, Vector1::new(start as f32), Vector1::zeros()),
     );

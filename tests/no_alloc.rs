@@ -14,6 +14,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::hint::black_box;
 
+use cogdyn::closed::ClosedMechanism;
 use cogdyn::cog_mechanism;
 use cogdyn::forces::{JointDrive, JointFriction, WithDrives};
 use cogdyn::integrate::{
@@ -85,21 +86,21 @@ cog_mechanism! {
 }
 
 fn four_bar() -> FourBar {
-    let linkage = FourBar::new();
+    let mut linkage = FourBar::new();
     let start = 60f64.to_radians();
-    linkage.set_configuration(Vector3::new(start, -start, start));
+    linkage.assembly_mode = Vector3::new(start, -start, start);
     linkage
 }
 
 fn five_bar() -> FiveBar {
-    let linkage = FiveBar::new();
+    let mut linkage = FiveBar::new();
     // θa = (120°, 60°): elbows outward, end effector at (0.05, 0.286) above the base.
-    linkage.set_configuration(Vector4::new(
+    linkage.assembly_mode = Vector4::new(
         120f64.to_radians(),
         -1.198_730_308_535_33,
         60f64.to_radians(),
         1.198_730_308_535_33,
-    ));
+    );
     linkage
 }
 
@@ -223,10 +224,10 @@ fn closed_loop_solve_and_dynamics_do_not_allocate() {
     });
     assert_eq!(n, 0, "five-bar solve + inverse_dynamics_at");
     let tau = tau.unwrap();
-    let (back, n) = allocations(|| linkage.forward_dynamics(&qa, &qda, &tau));
+    let (back, n) = allocations(|| linkage.forward_dynamics_actuated(&qa, &qda, &tau));
     assert_eq!(
         n, 0,
-        "five-bar forward_dynamics (solve + forward_dynamics_at)"
+        "five-bar forward_dynamics_actuated (solve + forward_dynamics_at)"
     );
     assert!((back.unwrap() - qdda).norm() < 1e-8);
     // The error path does not allocate either.
@@ -253,6 +254,10 @@ fn closed_loop_integrator_steps_do_not_allocate() {
     let (s, n) = allocations(|| dopri5_step(&linkage, hold, &state, 1e-3));
     assert_eq!(n, 0, "five-bar Dormand–Prince step");
     assert!(s.is_ok());
+    let sim = linkage.tracking(linkage.assembly_mode);
+    let (s, n) = allocations(|| rk4_step(&sim, hold, &state, 1e-3));
+    assert_eq!(n, 0, "five-bar RK4 step, warm-started");
+    assert!(s.is_ok());
 }
 
 fn non_finite<T>(argument: &'static str, index: usize) -> Result<T, DynamicsError> {
@@ -269,30 +274,34 @@ fn checked_entry_points_reject_non_finite_inputs() {
     let nan1 = Vector2::new(0.0, f64::NAN);
     let inf0 = Vector2::new(f64::INFINITY, 0.0);
 
+    fn bad_calls(
+        m: &impl Mechanism<f64, 2>,
+        qa: &Vector2<f64>,
+        (qd, v, nan1, inf0): (&Vector2<f64>, &Vector2<f64>, &Vector2<f64>, &Vector2<f64>),
+    ) -> [Result<Vector2<f64>, DynamicsError>; 6] {
+        [
+            m.inverse_dynamics_checked(nan1, qd, v),
+            m.inverse_dynamics_checked(qa, inf0, v),
+            m.inverse_dynamics_checked(qa, qd, nan1),
+            m.forward_dynamics_checked(inf0, qd, v),
+            m.forward_dynamics_checked(qa, nan1, v),
+            m.forward_dynamics_checked(qa, qd, inf0),
+        ]
+    }
+    let want = [
+        non_finite("q", 1),
+        non_finite("qd", 0),
+        non_finite("qdd", 1),
+        non_finite("q", 0),
+        non_finite("qd", 1),
+        non_finite("tau", 0),
+    ];
+    let args = (&qd, &v, &nan1, &inf0);
+
     // The tree.
     let arm = TwoLink::new();
-    let (r, n) = allocations(|| {
-        [
-            Mechanism::inverse_dynamics_checked(&arm, &nan1, &qd, &v),
-            Mechanism::inverse_dynamics_checked(&arm, &q, &inf0, &v),
-            Mechanism::inverse_dynamics_checked(&arm, &q, &qd, &nan1),
-            Mechanism::forward_dynamics_checked(&arm, &inf0, &qd, &v),
-            Mechanism::forward_dynamics_checked(&arm, &q, &nan1, &v),
-            Mechanism::forward_dynamics_checked(&arm, &q, &qd, &inf0),
-        ]
-    });
-    assert_eq!(n, 0);
-    assert_eq!(
-        r,
-        [
-            non_finite("q", 1),
-            non_finite("qd", 0),
-            non_finite("qdd", 1),
-            non_finite("q", 0),
-            non_finite("qd", 1),
-            non_finite("tau", 0),
-        ]
-    );
+    let (r, n) = allocations(|| bad_calls(&arm, &q, args));
+    assert_eq!((r, n), (want, 0));
     // Finite inputs pass through to the unchecked kernels.
     let tau = arm.inverse_dynamics(&q, &qd, &v);
     assert_eq!(
@@ -304,33 +313,19 @@ fn checked_entry_points_reject_non_finite_inputs() {
         arm.forward_dynamics(&q, &qd, &tau)
     );
 
-    // The closed loop, in its independent coordinates; the warm start is left unchanged.
+    // The closed loop, in its independent coordinates, stateless and tracking; a failed call
+    // leaves the tracker's warm start unchanged.
     let linkage = five_bar();
-    let before = linkage.configuration();
+    let sim = linkage.tracking(linkage.assembly_mode);
+    let before = sim.configuration();
     let qa = Vector2::new(118f64.to_radians(), 62f64.to_radians());
-    let (r, n) = allocations(|| {
-        [
-            Mechanism::inverse_dynamics_checked(&linkage, &nan1, &qd, &v),
-            Mechanism::inverse_dynamics_checked(&linkage, &qa, &inf0, &v),
-            Mechanism::inverse_dynamics_checked(&linkage, &qa, &qd, &nan1),
-            Mechanism::forward_dynamics_checked(&linkage, &inf0, &qd, &v),
-            Mechanism::forward_dynamics_checked(&linkage, &qa, &nan1, &v),
-            Mechanism::forward_dynamics_checked(&linkage, &qa, &qd, &inf0),
-        ]
-    });
-    assert_eq!(n, 0);
-    assert_eq!(
-        r,
-        [
-            non_finite("q", 1),
-            non_finite("qd", 0),
-            non_finite("qdd", 1),
-            non_finite("q", 0),
-            non_finite("qd", 1),
-            non_finite("tau", 0),
-        ]
-    );
-    assert_eq!(linkage.configuration(), before);
+    let (r, n) = allocations(|| bad_calls(&linkage, &qa, args));
+    assert_eq!((r, n), (want, 0));
+    let (r, n) = allocations(|| bad_calls(&sim, &qa, args));
+    assert_eq!((r, n), (want, 0));
+    assert_eq!(sim.configuration(), before);
+    assert!(Mechanism::inverse_dynamics_checked(&sim, &qa, &qd, &v).is_ok());
+    assert_ne!(sim.configuration(), before);
     assert!(Mechanism::inverse_dynamics_checked(&linkage, &qa, &qd, &v).is_ok());
 
     // In f32 too.

@@ -21,6 +21,7 @@
 //! - A spherical closure (3 rows) of the same linkage, 3 DOF (the crank and two idle spins)
 //!   with three actuators: the same checks.
 
+use cogdyn::closed::ClosedMechanism;
 use cogdyn::cog_mechanism;
 use cogdyn::nalgebra::{SVector, Vector1, Vector2, Vector3};
 
@@ -173,15 +174,17 @@ fn parallel_axes_reproduce_the_planar_four_bar() {
     let planar = FourBar::new();
     let spatial = SpatialFourBar::new();
     let (start, end) = (60f64.to_radians(), 120f64.to_radians());
-    planar.set_configuration(Vector3::new(start, -start, start));
-    spatial.set_configuration(Vector3::new(start, -start, start));
+    let (mut warm_p, mut warm_s) = (
+        Vector3::new(start, -start, start),
+        Vector3::new(start, -start, start),
+    );
     let mut rows = Vec::new();
     for i in 0..=100 {
         let t = i as f64 * 0.01;
         let (th, dth, ddth) = quintic(start, end, 1.0, t);
         let (qa, qda, qdda) = (Vector1::new(th), Vector1::new(dth), Vector1::new(ddth));
-        let qp = planar.solve(&qa).unwrap().q;
-        let asm = spatial.solve(&qa).unwrap();
+        let qp = planar.solve_from(&qa, &mut warm_p).unwrap().q;
+        let asm = spatial.solve_from(&qa, &mut warm_s).unwrap();
         assert!(asm.residual <= 1e-13, "residual {}", asm.residual);
         assert!((asm.q - qp).amax() < 1e-11, "t = {t}: {} vs {}", asm.q, qp);
         let tp = planar.inverse_dynamics_at(&qp, &qda, &qdda).unwrap()[0];
@@ -244,7 +247,7 @@ macro_rules! closed_checks {
             });
             (qa, qda, qdda)
         };
-        m.set_configuration(SVector::<f64, $n>::zeros());
+        // Closed at q = 0 (the default `assembly_mode`): `solve` continues from there.
         let energy = |t: f64| {
             let (qa, qda, _) = motion(t);
             let q = m.solve(&qa).unwrap().q;
@@ -269,7 +272,6 @@ macro_rules! closed_checks {
             let de = (-energy(t + 2.0 * h) + 8.0 * energy(t + h) - 8.0 * energy(t - h)
                 + energy(t - 2.0 * h))
                 / (12.0 * h);
-            m.solve(&qa).unwrap();
             peak_power = peak_power.max(power.abs());
             worst_power = worst_power.max((power - de).abs());
             // Forward(inverse).
@@ -304,22 +306,22 @@ fn a_loop_on_the_ground_with_a_turned_joint_frame() {
         SpatialFourBarCutAtD::<f64>::LOOP_ROWS,
         ["D: x gap", "D: y gap"]
     );
-    let planar = FourBarA::new();
-    let spatial = SpatialFourBarCutAtD::new();
+    let mut planar = FourBarA::new();
+    let mut spatial = SpatialFourBarCutAtD::new();
     let (start, end) = (60f64.to_radians(), 120f64.to_radians());
-    planar.set_configuration(Vector3::new(start, -start, start));
+    planar.assembly_mode = Vector3::new(start, -start, start);
     // Crank at φ, coupler level, rocker pointing from C down to D.
-    spatial.set_configuration(Vector3::new(start, -start, start + std::f64::consts::PI));
+    spatial.assembly_mode = Vector3::new(start, -start, start + std::f64::consts::PI);
     let mut worst = 0.0f64;
     let mut peak = 0.0f64;
     for i in 0..=100 {
         let (th, dth, ddth) = quintic(start, end, 1.0, i as f64 * 0.01);
         let (qa, qda, qdda) = (Vector1::new(th), Vector1::new(dth), Vector1::new(ddth));
-        let a = planar.inverse_dynamics(&qa, &qda, &qdda).unwrap()[0];
-        let b = spatial.inverse_dynamics(&qa, &qda, &qdda).unwrap()[0];
+        let a = planar.actuator_torques(&qa, &qda, &qdda).unwrap()[0];
+        let b = spatial.actuator_torques(&qa, &qda, &qdda).unwrap()[0];
         peak = peak.max(a.abs());
         worst = worst.max((a - b).abs());
-        let q = spatial.configuration();
+        let q = spatial.solve(&qa).unwrap().q;
         // Still the parallelogram: the coupler stays level.
         assert!((q[0] + q[1]).abs() < 1e-11, "{q}");
     }
@@ -332,16 +334,16 @@ fn loop_next_to_a_urdf() {
     assert_eq!(UrdfFourBar::<f64>::JOINT_NAMES, ["A", "B", "D"]);
     assert_eq!(UrdfFourBar::<f64>::COORDINATE_NAMES, ["D"]);
     assert_eq!(UrdfFourBar::<f64>::LOOP_ROWS.len(), 2);
-    let urdf = UrdfFourBar::new();
-    let dsl = SpatialFourBar::new();
+    let mut urdf = UrdfFourBar::new();
+    let mut dsl = SpatialFourBar::new();
     let start = 60f64.to_radians();
-    urdf.set_configuration(Vector3::new(start, -start, start));
-    dsl.set_configuration(Vector3::new(start, -start, start));
+    urdf.assembly_mode = Vector3::new(start, -start, start);
+    dsl.assembly_mode = Vector3::new(start, -start, start);
     for i in 0..=20 {
         let (th, dth, ddth) = quintic(start, 120f64.to_radians(), 1.0, i as f64 * 0.05);
         let (qa, qda, qdda) = (Vector1::new(th), Vector1::new(dth), Vector1::new(ddth));
-        let a = urdf.inverse_dynamics(&qa, &qda, &qdda).unwrap()[0];
-        let b = dsl.inverse_dynamics(&qa, &qda, &qdda).unwrap()[0];
+        let a = urdf.actuator_torques(&qa, &qda, &qdda).unwrap()[0];
+        let b = dsl.actuator_torques(&qa, &qda, &qdda).unwrap()[0];
         assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "{a} vs {b}");
     }
 }
@@ -411,14 +413,16 @@ fn free_spatial_loop_conserves_energy() {
     let mut m = SpatialLoop::new();
     m.g = -9.81;
     let free = |_t: f64, _q: &Vector1<f64>, _qd: &Vector1<f64>| Vector1::new(0.0);
-    let energy = |s: &State<f64, 1>| m.kinetic_energy(&s.q, &s.qd) + m.potential_energy(&s.q);
+    let sim = m.tracking(m.assembly_mode);
+    let energy = |s: &State<f64, 1>| sim.kinetic_energy(&s.q, &s.qd) + sim.potential_energy(&s.q);
     let mut s = State::new(0.0, Vector1::new(0.8), Vector1::new(0.0));
     let e0 = energy(&s);
+    assert!(e0.is_finite());
     let (mut drift, mut residual, mut range) = (0.0f64, 0.0f64, (f64::MAX, f64::MIN));
     for _ in 0..20 {
-        s = rk4(&m, free, s, 1e-3, 100).expect("integration");
+        s = rk4(&sim, free, s, 1e-3, 100).expect("integration");
         drift = drift.max((energy(&s) - e0).abs());
-        residual = residual.max(m.loop_residual(&m.configuration()).amax());
+        residual = residual.max(m.loop_residual(&sim.configuration()).amax());
         range = (range.0.min(s.q[0]), range.1.max(s.q[0]));
     }
     eprintln!(
@@ -434,18 +438,18 @@ fn free_spatial_loop_conserves_energy() {
 /// single precision.
 #[test]
 fn spatial_four_bar_in_f32() {
-    let m64 = SpatialFourBar::new();
-    let m32 = SpatialFourBar::<f32>::default();
+    let mut m64 = SpatialFourBar::new();
+    let mut m32 = SpatialFourBar::<f32>::default();
     let start = 60f64.to_radians();
-    m64.set_configuration(Vector3::new(start, -start, start));
-    m32.set_configuration(Vector3::new(start as f32, -start as f32, start as f32));
+    m64.assembly_mode = Vector3::new(start, -start, start);
+    m32.assembly_mode = Vector3::new(start as f32, -start as f32, start as f32);
     for i in 0..=10 {
         let (th, dth, ddth) = quintic(start, 120f64.to_radians(), 1.0, i as f64 * 0.1);
         let a = m64
-            .inverse_dynamics(&Vector1::new(th), &Vector1::new(dth), &Vector1::new(ddth))
+            .actuator_torques(&Vector1::new(th), &Vector1::new(dth), &Vector1::new(ddth))
             .unwrap()[0];
         let b = m32
-            .inverse_dynamics(
+            .actuator_torques(
                 &Vector1::new(th as f32),
                 &Vector1::new(dth as f32),
                 &Vector1::new(ddth as f32),

@@ -10,6 +10,7 @@
 //! gravity terms are exercised on both sides).
 #![allow(dead_code)]
 
+use cogdyn::closed::ClosedMechanism;
 use cogdyn::cog_mechanism;
 use cogdyn::nalgebra::{SMatrix, SVector, Vector1, Vector2, Vector3, Vector4};
 

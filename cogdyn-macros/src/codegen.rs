@@ -440,23 +440,27 @@ impl ClosedSpec<'_> {
     }
 }
 
-/// The fields (and their defaults) an implicitly closed mechanism adds to its struct.
+/// The fields (and their defaults) an implicitly closed mechanism adds to its struct. None of
+/// them is hidden state: the struct stays `Copy + Send + Sync`.
 pub fn closed_fields(n: usize, n_act: usize) -> (TokenStream, TokenStream) {
     (
         quote! {
             /// Weights `w` of the minimum-norm actuator torques, `min τᵀ diag(w) τ`, one per
             /// actuated joint (`ACTUATED` order). Default: all one.
             pub actuator_weights: ::cogdyn::nalgebra::SVector<T, #n_act>,
-            /// Tolerance and iteration budget of the loop-closure solve used by `solve`,
-            /// `assemble` and the `Mechanism` impl. Default: `64 ε`, 50 iterations.
+            /// Tolerance and iteration budget of the loop-closure solves. Default: `64 ε`,
+            /// 50 iterations.
             pub loop_options: ::cogdyn::closed::LoopOptions<T>,
-            /// Last closed configuration: the warm start that keeps the assembly mode.
-            configuration: ::core::cell::Cell<::cogdyn::nalgebra::SVector<T, #n>>,
+            /// Tree coordinates `θ` in the assembly mode to close the loops in: the start of
+            /// Newton's method in `solve` and in the `Mechanism` methods (the independent
+            /// entries are replaced by `θa`). Default: all zero. To follow a motion, keep the
+            /// last closed configuration yourself (`solve_from`, `tracking`).
+            pub assembly_mode: ::cogdyn::nalgebra::SVector<T, #n>,
         },
         quote! {
             actuator_weights: ::cogdyn::nalgebra::SVector::<T, #n_act>::repeat(T::one()),
             loop_options: ::core::default::Default::default(),
-            configuration: ::core::cell::Cell::new(::cogdyn::nalgebra::SVector::<T, #n>::zeros()),
+            assembly_mode: ::cogdyn::nalgebra::SVector::<T, #n>::zeros(),
         },
     )
 }
@@ -485,8 +489,9 @@ fn planar_spec<'a>(g: &Gen<'a>) -> ClosedSpec<'a> {
     }
 }
 
-/// The public API of an implicitly closed mechanism, in terms of the tree kernels, the loop
-/// kernels and `cogdyn::closed`.
+/// The inherent items of an implicitly closed mechanism: its index constants and the COG
+/// Jacobians (whose link count a trait cannot carry). Everything else is
+/// `cogdyn::closed::ClosedMechanism`'s, from [`closed_mechanism_impl`].
 pub fn closed_api(spec: &ClosedSpec) -> TokenStream {
     let (n, d, l, a) = (spec.n, spec.d, spec.l, spec.a());
     let independent = spec.independent;
@@ -497,14 +502,7 @@ pub fn closed_api(spec: &ClosedSpec) -> TokenStream {
     let jac_doc = format!(
         " COG Jacobians of the closed mechanism `G_i = G_i,tree E` ({jr} × DOF) at a closed `q`."
     );
-    let multiplier_doc = doc_lines(&spec.multiplier_doc);
     let vn = quote!(::cogdyn::nalgebra::SVector<T, #n>);
-    let vd = quote!(::cogdyn::nalgebra::SVector<T, #d>);
-    let va = quote!(::cogdyn::nalgebra::SVector<T, #a>);
-    let vl = quote!(::cogdyn::nalgebra::SVector<T, #l>);
-    let res = quote!(::core::result::Result);
-    let err = quote!(::cogdyn::DynamicsError);
-    let closed = quote!(::cogdyn::closed);
     quote! {
         /// Indices of the independent coordinates `θa` in the tree coordinates `θ`.
         pub const INDEPENDENT: [usize; #d] = [#(#independent),*];
@@ -512,240 +510,41 @@ pub fn closed_api(spec: &ClosedSpec) -> TokenStream {
         pub const DEPENDENT: [usize; #l] = [#(#dependent),*];
         /// Indices of the actuated joints in `θ` (the order of actuator torques).
         pub const ACTUATED: [usize; #a] = [#(#actuated),*];
-        /// The split of `θ` into `θa` and `θp`.
-        pub const PARTITION: #closed::Partition<#d, #l> = #closed::Partition {
-            independent: Self::INDEPENDENT,
-            dependent: Self::DEPENDENT,
-        };
-
-        /// Closes the loops for `qa` starting from `guess` (tree coordinates; its dependent
-        /// entries select the assembly mode), by a bounded Newton solve with `loop_options`.
-        ///
-        /// # Errors
-        /// `LoopNotClosed` when `qa` cannot be assembled, `SingularConstraint` at a dead centre,
-        /// `NonFinite` for NaN/∞ inputs.
-        pub fn assemble(&self, qa: &#vd, guess: &#vn) -> #res<#closed::Assembly<T, #n>, #err> {
-            #closed::assemble(self, &Self::PARTITION, qa, guess, &self.loop_options)
-        }
-
-        /// [`Self::assemble`] with explicit tolerance and iteration budget.
-        pub fn assemble_with(&self, qa: &#vd, guess: &#vn, options: &#closed::LoopOptions<T>)
-            -> #res<#closed::Assembly<T, #n>, #err>
-        {
-            #closed::assemble(self, &Self::PARTITION, qa, guess, options)
-        }
-
-        /// Closes the loops warm-started from the last configuration (which keeps the assembly
-        /// mode) and remembers the result.
-        ///
-        /// # Errors
-        /// As [`Self::assemble`]; the remembered configuration is unchanged on error.
-        pub fn solve(&self, qa: &#vd) -> #res<#closed::Assembly<T, #n>, #err> {
-            let asm = self.assemble(qa, &self.configuration.get())?;
-            self.configuration.set(asm.q);
-            Ok(asm)
-        }
-
-        /// The remembered closed configuration (tree coordinates).
-        pub fn configuration(&self) -> #vn {
-            self.configuration.get()
-        }
-
-        /// Sets the warm start, e.g. to choose the assembly mode before a simulation.
-        pub fn set_configuration(&self, q: #vn) {
-            self.configuration.set(q);
-        }
-
-        /// `E` with `θ̇ = E θ̇a` at a closed configuration `q` (`W = −Φp⁻¹ Φa` in the dependent rows).
-        ///
-        /// # Errors
-        /// `SingularConstraint` when `Φp` is singular at `q`.
-        pub fn velocity_map(&self, q: &#vn) -> #res<::cogdyn::nalgebra::SMatrix<T, #n, #d>, #err> {
-            #closed::velocity_map(self, &Self::PARTITION, q)
-        }
-
-        /// Tree velocities `θ̇ = E θ̇a` and accelerations `θ̈ = E θ̈a + γ` at a closed `q`.
-        ///
-        /// # Errors
-        /// `SingularConstraint` when `Φp` is singular at `q`.
-        pub fn joint_motion(&self, q: &#vn, qda: &#vd, qdda: &#vd) -> #res<(#vn, #vn), #err> {
-            let e = self.velocity_map(q)?;
-            self.motion_with(&e, q, qda, qdda)
-        }
-
-        /// `(θ̇, θ̈)` from a velocity map already computed at `q` (one `E` per call).
-        fn motion_with(
-            &self,
-            e: &::cogdyn::nalgebra::SMatrix<T, #n, #d>,
-            q: &#vn,
-            qda: &#vd,
-            qdda: &#vd,
-        ) -> #res<(#vn, #vn), #err> {
-            let qd = e * qda;
-            let gamma = #closed::acceleration_bias(self, &Self::PARTITION, q, &qd)?;
-            Ok((qd, e * qdda + gamma))
-        }
-
-        /// `S`: the actuated rows of `E`.
-        fn actuators_of(e: &::cogdyn::nalgebra::SMatrix<T, #n, #d>) -> ::cogdyn::nalgebra::SMatrix<T, #a, #d> {
-            ::cogdyn::nalgebra::SMatrix::<T, #a, #d>::from_fn(|r, c| e[(Self::ACTUATED[r], c)])
-        }
 
         #[doc = #jac_doc]
         ///
         /// # Errors
         /// `SingularConstraint` when `Φp` is singular at `q`.
-        pub fn cog_jacobians_at(&self, q: &#vn) -> #res<[::cogdyn::nalgebra::SMatrix<T, #jr, #d>; #n_links], #err> {
-            let e = self.velocity_map(q)?;
+        pub fn cog_jacobians_at(&self, q: &#vn)
+            -> ::core::result::Result<[::cogdyn::nalgebra::SMatrix<T, #jr, #d>; #n_links], ::cogdyn::DynamicsError>
+        {
+            let e = ::cogdyn::closed::ClosedMechanism::velocity_map(self, q)?;
             Ok(self.tree_cog_jacobians(q).map(|g| g * e))
-        }
-
-        /// Mass matrix in the independent coordinates, `H = Eᵀ H_tree E`, at a closed `q`.
-        ///
-        /// # Errors
-        /// `SingularConstraint` when `Φp` is singular at `q`.
-        pub fn mass_matrix_at(&self, q: &#vn) -> #res<::cogdyn::nalgebra::SMatrix<T, #d, #d>, #err> {
-            let e = self.velocity_map(q)?;
-            Ok(e.transpose() * self.tree_mass_matrix(q) * e)
-        }
-
-        /// Bias in the independent coordinates, `B = Eᵀ (H_tree γ + B_tree(θ, E θ̇a))`.
-        ///
-        /// # Errors
-        /// `SingularConstraint` when `Φp` is singular at `q`.
-        pub fn bias_at(&self, q: &#vn, qda: &#vd) -> #res<#vd, #err> {
-            self.generalized_forces_at(q, qda, &::cogdyn::nalgebra::SVector::<T, #d>::zeros())
-        }
-
-        /// Generalized forces on the independent coordinates `τa = Eᵀ τ_tree(θ, θ̇, θ̈)` that
-        /// produce the motion `(θ̇a, θ̈a)` at a closed `q` (virtual work through the cut tree).
-        ///
-        /// # Errors
-        /// `SingularConstraint` when `Φp` is singular at `q`.
-        pub fn generalized_forces_at(&self, q: &#vn, qda: &#vd, qdda: &#vd) -> #res<#vd, #err> {
-            let e = self.velocity_map(q)?;
-            let (qd, qdd) = self.motion_with(&e, q, qda, qdda)?;
-            Ok(e.transpose() * self.tree_inverse_dynamics(q, &qd, &qdd))
-        }
-
-        /// `S = ∂θ_act/∂θa` (`ACTUATED` rows of `E`): actuator torques `τ` act on the independent
-        /// coordinates as `Sᵀ τ`.
-        ///
-        /// # Errors
-        /// `SingularConstraint` when `Φp` is singular at `q`.
-        pub fn actuator_map(&self, q: &#vn) -> #res<::cogdyn::nalgebra::SMatrix<T, #a, #d>, #err> {
-            Ok(Self::actuators_of(&self.velocity_map(q)?))
-        }
-
-        /// Actuator torques for the motion `(θ̇a, θ̈a)` at a closed `q`: the unique ones when there
-        /// are as many actuators as degrees of freedom, else the weighted minimum-norm ones
-        /// `τ = W⁻¹ S (Sᵀ W⁻¹ S)⁻¹ τa` (`W = diag(actuator_weights)`); add
-        /// [`Self::null_space_at`]` · τ0` for a preload that moves nothing.
-        ///
-        /// # Errors
-        /// `SingularConstraint` at a dead centre, `SingularActuation` when the actuators cannot
-        /// drive the mechanism here, `NonFinite` (`"q"`, `"qd"`, `"qdd"`) for a NaN/∞ input.
-        pub fn inverse_dynamics_at(&self, q: &#vn, qda: &#vd, qdda: &#vd) -> #res<#va, #err> {
-            ::cogdyn::check_finite("q", q)?;
-            ::cogdyn::check_finite("qd", qda)?;
-            ::cogdyn::check_finite("qdd", qdda)?;
-            let e = self.velocity_map(q)?;
-            let (qd, qdd) = self.motion_with(&e, q, qda, qdda)?;
-            let tau_a = e.transpose() * self.tree_inverse_dynamics(q, &qd, &qdd);
-            #closed::distribute(&Self::actuators_of(&e), &self.actuator_weights, &tau_a)
-        }
-
-        /// Projector onto actuator torques that produce no motion (`Sᵀ P = 0`).
-        ///
-        /// # Errors
-        /// As [`Self::inverse_dynamics_at`].
-        pub fn null_space_at(&self, q: &#vn) -> #res<::cogdyn::nalgebra::SMatrix<T, #a, #a>, #err> {
-            #closed::null_space_projector(&self.actuator_map(q)?, &self.actuator_weights)
-        }
-
-        /// Forward dynamics from actuator torques at a closed `q`:
-        /// `θ̈a = H⁻¹ (Sᵀ τ − B)`.
-        ///
-        /// # Errors
-        /// `SingularConstraint`, `NotPositiveDefinite`, `NonFinite` (`"q"`, `"qd"`, `"tau"` for a
-        /// NaN/∞ input, `"qdd"` for a result that overflows).
-        pub fn forward_dynamics_at(&self, q: &#vn, qda: &#vd, tau: &#va) -> #res<#vd, #err> {
-            ::cogdyn::check_finite("q", q)?;
-            ::cogdyn::check_finite("qd", qda)?;
-            ::cogdyn::check_finite("tau", tau)?;
-            let e = self.velocity_map(q)?;
-            let h = e.transpose() * self.tree_mass_matrix(q) * e;
-            let (qd, gamma) = self.motion_with(&e, q, qda, &::cogdyn::nalgebra::SVector::<T, #d>::zeros())?;
-            let b = e.transpose() * self.tree_inverse_dynamics(q, &qd, &gamma);
-            ::cogdyn::solve_spd(&h, &(Self::actuators_of(&e).transpose() * tau - b))
-        }
-
-        /// Loop-joint reaction forces `λ` at a closed `q` for the motion `(θ̇a, θ̈a)` driven by
-        /// actuator torques `tau`, from the cut tree's equations
-        /// `τ_tree(θ, θ̇, θ̈) = τ_applied + Φ_θᵀ λ` (dependent rows).
-        ///
-        #multiplier_doc
-        ///
-        /// # Errors
-        /// `SingularConstraint` when `Φp` is singular at `q`.
-        pub fn constraint_forces_at(&self, q: &#vn, qda: &#vd, qdda: &#vd, tau: &#va) -> #res<#vl, #err> {
-            let (qd, qdd) = self.joint_motion(q, qda, qdda)?;
-            let mut rhs = self.tree_inverse_dynamics(q, &qd, &qdd);
-            for (k, &j) in Self::ACTUATED.iter().enumerate() {
-                rhs[j] -= tau[k];
-            }
-            let phi_q = self.loop_jacobian(q);
-            let phi_p_t = ::cogdyn::nalgebra::SMatrix::<T, #l, #l>::from_fn(|r, c| phi_q[(c, Self::DEPENDENT[r])]);
-            let rhs_p = ::cogdyn::nalgebra::SVector::<T, #l>::from_fn(|r, _| rhs[Self::DEPENDENT[r]]);
-            #closed::solve_lu(&phi_p_t, &rhs_p).ok_or(::cogdyn::DynamicsError::SingularConstraint)
-        }
-
-        /// Kinetic energy of the closed mechanism `T = ½ θ̇ᵀ H_tree θ̇`, `θ̇ = E θ̇a`.
-        ///
-        /// # Errors
-        /// `SingularConstraint` when `Φp` is singular at `q`.
-        pub fn kinetic_energy_at(&self, q: &#vn, qda: &#vd) -> #res<T, #err> {
-            let qd = self.velocity_map(q)? * qda;
-            Ok(self.tree_kinetic_energy(q, &qd))
-        }
-
-        /// Solves the loops (warm start) and returns the actuator torques of
-        /// [`Self::inverse_dynamics_at`].
-        ///
-        /// # Errors
-        /// As [`Self::solve`] and [`Self::inverse_dynamics_at`].
-        pub fn inverse_dynamics(&self, qa: &#vd, qda: &#vd, qdda: &#vd) -> #res<#va, #err> {
-            let q = self.solve(qa)?.q;
-            self.inverse_dynamics_at(&q, qda, qdda)
-        }
-
-        /// Solves the loops (warm start) and returns [`Self::forward_dynamics_at`].
-        ///
-        /// # Errors
-        /// As [`Self::solve`] and [`Self::forward_dynamics_at`].
-        pub fn forward_dynamics(&self, qa: &#vd, qda: &#vd, tau: &#va) -> #res<#vd, #err> {
-            let q = self.solve(qa)?.q;
-            self.forward_dynamics_at(&q, qda, tau)
         }
     }
 }
 
-/// `impl Mechanism` of an implicitly closed mechanism, in the independent coordinates.
-///
-/// The trait's infallible methods cannot report a failed assembly; they return NaN entries then
-/// (documented on the type), and the fallible ones (`forward_dynamics`, `*_checked`) return the
-/// typed error.
+/// The trait impls of an implicitly closed mechanism: `LoopKernels` and `TreeKernels` (its
+/// kernels), `ClosedMechanism` (its constants and fields; the closed-loop numerics are the
+/// trait's provided methods) and `Mechanism` in the independent coordinates, whose loop solves
+/// start from `assembly_mode` (stateless: equal inputs, equal outputs).
 pub fn closed_mechanism_impl(spec: &ClosedSpec) -> TokenStream {
     let name = ident(spec.name);
-    let (n, d, l) = (spec.n, spec.d, spec.l);
+    let (n, d, l, a) = (spec.n, spec.d, spec.l, spec.a());
+    let independent = spec.independent;
+    let dependent: Vec<usize> = (0..n).filter(|j| !independent.contains(j)).collect();
+    let actuated = &spec.actuated;
+    let multiplier_doc = doc_lines(&spec.multiplier_doc);
     let vn = quote!(::cogdyn::nalgebra::SVector<T, #n>);
     let vl = quote!(::cogdyn::nalgebra::SVector<T, #l>);
     let v = quote!(::cogdyn::nalgebra::SVector<T, #d>);
     let mat = quote!(::cogdyn::nalgebra::SMatrix<T, #d, #d>);
     let res = quote!(::core::result::Result);
     let err = quote!(::cogdyn::DynamicsError);
+    let closed = quote!(::cogdyn::closed);
+    let solve = quote!(#closed::ClosedMechanism::solve(self, q));
     quote! {
-        impl<T: ::cogdyn::Real> ::cogdyn::closed::LoopKernels<T, #n, #l> for #name<T> {
+        impl<T: ::cogdyn::Real> #closed::LoopKernels<T, #n, #l> for #name<T> {
             #[inline]
             fn loop_residual(&self, q: &#vn) -> #vl {
                 #name::loop_residual(self, q)
@@ -760,62 +559,85 @@ pub fn closed_mechanism_impl(spec: &ClosedSpec) -> TokenStream {
             }
         }
 
+        impl<T: ::cogdyn::Real> #closed::TreeKernels<T, #n> for #name<T> {
+            #[inline]
+            fn tree_mass_matrix(&self, q: &#vn) -> ::cogdyn::nalgebra::SMatrix<T, #n, #n> {
+                #name::tree_mass_matrix(self, q)
+            }
+            #[inline]
+            fn tree_inverse_dynamics(&self, q: &#vn, qd: &#vn, qdd: &#vn) -> #vn {
+                #name::tree_inverse_dynamics(self, q, qd, qdd)
+            }
+            #[inline]
+            fn tree_kinetic_energy(&self, q: &#vn, qd: &#vn) -> T {
+                #name::tree_kinetic_energy(self, q, qd)
+            }
+            #[inline]
+            fn tree_potential_energy(&self, q: &#vn) -> T {
+                #name::tree_potential_energy(self, q)
+            }
+        }
+
+        /// The closed-loop API (`solve`, `solve_from`, `tracking`, `mass_matrix_at`,
+        /// `inverse_dynamics_at`, `forward_dynamics_at`, …) is this trait's; bring it into scope
+        /// with `use cogdyn::prelude::*;`.
+        ///
+        /// `constraint_forces_at` returns:
+        #multiplier_doc
+        impl<T: ::cogdyn::Real> #closed::ClosedMechanism<T, #n, #d, #l, #a> for #name<T> {
+            const PARTITION: #closed::Partition<#d, #l> = #closed::Partition {
+                independent: [#(#independent),*],
+                dependent: [#(#dependent),*],
+            };
+            const ACTUATED: [usize; #a] = [#(#actuated),*];
+            const COORDINATE_NAMES: [&'static str; #d] = #name::<T>::COORDINATE_NAMES;
+            #[inline]
+            fn actuator_weights(&self) -> ::cogdyn::nalgebra::SVector<T, #a> {
+                self.actuator_weights
+            }
+            #[inline]
+            fn loop_options(&self) -> #closed::LoopOptions<T> {
+                self.loop_options
+            }
+            #[inline]
+            fn assembly_mode(&self) -> #vn {
+                self.assembly_mode
+            }
+        }
+
         /// In the independent coordinates `θa`; `τ` here is the generalized force on `θa`
-        /// (`Sᵀ τ_act`). The loops are closed warm-started from the remembered configuration.
-        /// If they cannot be closed, the infallible methods return NaN entries; use
-        /// `forward_dynamics`, `inverse_dynamics_checked` or `forward_dynamics_checked` for the
-        /// typed error.
+        /// (`Sᵀ τ_act`). Every call closes the loops from `assembly_mode` (use
+        /// `ClosedMechanism::tracking` to warm-start a simulation instead). If they cannot be
+        /// closed, the infallible methods return NaN entries; `forward_dynamics`,
+        /// `inverse_dynamics_checked` and `forward_dynamics_checked` return the typed error.
         impl<T: ::cogdyn::Real> ::cogdyn::Mechanism<T, #d> for #name<T> {
             const JOINT_NAMES: [&'static str; #d] = Self::COORDINATE_NAMES;
             fn mass_matrix(&self, q: &#v) -> #mat {
-                self.solve(q)
-                    .and_then(|a| self.mass_matrix_at(&a.q))
-                    .unwrap_or_else(|_| ::cogdyn::nalgebra::SMatrix::<T, #d, #d>::repeat(T::lit(f64::NAN)))
+                #closed::Via::via_mass_matrix(self, #solve)
             }
             fn bias(&self, q: &#v, qd: &#v) -> #v {
-                self.solve(q)
-                    .and_then(|a| self.bias_at(&a.q, qd))
-                    .unwrap_or_else(|_| ::cogdyn::nalgebra::SVector::<T, #d>::repeat(T::lit(f64::NAN)))
+                #closed::Via::via_bias(self, #solve, qd)
             }
             fn gravity_torques(&self, q: &#v) -> #v {
-                self.solve(q)
-                    .and_then(|a| self.bias_at(&a.q, &::cogdyn::nalgebra::SVector::<T, #d>::zeros()))
-                    .unwrap_or_else(|_| ::cogdyn::nalgebra::SVector::<T, #d>::repeat(T::lit(f64::NAN)))
+                #closed::Via::via_gravity_torques(self, #solve)
             }
             fn inverse_dynamics(&self, q: &#v, qd: &#v, qdd: &#v) -> #v {
-                ::cogdyn::Mechanism::inverse_dynamics_checked(self, q, qd, qdd)
-                    .unwrap_or_else(|_| ::cogdyn::nalgebra::SVector::<T, #d>::repeat(T::lit(f64::NAN)))
+                #closed::Via::via_inverse_dynamics_or_nan(self, #solve, qd, qdd)
             }
             fn forward_dynamics(&self, q: &#v, qd: &#v, tau: &#v) -> #res<#v, #err> {
-                let a = self.solve(q)?;
-                let h = self.mass_matrix_at(&a.q)?;
-                let b = self.bias_at(&a.q, qd)?;
-                ::cogdyn::solve_spd(&h, &(tau - b))
+                #closed::Via::via_forward_dynamics(self, #solve, qd, tau)
             }
             fn kinetic_energy(&self, q: &#v, qd: &#v) -> T {
-                self.solve(q)
-                    .and_then(|a| self.kinetic_energy_at(&a.q, qd))
-                    .unwrap_or_else(|_| T::lit(f64::NAN))
+                #closed::Via::via_kinetic_energy(self, #solve, qd)
             }
             fn potential_energy(&self, q: &#v) -> T {
-                self.solve(q)
-                    .map(|a| self.tree_potential_energy(&a.q))
-                    .unwrap_or_else(|_| T::lit(f64::NAN))
+                #closed::Via::via_potential_energy(self, #solve)
             }
             fn inverse_dynamics_checked(&self, q: &#v, qd: &#v, qdd: &#v) -> #res<#v, #err> {
-                ::cogdyn::check_finite("q", q)?;
-                ::cogdyn::check_finite("qd", qd)?;
-                ::cogdyn::check_finite("qdd", qdd)?;
-                let a = self.solve(q)?;
-                self.generalized_forces_at(&a.q, qd, qdd)
+                #closed::Via::via_inverse_dynamics(self, #solve, qd, qdd)
             }
             fn forward_dynamics_checked(&self, q: &#v, qd: &#v, tau: &#v) -> #res<#v, #err> {
-                ::cogdyn::check_finite("q", q)?;
-                ::cogdyn::check_finite("qd", qd)?;
-                ::cogdyn::check_finite("tau", tau)?;
-                let qdd = ::cogdyn::Mechanism::forward_dynamics(self, q, qd, tau)?;
-                ::cogdyn::check_finite("qdd", &qdd)?;
-                Ok(qdd)
+                #closed::Via::via_forward_dynamics(self, #solve, qd, tau)
             }
         }
     }

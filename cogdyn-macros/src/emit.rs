@@ -252,8 +252,8 @@ pub fn vector(outs: &[TokenStream]) -> TokenStream {
 /// The generated struct and its constructors, the same for every mechanism: one public field
 /// per runtime parameter (its declared name, documented with its default), the back end's
 /// `extra` fields (a closed mechanism's options), `Default` with every parameter at its
-/// default, and `new()` in `f64`. `closed`: the struct holds a `Cell` (the loop-closure warm
-/// start), so it is not `Copy`.
+/// default, and `new()` in `f64`. Every generated struct is `Copy + Send + Sync` (no hidden
+/// state); `closed`: its `Default` needs `Real` (the loop options).
 pub struct Shell<'a> {
     pub attrs: &'a TokenStream,
     pub doc: TokenStream,
@@ -284,15 +284,6 @@ pub fn shell(s: Shell) -> TokenStream {
         fields.push(quote!(_scalar: ::core::marker::PhantomData<T>,));
         defaults.push(quote!(_scalar: ::core::marker::PhantomData,));
     }
-    let (derives, bound) = if s.closed {
-        // A `Cell` is not `Copy`.
-        (
-            quote!(#[derive(Clone, Debug, PartialEq)]),
-            quote!(: ::core::marker::Copy),
-        )
-    } else {
-        (quote!(#[derive(Clone, Copy, Debug, PartialEq)]), quote!())
-    };
     let (attrs, doc, vis, name) = (s.attrs, s.doc, s.vis, s.name);
     // A tree's struct works with SIMD lanes too; a closed one holds `Real` loop options.
     let default_bound = if s.closed {
@@ -303,8 +294,8 @@ pub fn shell(s: Shell) -> TokenStream {
     quote! {
         #attrs
         #doc
-        #derives
-        #vis struct #name<T #bound = f64> {
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        #vis struct #name<T = f64> {
             #(#fields)*
         }
 

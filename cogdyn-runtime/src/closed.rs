@@ -15,11 +15,18 @@
 //! With `E` and `γ`, the closed mechanism's dynamics are the tree's, projected by virtual work:
 //! `τa = Eᵀ τ_tree(θ, E θ̇a, E θ̈a + γ)`, `H = Eᵀ H_tree E`, `B = Eᵀ (H_tree γ + B_tree)`.
 //!
+//! [`ClosedMechanism`] puts these together once: the generated closed types implement its
+//! required items (their kernels, constants and fields) and get every closed-loop method from it.
+//! The types hold no hidden state; [`Tracking`] is the caller's warm start for a simulation.
+//!
 //! Everything is fixed-size and on the stack; nothing panics for finite inputs.
 
 use nalgebra::{SMatrix, SVector};
 
 use crate::{DynamicsError, Real, solve_spd};
+
+mod mechanism;
+pub use mechanism::{ClosedMechanism, Tracking, TreeKernels, Via};
 
 /// The generated loop kernels of a tree with `N` coordinates and `L` loop-constraint rows.
 pub trait LoopKernels<T: Real, const N: usize, const L: usize> {
@@ -63,15 +70,20 @@ pub struct LoopOptions<T> {
     pub tolerance: T,
     /// Newton iterations before [`DynamicsError::LoopNotClosed`].
     pub max_iterations: usize,
+    /// Largest change of any independent coordinate (radians or metres) per continuation step
+    /// of [`ClosedMechanism::solve`], which walks from the `assembly_mode` to the requested
+    /// `θa` so that it stays in that mode.
+    pub continuation_step: T,
 }
 
 impl<T: Real> Default for LoopOptions<T> {
     /// `64 ε` (1.4e-14 in `f64`, 7.6e-6 in `f32`; metres or radians: a few ulps of
-    /// link-sized numbers) and 50 iterations.
+    /// link-sized numbers), 50 iterations, continuation steps of 0.1 (rad or m).
     fn default() -> Self {
         LoopOptions {
             tolerance: T::default_epsilon() * T::lit(64.0),
             max_iterations: 50,
+            continuation_step: T::lit(0.1),
         }
     }
 }

@@ -26,7 +26,10 @@
 //! closure returns the same `τ` when called again with the same arguments.
 //!
 //! Closed-loop mechanisms integrate in their independent coordinates; re-solving the passive
-//! joints is the job of the generated type, not of these routines.
+//! joints is the job of the [`Mechanism`] impl. Pass
+//! [`ClosedMechanism::tracking`](crate::closed::ClosedMechanism::tracking) to warm-start every
+//! solve from the previous stage's (the generated type itself solves each call from its
+//! `assembly_mode`, which is deterministic but walks there every time).
 
 use core::cmp::Ordering;
 

@@ -96,6 +96,16 @@ pub use floating::FloatingMechanism;
 pub use mechanism::{Mechanism, check_finite};
 pub use solve::{solve_spd, solve_spd_tree};
 
+/// The traits whose methods every generated type has: `use cogdyn::prelude::*;`.
+///
+/// [`Mechanism`] (every fixed-base mechanism, and closed ones in their independent
+/// coordinates), [`ClosedMechanism`](crate::closed::ClosedMechanism) (the closed-loop API:
+/// `solve`, `mass_matrix_at`, `inverse_dynamics_at`, …) and [`FloatingMechanism`].
+pub mod prelude {
+    pub use crate::closed::ClosedMechanism;
+    pub use crate::{FloatingMechanism, Mechanism};
+}
+
 use nalgebra::RealField;
 
 /// Scalar of the generated code: `f32`, `f64`, and any nalgebra [`RealField`] that is

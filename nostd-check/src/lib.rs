@@ -13,6 +13,7 @@
 
 use core::f32::consts::FRAC_PI_3;
 
+use cogdyn::closed::ClosedMechanism;
 use cogdyn::floating::{self, FloatingState};
 use cogdyn::integrate::{State, rk4_step, semi_implicit_euler_step};
 use cogdyn::nalgebra::{SVector, Vector2, Vector4};
@@ -152,18 +153,19 @@ pub fn two_link_step(
     rk4_step(arm, |_, _, _| tau, state, dt)
 }
 
-/// The five-bar in `f32`, warm-started in the assembly with the elbows outward and the end
-/// effector above the base (`θa = (120°, 60°)`, end effector at (0.05, 0.286) m).
+/// The five-bar in `f32`, in the assembly mode with the elbows outward and the end effector
+/// above the base (`θa = (120°, 60°)`, end effector at (0.05, 0.286) m).
 pub fn five_bar() -> FiveBar<f32> {
-    let linkage = FiveBar::default();
+    let mut linkage = FiveBar::default();
     // (a_l, b_l, a_r, b_r): the distal links at ±51.3° from the horizontal.
     let (a_l, a_r, b) = (2.0 * FRAC_PI_3, FRAC_PI_3, 1.198_73);
-    linkage.set_configuration(Vector4::new(a_l, -b, a_r, b));
+    linkage.assembly_mode = Vector4::new(a_l, -b, a_r, b);
     linkage
 }
 
 /// Actuator torques `(τ_l, τ_r)` of the five-bar for the motion `(θa, θ̇a, θ̈a)` of the two
-/// driven joints: closes the loop (warm-started) and runs the closed-loop inverse dynamics.
+/// driven joints: closes the loop (in the assembly mode) and runs the closed-loop inverse
+/// dynamics.
 ///
 /// # Errors
 /// `LoopNotClosed` outside the workspace, `SingularConstraint` at a dead centre, `NonFinite`.

@@ -70,7 +70,7 @@ pub fn field_ident(name: &str) -> Ident {
 pub const RESERVED_FIELDS: &[&str] = &[
     "actuator_weights",
     "loop_options",
-    "configuration",
+    "assembly_mode",
     "_scalar",
 ];
 

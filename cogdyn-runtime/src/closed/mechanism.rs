@@ -1,0 +1,654 @@
+//! The closed-loop API written once: [`ClosedMechanism`]'s provided methods turn the generated
+//! tree and loop kernels into the dynamics of the closed mechanism, and [`Tracking`] carries the
+//! warm start of a simulation.
+
+use core::cell::Cell;
+
+use nalgebra::{SMatrix, SVector};
+
+use super::{
+    Assembly, LoopKernels, LoopOptions, Partition, acceleration_bias, assemble, distribute,
+    null_space_projector, solve_lu, velocity_map,
+};
+use crate::{DynamicsError, Mechanism, Real, check_finite, solve_spd};
+
+/// The generated kernels of the cut tree (`N` coordinates `θ`) that a closed mechanism's dynamics
+/// are projected from.
+pub trait TreeKernels<T: Real, const N: usize> {
+    /// `H_tree(θ)`.
+    fn tree_mass_matrix(&self, q: &SVector<T, N>) -> SMatrix<T, N, N>;
+    /// `τ_tree(θ, θ̇, θ̈) = H_tree θ̈ + B_tree`.
+    fn tree_inverse_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        qdd: &SVector<T, N>,
+    ) -> SVector<T, N>;
+    /// `½ θ̇ᵀ H_tree θ̇`.
+    fn tree_kinetic_energy(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> T;
+    /// Gravity potential of the tree.
+    fn tree_potential_energy(&self, q: &SVector<T, N>) -> T;
+}
+
+/// A closed-loop mechanism: a tree with `N` coordinates `θ`, `L` loop rows `Φ(θ) = 0`, `D`
+/// independent coordinates `θa` and `A` actuated joints.
+///
+/// `cog_mechanism!` implements the required items for every implicitly closed mechanism (its
+/// kernels, constants and fields); everything else is provided here, once, from
+/// [`assemble`], [`velocity_map`] and [`acceleration_bias`]:
+///
+/// | method | what |
+/// |---|---|
+/// | [`solve`](Self::solve), [`solve_from`](Self::solve_from), [`assemble`](Self::assemble) | close the loops for `θa` |
+/// | [`velocity_map`](Self::velocity_map), [`joint_motion`](Self::joint_motion) | `θ̇ = E θ̇a`, `θ̈ = E θ̈a + γ` |
+/// | [`mass_matrix_at`](Self::mass_matrix_at), [`bias_at`](Self::bias_at), [`gravity_torques_at`](Self::gravity_torques_at) | `H = Eᵀ H_tree E`, `B = Eᵀ (H_tree γ + B_tree)` |
+/// | [`generalized_forces_at`](Self::generalized_forces_at) | `τa = Eᵀ τ_tree(θ, θ̇, θ̈)` |
+/// | [`inverse_dynamics_at`](Self::inverse_dynamics_at), [`actuator_torques`](Self::actuator_torques) | actuator torques (minimum-norm when redundant) |
+/// | [`forward_dynamics_at`](Self::forward_dynamics_at), [`forward_dynamics_actuated`](Self::forward_dynamics_actuated) | `θ̈a` from actuator torques |
+/// | [`constraint_forces_at`](Self::constraint_forces_at) | loop-joint reactions `λ` |
+/// | [`kinetic_energy_at`](Self::kinetic_energy_at), [`potential_energy_at`](Self::potential_energy_at) | energies |
+///
+/// Methods named `…_at` take a closed configuration `q` (tree coordinates, from `solve`), the
+/// others solve the loops first.
+///
+/// # Assembly state
+/// A generated closed type holds no hidden state: it is `Copy + Send + Sync`, and equal inputs
+/// give equal outputs. [`solve`](Self::solve) (and through it the [`Mechanism`] impl) starts
+/// Newton from the type's `assembly_mode` field, which chooses the assembly mode. A caller that
+/// follows a motion keeps the last closed configuration itself: [`solve_from`](Self::solve_from)
+/// takes it by `&mut`, and [`Tracking`] (from [`tracking`](Self::tracking)) does it for the
+/// integrators.
+pub trait ClosedMechanism<T: Real, const N: usize, const D: usize, const L: usize, const A: usize>:
+    TreeKernels<T, N> + LoopKernels<T, N, L>
+{
+    /// The split of `θ` into `θa` and `θp`.
+    const PARTITION: Partition<D, L>;
+    /// Indices of the actuated joints in `θ` (the order of actuator torques).
+    const ACTUATED: [usize; A];
+    /// Names of the independent coordinates `θa`.
+    const COORDINATE_NAMES: [&'static str; D];
+
+    /// Weights `w` of the minimum-norm actuator torques, `min τᵀ diag(w) τ`.
+    fn actuator_weights(&self) -> SVector<T, A>;
+    /// Tolerance and iteration budget of the loop-closure solve.
+    fn loop_options(&self) -> LoopOptions<T>;
+    /// The tree configuration Newton starts from in [`solve`](Self::solve): it selects the
+    /// assembly mode.
+    fn assembly_mode(&self) -> SVector<T, N>;
+
+    /// Closes the loops for `qa` starting from `guess` (tree coordinates; its dependent entries
+    /// select the assembly mode), by a bounded Newton solve with `loop_options`.
+    ///
+    /// # Errors
+    /// `LoopNotClosed` when `qa` cannot be assembled, `SingularConstraint` at a dead centre,
+    /// `NonFinite` for NaN/∞ inputs.
+    fn assemble(
+        &self,
+        qa: &SVector<T, D>,
+        guess: &SVector<T, N>,
+    ) -> Result<Assembly<T, N>, DynamicsError> {
+        assemble(self, &Self::PARTITION, qa, guess, &self.loop_options())
+    }
+
+    /// [`assemble`](Self::assemble) with explicit tolerance and iteration budget.
+    ///
+    /// # Errors
+    /// As [`assemble`](Self::assemble).
+    fn assemble_with(
+        &self,
+        qa: &SVector<T, D>,
+        guess: &SVector<T, N>,
+        options: &LoopOptions<T>,
+    ) -> Result<Assembly<T, N>, DynamicsError> {
+        assemble(self, &Self::PARTITION, qa, guess, options)
+    }
+
+    /// Closes the loops for `qa` in the assembly mode of [`assembly_mode`](Self::assembly_mode):
+    /// the same answer for the same `qa`, whatever was called before.
+    ///
+    /// Newton started far from its root can converge in another assembly mode (a four-bar's
+    /// crossed form), so this walks there: it closes the loops at `assembly_mode`'s own
+    /// independent coordinates `θa0`, then moves along the straight line to `qa` in steps of at
+    /// most `loop_options.continuation_step` per coordinate, each predicted with `E` and
+    /// corrected by Newton. The cost grows with `|qa − θa0|`; to follow a motion, warm-start
+    /// from the last solution instead ([`solve_from`](Self::solve_from), [`tracking`](Self::tracking)).
+    ///
+    /// # Errors
+    /// As [`assemble`](Self::assemble), also when the straight line from `θa0` leaves the
+    /// workspace or meets a dead centre (then start from a closer `assembly_mode`, or use
+    /// [`assemble`](Self::assemble) with a guess).
+    fn solve(&self, qa: &SVector<T, D>) -> Result<Assembly<T, N>, DynamicsError> {
+        check_finite("q", qa)?;
+        let opts = self.loop_options();
+        let part = Self::PARTITION;
+        let mode = self.assembly_mode();
+        let qa0 = SVector::<T, D>::from_fn(|k, _| mode[part.independent[k]]);
+        let delta = qa - qa0;
+        let h = opts.continuation_step;
+        let far = delta
+            .iter()
+            .fold(T::zero(), |m, d| if d.abs() > m { d.abs() } else { m });
+        // ⌈far / h⌉ steps, at least one, at most 2²⁰ (10⁵ rad or m at the default 0.1).
+        let steps = if h > T::zero() && h.is_finite() {
+            let ratio = nalgebra::try_convert::<T, f64>((far / h).ceil()).unwrap_or(1.0);
+            ratio.clamp(1.0, (1u32 << 20) as f64) as usize
+        } else {
+            1
+        };
+        let mut q = assemble(self, &part, &qa0, &mode, &opts)?.q;
+        let (mut at, mut total) = (qa0, 0);
+        for k in 1..steps {
+            let next = qa0 + delta * T::lit(k as f64 / steps as f64);
+            let guess = q + self.velocity_map(&q)? * (next - at);
+            let asm = assemble(self, &part, &next, &guess, &opts)?;
+            (q, at, total) = (asm.q, next, total + asm.iterations);
+        }
+        let guess = q + self.velocity_map(&q)? * (qa - at);
+        let asm = assemble(self, &part, qa, &guess, &opts)?;
+        Ok(Assembly {
+            iterations: total + asm.iterations,
+            ..asm
+        })
+    }
+
+    /// Closes the loops for `qa` warm-started from `q` (the caller's last closed configuration,
+    /// which keeps the assembly mode along a motion) and stores the result in `q`.
+    ///
+    /// # Errors
+    /// As [`assemble`](Self::assemble); `q` is unchanged on error.
+    fn solve_from(
+        &self,
+        qa: &SVector<T, D>,
+        q: &mut SVector<T, N>,
+    ) -> Result<Assembly<T, N>, DynamicsError> {
+        let asm = self.assemble(qa, q)?;
+        *q = asm.q;
+        Ok(asm)
+    }
+
+    /// A [`Mechanism`] in `θa` that warm-starts every loop solve from the last one, starting at
+    /// the tree configuration `q0`: the one to integrate with.
+    fn tracking(&self, q0: SVector<T, N>) -> Tracking<'_, Self, T, N, L, A>
+    where
+        Self: Sized,
+    {
+        Tracking {
+            mechanism: self,
+            configuration: Cell::new(q0),
+        }
+    }
+
+    /// `E` with `θ̇ = E θ̇a` at a closed configuration `q` (`W = −Φp⁻¹ Φa` in the dependent rows).
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`.
+    fn velocity_map(&self, q: &SVector<T, N>) -> Result<SMatrix<T, N, D>, DynamicsError> {
+        velocity_map(self, &Self::PARTITION, q)
+    }
+
+    /// Tree velocities `θ̇ = E θ̇a` and accelerations `θ̈ = E θ̈a + γ` at a closed `q`.
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`.
+    fn joint_motion(
+        &self,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+        qdda: &SVector<T, D>,
+    ) -> Result<(SVector<T, N>, SVector<T, N>), DynamicsError> {
+        let e = self.velocity_map(q)?;
+        motion_with(self, &e, q, qda, qdda)
+    }
+
+    /// `S = ∂θ_act/∂θa` (`ACTUATED` rows of `E`): actuator torques `τ` act on the independent
+    /// coordinates as `Sᵀ τ`.
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`.
+    fn actuator_map(&self, q: &SVector<T, N>) -> Result<SMatrix<T, A, D>, DynamicsError> {
+        Ok(actuated_rows::<T, N, D, A>(
+            &self.velocity_map(q)?,
+            &Self::ACTUATED,
+        ))
+    }
+
+    /// Mass matrix in the independent coordinates, `H = Eᵀ H_tree E`, at a closed `q`.
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`.
+    fn mass_matrix_at(&self, q: &SVector<T, N>) -> Result<SMatrix<T, D, D>, DynamicsError> {
+        let e = self.velocity_map(q)?;
+        Ok(e.transpose() * self.tree_mass_matrix(q) * e)
+    }
+
+    /// Bias in the independent coordinates, `B = Eᵀ (H_tree γ + B_tree(θ, E θ̇a))`.
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`.
+    fn bias_at(
+        &self,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+    ) -> Result<SVector<T, D>, DynamicsError> {
+        self.generalized_forces_at(q, qda, &SVector::zeros())
+    }
+
+    /// Gravity torques in the independent coordinates, `g = Eᵀ g_tree` (`B` at rest).
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`.
+    fn gravity_torques_at(&self, q: &SVector<T, N>) -> Result<SVector<T, D>, DynamicsError> {
+        self.bias_at(q, &SVector::zeros())
+    }
+
+    /// Generalized forces on the independent coordinates `τa = Eᵀ τ_tree(θ, θ̇, θ̈)` that
+    /// produce the motion `(θ̇a, θ̈a)` at a closed `q` (virtual work through the cut tree).
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`.
+    fn generalized_forces_at(
+        &self,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+        qdda: &SVector<T, D>,
+    ) -> Result<SVector<T, D>, DynamicsError> {
+        let e = self.velocity_map(q)?;
+        let (qd, qdd) = motion_with(self, &e, q, qda, qdda)?;
+        Ok(e.transpose() * self.tree_inverse_dynamics(q, &qd, &qdd))
+    }
+
+    /// Actuator torques for the motion `(θ̇a, θ̈a)` at a closed `q`: the unique ones when there
+    /// are as many actuators as degrees of freedom, else the weighted minimum-norm ones
+    /// `τ = W⁻¹ S (Sᵀ W⁻¹ S)⁻¹ τa` (`W = diag(actuator_weights)`); add
+    /// [`null_space_at`](Self::null_space_at)` · τ0` for a preload that moves nothing.
+    ///
+    /// # Errors
+    /// `SingularConstraint` at a dead centre, `SingularActuation` when the actuators cannot
+    /// drive the mechanism here, `NonFinite` (`"q"`, `"qd"`, `"qdd"`) for a NaN/∞ input.
+    fn inverse_dynamics_at(
+        &self,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+        qdda: &SVector<T, D>,
+    ) -> Result<SVector<T, A>, DynamicsError> {
+        check_finite("q", q)?;
+        check_finite("qd", qda)?;
+        check_finite("qdd", qdda)?;
+        let e = self.velocity_map(q)?;
+        let (qd, qdd) = motion_with(self, &e, q, qda, qdda)?;
+        let tau_a = e.transpose() * self.tree_inverse_dynamics(q, &qd, &qdd);
+        distribute(
+            &actuated_rows(&e, &Self::ACTUATED),
+            &self.actuator_weights(),
+            &tau_a,
+        )
+    }
+
+    /// Projector onto actuator torques that produce no motion (`Sᵀ P = 0`).
+    ///
+    /// # Errors
+    /// As [`inverse_dynamics_at`](Self::inverse_dynamics_at).
+    fn null_space_at(&self, q: &SVector<T, N>) -> Result<SMatrix<T, A, A>, DynamicsError> {
+        null_space_projector(&self.actuator_map(q)?, &self.actuator_weights())
+    }
+
+    /// Forward dynamics from actuator torques at a closed `q`: `θ̈a = H⁻¹ (Sᵀ τ − B)`.
+    ///
+    /// # Errors
+    /// `SingularConstraint`, `NotPositiveDefinite`, `NonFinite` (`"q"`, `"qd"`, `"tau"` for a
+    /// NaN/∞ input, `"qdd"` for a result that overflows).
+    fn forward_dynamics_at(
+        &self,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+        tau: &SVector<T, A>,
+    ) -> Result<SVector<T, D>, DynamicsError> {
+        check_finite("tau", tau)?;
+        let s = self.actuator_map(q)?;
+        forward_with(self, q, qda, &(s.transpose() * tau))
+    }
+
+    /// Loop-joint reaction forces `λ` at a closed `q` for the motion `(θ̇a, θ̈a)` driven by
+    /// actuator torques `tau`, from the cut tree's equations
+    /// `τ_tree(θ, θ̇, θ̈) = τ_applied + Φ_θᵀ λ` (dependent rows). What each entry is (which force
+    /// on which link) is listed on the generated type's `constraint_forces_at`.
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`.
+    fn constraint_forces_at(
+        &self,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+        qdda: &SVector<T, D>,
+        tau: &SVector<T, A>,
+    ) -> Result<SVector<T, L>, DynamicsError> {
+        let (qd, qdd) = self.joint_motion(q, qda, qdda)?;
+        let mut rhs = self.tree_inverse_dynamics(q, &qd, &qdd);
+        for (k, &j) in Self::ACTUATED.iter().enumerate() {
+            rhs[j] -= tau[k];
+        }
+        let dep = Self::PARTITION.dependent;
+        let phi_q = self.loop_jacobian(q);
+        let phi_p_t = SMatrix::<T, L, L>::from_fn(|r, c| phi_q[(c, dep[r])]);
+        let rhs_p = SVector::<T, L>::from_fn(|r, _| rhs[dep[r]]);
+        solve_lu(&phi_p_t, &rhs_p).ok_or(DynamicsError::SingularConstraint)
+    }
+
+    /// Kinetic energy of the closed mechanism `T = ½ θ̇ᵀ H_tree θ̇`, `θ̇ = E θ̇a`.
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`.
+    fn kinetic_energy_at(
+        &self,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+    ) -> Result<T, DynamicsError> {
+        let qd = self.velocity_map(q)? * qda;
+        Ok(self.tree_kinetic_energy(q, &qd))
+    }
+
+    /// Potential energy at a closed `q` (the tree's: the loops store none).
+    fn potential_energy_at(&self, q: &SVector<T, N>) -> T {
+        self.tree_potential_energy(q)
+    }
+
+    /// Solves the loops ([`solve`](Self::solve)) and returns the actuator torques of
+    /// [`inverse_dynamics_at`](Self::inverse_dynamics_at).
+    ///
+    /// # Errors
+    /// As [`solve`](Self::solve) and [`inverse_dynamics_at`](Self::inverse_dynamics_at).
+    fn actuator_torques(
+        &self,
+        qa: &SVector<T, D>,
+        qda: &SVector<T, D>,
+        qdda: &SVector<T, D>,
+    ) -> Result<SVector<T, A>, DynamicsError> {
+        let q = self.solve(qa)?.q;
+        self.inverse_dynamics_at(&q, qda, qdda)
+    }
+
+    /// Solves the loops ([`solve`](Self::solve)) and returns
+    /// [`forward_dynamics_at`](Self::forward_dynamics_at).
+    ///
+    /// # Errors
+    /// As [`solve`](Self::solve) and [`forward_dynamics_at`](Self::forward_dynamics_at).
+    fn forward_dynamics_actuated(
+        &self,
+        qa: &SVector<T, D>,
+        qda: &SVector<T, D>,
+        tau: &SVector<T, A>,
+    ) -> Result<SVector<T, D>, DynamicsError> {
+        let q = self.solve(qa)?.q;
+        self.forward_dynamics_at(&q, qda, tau)
+    }
+}
+
+/// The `A` rows of `E` at the given tree indices.
+fn actuated_rows<T: Real, const N: usize, const D: usize, const A: usize>(
+    e: &SMatrix<T, N, D>,
+    rows: &[usize; A],
+) -> SMatrix<T, A, D> {
+    SMatrix::from_fn(|r, c| e[(rows[r], c)])
+}
+
+/// `(θ̇, θ̈)` from a velocity map already computed at `q` (one `E` per call).
+fn motion_with<M, T, const N: usize, const D: usize, const L: usize, const A: usize>(
+    m: &M,
+    e: &SMatrix<T, N, D>,
+    q: &SVector<T, N>,
+    qda: &SVector<T, D>,
+    qdda: &SVector<T, D>,
+) -> Result<(SVector<T, N>, SVector<T, N>), DynamicsError>
+where
+    T: Real,
+    M: ClosedMechanism<T, N, D, L, A> + ?Sized,
+{
+    let qd = e * qda;
+    let gamma = acceleration_bias(m, &M::PARTITION, q, &qd)?;
+    Ok((qd, e * qdda + gamma))
+}
+
+/// `θ̈a = H⁻¹ (τa − B)` at a closed `q` for generalized forces `tau_a` on `θa`, with one `E`.
+fn forward_with<M, T, const N: usize, const D: usize, const L: usize, const A: usize>(
+    m: &M,
+    q: &SVector<T, N>,
+    qda: &SVector<T, D>,
+    tau_a: &SVector<T, D>,
+) -> Result<SVector<T, D>, DynamicsError>
+where
+    T: Real,
+    M: ClosedMechanism<T, N, D, L, A> + ?Sized,
+{
+    check_finite("q", q)?;
+    check_finite("qd", qda)?;
+    check_finite("tau", tau_a)?;
+    let e = m.velocity_map(q)?;
+    let h = e.transpose() * m.tree_mass_matrix(q) * e;
+    let (qd, gamma) = motion_with(m, &e, q, qda, &SVector::zeros())?;
+    let b = e.transpose() * m.tree_inverse_dynamics(q, &qd, &gamma);
+    let qdd = solve_spd(&h, &(tau_a - b))?;
+    check_finite("qdd", &qdd)?;
+    Ok(qdd)
+}
+
+/// The result of a loop solve.
+type Asm<T, const N: usize> = Result<Assembly<T, N>, DynamicsError>;
+
+fn nan<T: Real, const R: usize, const C: usize>() -> SMatrix<T, R, C> {
+    SMatrix::repeat(T::lit(f64::NAN))
+}
+
+/// The [`Mechanism`] methods of a closed mechanism in `θa`, given the result of their own loop
+/// solve (`asm`): written once for the generated impls (which solve from `assembly_mode`) and for
+/// [`Tracking`] (which warm-starts). `τ` is the generalized force on `θa`; the infallible
+/// methods return NaN entries when the loops could not be closed. Implemented for every
+/// [`ClosedMechanism`].
+#[doc(hidden)]
+pub trait Via<T: Real, const N: usize, const D: usize, const L: usize, const A: usize>:
+    ClosedMechanism<T, N, D, L, A>
+{
+    /// `Mechanism::mass_matrix`.
+    fn via_mass_matrix(&self, asm: Asm<T, N>) -> SMatrix<T, D, D> {
+        asm.and_then(|a| self.mass_matrix_at(&a.q))
+            .unwrap_or_else(|_| nan())
+    }
+
+    /// `Mechanism::bias`.
+    fn via_bias(&self, asm: Asm<T, N>, qd: &SVector<T, D>) -> SVector<T, D> {
+        asm.and_then(|a| self.bias_at(&a.q, qd))
+            .unwrap_or_else(|_| nan())
+    }
+
+    /// `Mechanism::gravity_torques`.
+    fn via_gravity_torques(&self, asm: Asm<T, N>) -> SVector<T, D> {
+        asm.and_then(|a| self.gravity_torques_at(&a.q))
+            .unwrap_or_else(|_| nan())
+    }
+
+    /// `Mechanism::inverse_dynamics_checked`.
+    ///
+    /// # Errors
+    /// The loop solve's, `NonFinite` for `qd` or `qdd`, `SingularConstraint`.
+    fn via_inverse_dynamics(
+        &self,
+        asm: Asm<T, N>,
+        qd: &SVector<T, D>,
+        qdd: &SVector<T, D>,
+    ) -> Result<SVector<T, D>, DynamicsError> {
+        let a = asm?;
+        check_finite("qd", qd)?;
+        check_finite("qdd", qdd)?;
+        self.generalized_forces_at(&a.q, qd, qdd)
+    }
+
+    /// `Mechanism::inverse_dynamics`: NaN entries on error.
+    fn via_inverse_dynamics_or_nan(
+        &self,
+        asm: Asm<T, N>,
+        qd: &SVector<T, D>,
+        qdd: &SVector<T, D>,
+    ) -> SVector<T, D> {
+        self.via_inverse_dynamics(asm, qd, qdd)
+            .unwrap_or_else(|_| nan())
+    }
+
+    /// `Mechanism::forward_dynamics` (every input and the result checked).
+    ///
+    /// # Errors
+    /// The loop solve's, `NonFinite`, `SingularConstraint`, `NotPositiveDefinite`.
+    fn via_forward_dynamics(
+        &self,
+        asm: Asm<T, N>,
+        qd: &SVector<T, D>,
+        tau: &SVector<T, D>,
+    ) -> Result<SVector<T, D>, DynamicsError> {
+        forward_with(self, &asm?.q, qd, tau)
+    }
+
+    /// `Mechanism::kinetic_energy`.
+    fn via_kinetic_energy(&self, asm: Asm<T, N>, qd: &SVector<T, D>) -> T {
+        asm.and_then(|a| self.kinetic_energy_at(&a.q, qd))
+            .unwrap_or_else(|_| T::lit(f64::NAN))
+    }
+
+    /// `Mechanism::potential_energy`.
+    fn via_potential_energy(&self, asm: Asm<T, N>) -> T {
+        asm.map(|a| self.potential_energy_at(&a.q))
+            .unwrap_or_else(|_| T::lit(f64::NAN))
+    }
+}
+
+impl<M, T, const N: usize, const D: usize, const L: usize, const A: usize> Via<T, N, D, L, A> for M
+where
+    T: Real,
+    M: ClosedMechanism<T, N, D, L, A> + ?Sized,
+{
+}
+
+/// A closed mechanism seen as a [`Mechanism`] in its independent coordinates whose loop solves
+/// are warm-started from the previous one: what an integrator needs to follow a motion through
+/// any range (the crank of a four-bar turning round and round) in one assembly mode.
+///
+/// It is the caller's value, made by [`ClosedMechanism::tracking`] for one simulation; the
+/// mechanism itself stays stateless. Read the last closed tree configuration with
+/// [`configuration`](Self::configuration) (also from inside an integrator's control closure:
+/// it holds the configuration of the stage evaluated last).
+///
+/// The [`Mechanism`] methods' `τ` is the generalized force on `θa` (`Sᵀ τ_act` for actuator
+/// torques). If the loops cannot be closed, the infallible methods return NaN entries; the
+/// fallible ones (`forward_dynamics`, `*_checked`, so every integrator) the typed error. The
+/// fallible ones check their inputs before solving, so a call with a non-finite input leaves the
+/// warm start as it was.
+#[derive(Debug)]
+pub struct Tracking<'a, M, T: Copy, const N: usize, const L: usize, const A: usize> {
+    mechanism: &'a M,
+    configuration: Cell<SVector<T, N>>,
+}
+
+impl<M, T: Real, const N: usize, const L: usize, const A: usize> Tracking<'_, M, T, N, L, A> {
+    /// The last closed tree configuration (the start `q0` before any solve).
+    pub fn configuration(&self) -> SVector<T, N> {
+        self.configuration.get()
+    }
+
+    /// Restarts the warm start from `q` (for example to change the assembly mode).
+    pub fn set_configuration(&self, q: SVector<T, N>) {
+        self.configuration.set(q);
+    }
+
+    /// The mechanism.
+    pub fn mechanism(&self) -> &M {
+        self.mechanism
+    }
+
+    /// Closes the loops for `qa` warm-started from the last configuration, and keeps the result.
+    ///
+    /// # Errors
+    /// As [`ClosedMechanism::assemble`]; the kept configuration is unchanged on error.
+    pub fn solve<const D: usize>(&self, qa: &SVector<T, D>) -> Result<Assembly<T, N>, DynamicsError>
+    where
+        M: ClosedMechanism<T, N, D, L, A>,
+    {
+        let mut q = self.configuration.get();
+        let asm = self.mechanism.solve_from(qa, &mut q)?;
+        self.configuration.set(q);
+        Ok(asm)
+    }
+}
+
+impl<M, T, const N: usize, const D: usize, const L: usize, const A: usize> Mechanism<T, D>
+    for Tracking<'_, M, T, N, L, A>
+where
+    T: Real,
+    M: ClosedMechanism<T, N, D, L, A>,
+{
+    const JOINT_NAMES: [&'static str; D] = M::COORDINATE_NAMES;
+
+    fn mass_matrix(&self, q: &SVector<T, D>) -> SMatrix<T, D, D> {
+        self.mechanism.via_mass_matrix(self.solve(q))
+    }
+
+    fn bias(&self, q: &SVector<T, D>, qd: &SVector<T, D>) -> SVector<T, D> {
+        self.mechanism.via_bias(self.solve(q), qd)
+    }
+
+    fn gravity_torques(&self, q: &SVector<T, D>) -> SVector<T, D> {
+        self.mechanism.via_gravity_torques(self.solve(q))
+    }
+
+    fn inverse_dynamics(
+        &self,
+        q: &SVector<T, D>,
+        qd: &SVector<T, D>,
+        qdd: &SVector<T, D>,
+    ) -> SVector<T, D> {
+        self.mechanism
+            .via_inverse_dynamics_or_nan(self.solve(q), qd, qdd)
+    }
+
+    fn forward_dynamics(
+        &self,
+        q: &SVector<T, D>,
+        qd: &SVector<T, D>,
+        tau: &SVector<T, D>,
+    ) -> Result<SVector<T, D>, DynamicsError> {
+        // Inputs first, so that a bad call leaves the warm start as it was.
+        check_finite("q", q)?;
+        check_finite("qd", qd)?;
+        check_finite("tau", tau)?;
+        self.mechanism.via_forward_dynamics(self.solve(q), qd, tau)
+    }
+
+    fn kinetic_energy(&self, q: &SVector<T, D>, qd: &SVector<T, D>) -> T {
+        self.mechanism.via_kinetic_energy(self.solve(q), qd)
+    }
+
+    fn potential_energy(&self, q: &SVector<T, D>) -> T {
+        self.mechanism.via_potential_energy(self.solve(q))
+    }
+
+    fn inverse_dynamics_checked(
+        &self,
+        q: &SVector<T, D>,
+        qd: &SVector<T, D>,
+        qdd: &SVector<T, D>,
+    ) -> Result<SVector<T, D>, DynamicsError> {
+        check_finite("q", q)?;
+        check_finite("qd", qd)?;
+        check_finite("qdd", qdd)?;
+        self.mechanism.via_inverse_dynamics(self.solve(q), qd, qdd)
+    }
+
+    fn forward_dynamics_checked(
+        &self,
+        q: &SVector<T, D>,
+        qd: &SVector<T, D>,
+        tau: &SVector<T, D>,
+    ) -> Result<SVector<T, D>, DynamicsError> {
+        // Inputs first, so that a bad call leaves the warm start as it was.
+        check_finite("q", q)?;
+        check_finite("qd", qd)?;
+        check_finite("tau", tau)?;
+        self.mechanism.via_forward_dynamics(self.solve(q), qd, tau)
+    }
+}
