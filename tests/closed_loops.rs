@@ -122,6 +122,50 @@ cog_mechanism! {
     loop F: revolute { parent: coupler2, child: rocker2, at: [0.30, 0.0], child_at: [0.20, 0.0] }
 }
 
+cog_mechanism! {
+    /// The four-bar with no actuator: its coordinate is the rocker angle at D (`independent`).
+    pub struct PassiveFourBar;
+    param g = 9.81;
+    gravity: [0.0, -g];
+    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
+    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
+    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], independent }
+    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
+cog_mechanism! {
+    /// The four-bar in the crank angle A, driven at D: coordinate and actuator apart.
+    pub struct CrankCoordinateFourBar;
+    param g = 9.81;
+    gravity: [0.0, -g];
+    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0], independent }
+    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
+    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], active }
+    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
+cog_mechanism! {
+    /// The five-bar driven at the left pivot only (underactuated), in both pivot angles.
+    pub struct UnderactuatedFiveBar;
+    param g = 9.81;
+    gravity: [0.0, -g];
+    link lprox { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
+    link ldist { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
+    link rprox { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
+    link rdist { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
+    joint left: revolute { parent: ground, child: lprox, at: [0.0, 0.0], active, independent }
+    joint lelbow: revolute { parent: lprox, child: ldist, at: [0.15, 0.0] }
+    joint right: revolute { parent: ground, child: rprox, at: [0.10, 0.0], independent }
+    joint relbow: revolute { parent: rprox, child: rdist, at: [0.15, 0.0] }
+    loop tip: revolute { parent: ldist, child: rdist, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The generated closed-loop types share `cogdyn::closed::ClosedMechanism`; this adds the one
 // inherent method whose array length (the link count) a trait cannot carry, so that the checks
@@ -811,6 +855,8 @@ fn closed_types_are_stateless_values() {
     const fn value<T: Copy + Send + Sync>() {}
     const _: () = {
         value::<FourBar>();
+        value::<PassiveFourBar>();
+        value::<UnderactuatedFiveBar>();
         value::<RedundantFourBar>();
         value::<SliderCrank>();
         value::<SliderCrankCutAtSlide>();
@@ -854,6 +900,115 @@ fn closed_types_are_stateless_values() {
         lowest < deg(-135.0),
         "it swung through the bottom: {lowest}"
     );
+}
+
+/// Coordinates apart from actuators (`independent`): a passive four-bar is the driven one with
+/// the actuator removed (the same dynamics in the same coordinate, no actuator to drive it);
+/// the four-bar in its crank angle needs, at D, the torque of the four-bar in D's angle; the
+/// five-bar driven at one pivot simulates, and has no inverse dynamics for a general motion.
+#[test]
+fn independent_coordinates_apart_from_actuators() {
+    assert_eq!(PassiveFourBar::<f64>::ACTUATED, [0usize; 0]);
+    assert_eq!(PassiveFourBar::<f64>::INDEPENDENT, [2]);
+    assert_eq!(CrankCoordinateFourBar::<f64>::INDEPENDENT, [0]);
+    assert_eq!(CrankCoordinateFourBar::<f64>::ACTUATED, [2]);
+    assert_eq!(UnderactuatedFiveBar::<f64>::INDEPENDENT, [0, 2]);
+    assert_eq!(UnderactuatedFiveBar::<f64>::ACTUATED, [0]);
+    assert_eq!(
+        UnderactuatedFiveBar::<f64>::COORDINATE_NAMES,
+        ["left", "right"]
+    );
+
+    // Passive vs driven: the same H, B and free motion; no actuator torque can be found.
+    let (driven, passive) = (FourBar::new(), PassiveFourBar::new());
+    let th0 = deg(-40.0);
+    let q0 = SVector::from([th0, -th0, th0]);
+    let start = State::new(0.0, Vector1::new(th0), Vector1::new(0.0));
+    let free = |_t: f64, _q: &SVector<f64, 1>, _qd: &SVector<f64, 1>| SVector::<f64, 1>::zeros();
+    let a = rk4(&driven.tracking(q0), free, start, 1e-3, 500).unwrap();
+    let b = rk4(&passive.tracking(q0), free, start, 1e-3, 500).unwrap();
+    assert_eq!((a.q, a.qd), (b.q, b.qd));
+    assert!((a.q[0] - th0).abs() > 0.3, "it moved");
+    let q = driven.solve_from(&a.q, &mut q0.clone()).unwrap().q;
+    assert_eq!(passive.mass_matrix_at(&q), driven.mass_matrix_at(&q));
+    assert_eq!(
+        passive.inverse_dynamics_at(&q, &a.qd, &Vector1::new(1.0)),
+        Err(DynamicsError::SingularActuation)
+    );
+    let qdd = passive
+        .forward_dynamics_at(&q, &a.qd, &SVector::<f64, 0>::zeros())
+        .unwrap();
+    let want = driven
+        .forward_dynamics_at(&q, &a.qd, &Vector1::new(0.0))
+        .unwrap();
+    assert!((qdd - want).amax() <= 1e-12 * (1.0 + want.amax()));
+
+    // Crank coordinate, actuator at D: the torque at D for a motion of the crank equals the
+    // D-coordinate four-bar's for the same motion (θ̇D = S θ̇A, θ̈D = S θ̈A + Ṡ θ̇A).
+    let crank = CrankCoordinateFourBar::new();
+    let mut warm_a = SVector::from([deg(70.0), deg(-70.0), deg(70.0)]);
+    let mut warm_d = warm_a;
+    for k in 0..10 {
+        let th = deg(65.0 + 5.0 * k as f64);
+        let (qda, qdda) = (
+            Vector1::new(1.3 - 0.2 * k as f64),
+            Vector1::new(-2.0 + 0.5 * k as f64),
+        );
+        let qa = crank.solve_from(&Vector1::new(th), &mut warm_a).unwrap().q;
+        let (qd, qdd) = crank.joint_motion(&qa, &qda, &qdda).unwrap();
+        let qd_ = driven
+            .solve_from(&Vector1::new(qa[2]), &mut warm_d)
+            .unwrap()
+            .q;
+        assert!((qd_ - qa).amax() <= 1e-10);
+        let tau_a = crank.inverse_dynamics_at(&qa, &qda, &qdda).unwrap();
+        let tau_d = driven
+            .inverse_dynamics_at(&qa, &Vector1::new(qd[2]), &Vector1::new(qdd[2]))
+            .unwrap();
+        assert!(
+            (tau_a[0] - tau_d[0]).abs() <= 1e-10 * (1.0 + tau_d[0].abs()),
+            "{tau_a} {tau_d}"
+        );
+        // And forward dynamics from that torque gives back the crank's acceleration.
+        let back = crank.forward_dynamics_at(&qa, &qda, &tau_a).unwrap();
+        assert!((back - qdda).amax() <= 1e-9 * (1.0 + qdda.amax()));
+    }
+
+    // Underactuated five-bar: forward dynamics from the one motor torque, and no inverse
+    // dynamics for a general motion.
+    let five = UnderactuatedFiveBar::new();
+    let b = 1.198_730_308_535_33;
+    let guess = SVector::from([deg(120.0), -b, deg(60.0), b]);
+    let qa0 = Vector2::new(deg(120.0), deg(60.0));
+    let q5 = five.assemble(&qa0, &guess).unwrap().q;
+    let qda = Vector2::new(0.4, -0.2);
+    let motor = Vector1::new(0.05);
+    let qdda = five.forward_dynamics_at(&q5, &qda, &motor).unwrap();
+    let tau_a = five.generalized_forces_at(&q5, &qda, &qdda).unwrap();
+    let s = five.actuator_map(&q5).unwrap();
+    assert!((tau_a - s.transpose() * motor).amax() <= 1e-12);
+    assert_eq!(
+        five.inverse_dynamics_at(&q5, &qda, &Vector2::new(1.0, 1.0)),
+        Err(DynamicsError::SingularActuation)
+    );
+    // 0.2 s under the constant motor torque at `left` (an independent coordinate, so
+    // `Sᵀτ = (τ, 0)`): the energy grows by the motor's work τ·Δθ_left.
+    let sim = five.tracking(q5);
+    let drive = |_t: f64, _q: &SVector<f64, 2>, _qd: &SVector<f64, 2>| Vector2::new(motor[0], 0.0);
+    let start = State::new(0.0, qa0, qda);
+    let e0 = sim.energy(&start.q, &start.qd);
+    let end = rk4(&sim, drive, start, 1e-4, 2000).unwrap();
+    let work = motor[0] * (end.q[0] - start.q[0]);
+    let gain = sim.energy(&end.q, &end.qd) - e0;
+    println!(
+        "underactuated five-bar, 0.2 s: ΔE = {gain:.6} J, motor work {work:.6} J, θa {:?}",
+        end.q.as_slice()
+    );
+    assert!(
+        (gain - work).abs() <= 1e-9 * work.abs().max(1e-3),
+        "{gain} vs {work}"
+    );
+    assert!(five.loop_residual(&sim.configuration()).amax() <= 1e-12);
 }
 
 /// `solve` walks from the assembly mode to far crank angles and stays in the open

@@ -348,6 +348,44 @@ fn loop_next_to_a_urdf() {
     }
 }
 
+cog_mechanism! {
+    /// The URDF four-bar without an actuator: its coordinate named by `independent:`.
+    pub struct UrdfPassiveFourBar;
+    urdf: "tests/fixtures/urdf/four_bar_tree.urdf";
+    param g = 9.81;
+    gravity: [0.0, -g, 0.0];
+    independent: [D];
+    loop C: revolute {
+        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
+        axis: [0.0, 0.0, 1.0]
+    }
+}
+
+/// A passive URDF loop (`independent:`, no `actuated:`) has the driven one's dynamics in the
+/// same coordinate and no actuator.
+#[test]
+fn passive_urdf_loop() {
+    assert_eq!(UrdfPassiveFourBar::<f64>::ACTUATED, [0usize; 0]);
+    assert_eq!(UrdfPassiveFourBar::<f64>::COORDINATE_NAMES, ["D"]);
+    let (passive, driven) = (UrdfPassiveFourBar::new(), UrdfFourBar::new());
+    let start = 60f64.to_radians();
+    let mut warm = Vector3::new(start, -start, start);
+    for i in 0..=10 {
+        let th = start + 0.05 * i as f64;
+        let q = driven.solve_from(&Vector1::new(th), &mut warm).unwrap().q;
+        assert_eq!(passive.mass_matrix_at(&q), driven.mass_matrix_at(&q));
+        let qd = Vector1::new(0.7);
+        assert_eq!(passive.bias_at(&q, &qd), driven.bias_at(&q, &qd));
+        let qdd = passive
+            .forward_dynamics_at(&q, &qd, &SVector::<f64, 0>::zeros())
+            .unwrap();
+        let want = driven
+            .forward_dynamics_at(&q, &qd, &Vector1::new(0.0))
+            .unwrap();
+        assert!((qdd - want).amax() <= 1e-12 * (1.0 + want.amax()));
+    }
+}
+
 #[test]
 fn spatial_revolute_closure() {
     assert_eq!(SpatialLoop::<f64>::DOF, 1);

@@ -47,6 +47,7 @@ const AT: &str = "at";
 const ANGLE: &str = "angle";
 const AXIS: &str = "axis";
 const ACTIVE: &str = "active";
+const INDEPENDENT: &str = "independent";
 const FOLLOWS: &str = "follows";
 const CHILD_AT: &str = "child_at";
 
@@ -103,6 +104,7 @@ const JOINT_FIELDS: &[FieldSpec] = &[
     field(ANGLE, Shape::Value, false),
     field(AXIS, Shape::Value, false),
     field(ACTIVE, Shape::Flag, false),
+    field(INDEPENDENT, Shape::Flag, false),
     field(FOLLOWS, Shape::Value, false),
 ];
 
@@ -116,6 +118,7 @@ const LOOP_FIELDS: &[FieldSpec] = &[
     field(ANGLE, Shape::Value, false),
     field(AXIS, Shape::Value, false),
     unlisted(ACTIVE, Shape::Flag),
+    unlisted(INDEPENDENT, Shape::Flag),
     unlisted(FOLLOWS, Shape::Value),
 ];
 
@@ -1330,6 +1333,13 @@ fn check_loop(values: &Values, decls: &Decls, joint: &ast::Joint, excused: &mut 
              tree joints of the loop instead",
         );
     }
+    if let Some(independent) = f.entry(INDEPENDENT) {
+        cx.error_spanned_by(
+            &independent.key,
+            "a loop-closing joint is not a coordinate, so it cannot be independent; mark a tree \
+             joint `independent`",
+        );
+    }
     let child_at = f.value_or(CHILD_AT, zero2, |v, colon| {
         values.vector(v, colon, "`child_at`")
     });
@@ -1702,8 +1712,10 @@ fn check_loop_spans(
 /// - some `follows`: [`Closure::Explicit`]; with loops, one `follows` per constrained direction
 ///   (2 per loop joint); dof = joints − `follows`, the joints without `follows` independent;
 /// - loops without `follows`: [`Closure::Implicit`]; dof = joints − 2·loops (Grübler's planar
-///   count, assuming no redundant constraint); the first `dof` active joints are independent,
-///   so there must be at least `dof` of them.
+///   count, assuming no redundant constraint); the joints marked `independent` are the
+///   independent coordinates (exactly `dof` of them; the actuators, `active`, may then be any
+///   number, none for a passive mechanism), else the first `dof` active joints, so there must be
+///   at least `dof` of them.
 ///
 /// Counts only the declarations, so it runs alongside other errors; `None` (with an error
 /// reported, here or before) when the counts are unreliable or the mechanism cannot move.
@@ -1769,9 +1781,62 @@ fn check_mobility(cx: &Ctxt, decls: &Decls) -> Option<(Closure, usize, Vec<usize
         }
         return None;
     };
+    let marked: Vec<usize> = (0..n)
+        .filter(|&j| has_field(&decls.joints[j].body, INDEPENDENT))
+        .collect();
+    let flag = |j: usize| {
+        decls.joints[j]
+            .body
+            .entries
+            .iter()
+            .find(|e| e.key == INDEPENDENT)
+            .map(|e| &e.key)
+    };
+    if closure != Closure::Implicit
+        && let Some(key) = marked.first().and_then(|&j| flag(j))
+    {
+        // Why: without run-time loops the coordinates are fixed by the definition (every joint
+        // of a tree, the joints without `follows` of an explicit closure).
+        cx.error_spanned_by(
+            key,
+            if closure == Closure::Tree {
+                "`independent` chooses the coordinates of a closed loop; this mechanism has no \
+                 loops, so every joint is a coordinate already"
+            } else {
+                "`independent` chooses the coordinates of a loop closed at run time; with \
+                 `follows`, the joints without `follows` are the independent ones"
+            },
+        );
+        return None;
+    }
     let independent: Vec<usize> = match closure {
         Closure::Tree => (0..n).collect(),
         Closure::Explicit => (0..n).filter(|&j| !decls.follows[j]).collect(),
+        Closure::Implicit if !marked.is_empty() => {
+            if marked.len() != dof {
+                let at = if marked.len() > dof {
+                    flag(marked[dof])
+                } else {
+                    flag(*marked.last().expect("not empty"))
+                };
+                if let Some(key) = at {
+                    cx.error_spanned_by(
+                        key,
+                        format!(
+                            "the mechanism has {dof} degree{} of freedom ({n} joint coordinate{} \
+                             − 2 × {loops} loop constraints) but {} joint{} marked `independent`; \
+                             mark exactly {dof}",
+                            s(dof),
+                            s(n),
+                            marked.len(),
+                            s(marked.len())
+                        ),
+                    );
+                }
+                return None;
+            }
+            marked
+        }
         Closure::Implicit => {
             let active: Vec<usize> = (0..n)
                 .filter(|&j| has_field(&decls.joints[j].body, ACTIVE))
@@ -1787,7 +1852,8 @@ fn check_mobility(cx: &Ctxt, decls: &Decls) -> Option<(Closure, usize, Vec<usize
                     &decls.joints[passive].name,
                     format!(
                         "the mechanism has {dof} degree{} of freedom but {actuated}; mark more \
-                         joints `active`",
+                         joints `active`, or choose its coordinates with `independent` (for a \
+                         passive or underactuated mechanism)",
                         s(dof)
                     ),
                 );
@@ -2184,7 +2250,7 @@ mod tests {
                 "link `b` is missing fields `mass`, `cog`",
                 "unknown joint kind `revolve`; expected `revolute` or `prismatic`",
                 "unknown joint field `actve`; expected one of: parent, child, at, angle, axis, \
-                 active, follows",
+                 active, independent, follows",
                 "joint `k` is missing field `parent`",
                 "missing value for `at`",
             ]
@@ -2701,7 +2767,8 @@ mod tests {
             errors(five_bar(quote!())),
             [
                 "the mechanism has 2 degrees of freedom but only 1 actuated joint; mark more \
-              joints `active`"
+              joints `active`, or choose its coordinates with `independent` (for a passive or \
+              underactuated mechanism)"
             ]
         );
         let errs = errors(quote! {
@@ -2718,7 +2785,8 @@ mod tests {
             errs,
             [
                 "the mechanism has 1 degree of freedom but no actuated joint; mark more joints \
-              `active`"
+              `active`, or choose its coordinates with `independent` (for a passive or \
+              underactuated mechanism)"
             ]
         );
     }

@@ -826,6 +826,7 @@ const FOREIGN: &[&str] = &[
     "x.y",
     "::core::f64::NAN",
     "active",
+    "independent",
     "spatial;",
     "#[doc = \"x\"]",
 ];

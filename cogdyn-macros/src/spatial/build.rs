@@ -281,6 +281,8 @@ struct UrdfSettings<'a> {
     floating: bool,
     tips: Vec<Name>,
     actuated: Option<Vec<Name>>,
+    /// `independent: […]`: the coordinates of the closed mechanism (loops only).
+    independent: Option<Vec<Name>>,
     lock: Vec<(Name, f64)>,
     frames: Option<Vec<Name>>,
 }
@@ -306,6 +308,7 @@ fn settings<'a>(cx: &mut Cx, input: &'a Input) -> Settings<'a> {
         floating: false,
         tips: Vec::new(),
         actuated: None,
+        independent: None,
         lock: Vec::new(),
         frames: None,
     };
@@ -375,6 +378,7 @@ fn settings<'a>(cx: &mut Cx, input: &'a Input) -> Settings<'a> {
                     "tip" => us.tips = cx.string(value).into_iter().collect(),
                     "tips" => us.tips = cx.names(value).unwrap_or_default(),
                     "actuated" => us.actuated = cx.names(value),
+                    "independent" => us.independent = cx.names(value),
                     "frames" => us.frames = cx.names(value),
                     // The parser accepts only the keys above.
                     _ => {}
@@ -440,8 +444,9 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         );
     }
     let has_loops = input.items.iter().any(|i| matches!(i, Item::Loop { .. }));
-    // Actuated joints by name (they matter with loops only).
+    // Actuated and independent joints by name (they matter with loops only).
     let mut active_names: Vec<String> = Vec::new();
+    let mut independent_names: Vec<Name> = Vec::new();
     let (tree, uses, provenance, source_file) = if let Some((path, path_expr)) = us.path.take() {
         for item in &input.items {
             match item {
@@ -457,6 +462,9 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         if has_loops && let Some(act) = &us.actuated {
             active_names = act.iter().map(|n| n.text.clone()).collect();
         }
+        if let Some(ind) = us.independent.take() {
+            independent_names = ind;
+        }
         match from_urdf(&mut cx, &path, path_expr, &us, has_loops) {
             Some(x) => x,
             None => return Err(cx.fail()),
@@ -470,6 +478,12 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
                 );
             }
         }
+        if let Some(&span) = seen.get("independent") {
+            cx.error(
+                span,
+                "`independent: […]` belongs to a URDF import; in the DSL, mark the joints themselves `independent`",
+            );
+        }
         // `urdf:` given but not a path is reported already.
         if dsl_items == 0 && !seen.contains_key("urdf") {
             cx.error(
@@ -478,7 +492,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             );
             return Err(cx.fail());
         }
-        let tree = from_dsl(&mut cx, input, &mut active_names);
+        let tree = from_dsl(&mut cx, input, &mut active_names, &mut independent_names);
         let uses = vec![Use::Coordinate; tree.joints.len()];
         (tree, uses, Vec::new(), None)
     };
@@ -556,6 +570,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         .iter()
         .map(|c| active_names.contains(c))
         .collect();
+    let independent = independent_coordinates(&independent_names, &coordinates, !loops.is_empty())?;
     let default_gravity = if source_file.is_some() {
         [Value::Lit(0.0), Value::Lit(0.0), Value::Lit(-9.81)]
     } else {
@@ -578,7 +593,44 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         provenance,
         loops,
         active,
+        independent,
     })
+}
+
+/// The coordinates named `independent`: each must be a coordinate of the cut tree (not fixed,
+/// locked or a mimic), named once, and only a mechanism with loops has a choice.
+fn independent_coordinates(
+    names: &[Name],
+    coordinates: &[String],
+    has_loops: bool,
+) -> Result<Vec<(usize, Span)>, syn::Error> {
+    if let (Some(n), false) = (names.first(), has_loops) {
+        return Err(syn::Error::new(
+            n.span,
+            "`independent` chooses the coordinates of a closed loop; this mechanism has no loops, so every joint is a coordinate already",
+        ));
+    }
+    let mut out: Vec<(usize, Span)> = Vec::new();
+    for n in names {
+        let Some(c) = coordinates.iter().position(|c| *c == n.text) else {
+            let hint = suggest::hint(&n.text, coordinates);
+            return Err(syn::Error::new(
+                n.span,
+                format!(
+                    "`{}` is not a coordinate of the cut tree (unknown, fixed, locked or a mimic joint){hint}",
+                    n.text
+                ),
+            ));
+        };
+        if out.iter().any(|&(k, _)| k == c) {
+            return Err(syn::Error::new(
+                n.span,
+                format!("`{}` is named `independent` twice", n.text),
+            ));
+        }
+        out.push((c, n.span));
+    }
+    Ok(out)
 }
 
 /// A moving body's inertia (its links merged) must be positive semi-definite, or `H` is not
@@ -1103,14 +1155,19 @@ fn entry_map<'a>(
     out
 }
 
-fn from_dsl(cx: &mut Cx, input: &Input, active: &mut Vec<String>) -> Tree {
+fn from_dsl(
+    cx: &mut Cx,
+    input: &Input,
+    active: &mut Vec<String>,
+    independent: &mut Vec<Name>,
+) -> Tree {
     let mut tree = Tree {
         links: Vec::new(),
         joints: Vec::new(),
         frames: Vec::new(),
     };
     dsl_links(cx, input, &mut tree);
-    dsl_joints(cx, input, &mut tree, active);
+    dsl_joints(cx, input, &mut tree, active, independent);
     let spans: HashMap<String, Span> = (input.items.iter())
         .filter_map(|i| match i {
             Item::Joint { name, .. } => Some((crate::frontend::naming::name(name), name.span())),
@@ -1217,8 +1274,15 @@ fn dsl_links(cx: &mut Cx, input: &Input, tree: &mut Tree) {
     }
 }
 
-/// The `joint` items; `active` collects the names of the actuated ones.
-fn dsl_joints(cx: &mut Cx, input: &Input, tree: &mut Tree, active: &mut Vec<String>) {
+/// The `joint` items; `active` collects the names of the actuated ones, `independent` those
+/// marked `independent`.
+fn dsl_joints(
+    cx: &mut Cx,
+    input: &Input,
+    tree: &mut Tree,
+    active: &mut Vec<String>,
+    independent: &mut Vec<Name>,
+) {
     let mut child_of: Vec<Option<String>> = vec![None; tree.links.len()];
     for item in &input.items {
         let Item::Joint { name, kind, body } = item else {
@@ -1251,7 +1315,15 @@ fn dsl_joints(cx: &mut Cx, input: &Input, tree: &mut Tree, active: &mut Vec<Stri
         let f = entry_map(
             cx,
             body,
-            &["parent", "child", "xyz", "rpy", "axis", "active"],
+            &[
+                "parent",
+                "child",
+                "xyz",
+                "rpy",
+                "axis",
+                "active",
+                "independent",
+            ],
             "a joint",
         );
         if let Some(e) = f.get("active") {
@@ -1268,6 +1340,31 @@ fn dsl_joints(cx: &mut Cx, input: &Input, tree: &mut Tree, active: &mut Vec<Stri
                     }
                 }
                 _ => cx.error_on(&e.value, "expected `active` or `active: true`/`false`"),
+            }
+        }
+        if let Some(e) = f.get("independent") {
+            match (&e.value, k) {
+                (_, RawKind::Fixed) => cx.error(
+                    e.key.span(),
+                    "a fixed joint is not a coordinate, so it cannot be independent",
+                ),
+                (
+                    Expr::Lit(syn::ExprLit {
+                        lit: Lit::Bool(b), ..
+                    }),
+                    _,
+                ) => {
+                    if b.value {
+                        independent.push(Name {
+                            text: n.clone(),
+                            span: e.key.span(),
+                        });
+                    }
+                }
+                _ => cx.error_on(
+                    &e.value,
+                    "expected `independent` or `independent: true`/`false`",
+                ),
             }
         }
         let link_field = |cx: &mut Cx, key: &str, ground_ok: bool| {

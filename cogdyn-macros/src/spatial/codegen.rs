@@ -158,7 +158,8 @@ struct Closed {
 /// Symbolic loop rows, mobility and the loop kernels (see [`kin::Symbolic::loops`]).
 ///
 /// Degrees of freedom = tree coordinates − kept rows (no redundant constraint assumed); the
-/// independent coordinates are the first `DOF` actuated ones.
+/// independent coordinates are those named `independent` (exactly `DOF`), else the first `DOF`
+/// actuated ones.
 fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
     let m = g.m;
     let n = m.coordinates.len();
@@ -184,7 +185,22 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
     }
     let dof = n - l;
     let actuated: Vec<usize> = (0..n).filter(|&c| m.active[c]).collect();
-    if actuated.len() < dof {
+    if !m.independent.is_empty() {
+        let k = m.independent.len();
+        if k != dof {
+            let span = m.independent[dof.min(k - 1)].1;
+            return Err(syn::Error::new(
+                span,
+                format!(
+                    "the mechanism has {dof} degree{} of freedom ({n} tree coordinate{} − {l} loop constraint row{}) but {k} joint{} named `independent`; name exactly {dof}",
+                    s(dof),
+                    s(n),
+                    s(l),
+                    s(k)
+                ),
+            ));
+        }
+    } else if actuated.len() < dof {
         let have = match actuated.len() {
             0 => "no actuated joint".to_string(),
             k => format!("only {k} actuated joint{}", s(k)),
@@ -192,14 +208,20 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
         return Err(syn::Error::new(
             last.span,
             format!(
-                "the mechanism has {dof} degree{} of freedom ({n} tree coordinate{} − {l} loop constraint row{}) but {have}; mark more joints `active`",
+                "the mechanism has {dof} degree{} of freedom ({n} tree coordinate{} − {l} loop constraint row{}) but {have}; mark more joints `active`, or choose its coordinates with `independent` (for a passive or underactuated mechanism)",
                 s(dof),
                 s(n),
                 s(l)
             ),
         ));
     }
-    let independent = actuated[..dof].to_vec();
+    let independent = if m.independent.is_empty() {
+        actuated[..dof].to_vec()
+    } else {
+        let mut chosen: Vec<usize> = m.independent.iter().map(|&(c, _)| c).collect();
+        chosen.sort_unstable();
+        chosen
+    };
     let vec_n = quote!(::cogdyn::nalgebra::SVector<T, #n>);
     let mut kernels = TokenStream::new();
     let rows: Vec<NodeId> = ls.rows.iter().map(|r| r.1).collect();

@@ -248,6 +248,9 @@ pub struct Mechanism {
     pub loops: Vec<Loop>,
     /// Per coordinate: whether it is actuated (used with loops only).
     pub active: Vec<bool>,
+    /// The coordinates chosen as independent (`independent` flags, URDF `independent:`) and
+    /// where each was named; empty: the first `DOF` actuated ones (loops only).
+    pub independent: Vec<(usize, proc_macro2::Span)>,
 }
 
 impl Mechanism {

@@ -242,7 +242,8 @@ fn parse_item(input: ParseStream) -> syn::Result<Item> {
             input.parse::<Token![;]>()?;
             Item::Lock { key, entries: list }
         }
-        "gravity" | "urdf" | "root" | "base" | "tip" | "tips" | "actuated" | "frames" => {
+        "gravity" | "urdf" | "root" | "base" | "tip" | "tips" | "actuated" | "independent"
+        | "frames" => {
             input.parse::<Token![:]>()?;
             let value: Expr = input.parse()?;
             input.parse::<Token![;]>()?;
@@ -252,7 +253,7 @@ fn parse_item(input: ParseStream) -> syn::Result<Item> {
             return Err(syn::Error::new(
                 key.span(),
                 format!(
-                    "unknown item `{other}` in a spatial mechanism (expected `spatial`, `param`, `gravity`, `link`, `joint`, `frame`, `loop`, `urdf`, `root`, `base`, `tip`, `tips`, `actuated`, `lock` or `frames`)"
+                    "unknown item `{other}` in a spatial mechanism (expected `spatial`, `param`, `gravity`, `link`, `joint`, `frame`, `loop`, `urdf`, `root`, `base`, `tip`, `tips`, `actuated`, `independent`, `lock` or `frames`)"
                 ),
             ));
         }

@@ -226,6 +226,7 @@ fn mass_matrix_forms_agree() {
         provenance: Vec::new(),
         loops: Vec::new(),
         active: Vec::new(),
+        independent: Vec::new(),
     };
     let mut s = super::kin::Symbolic::build(&m);
     let a = s.mass_matrix_upper();

@@ -530,7 +530,10 @@ where
 /// any range (the crank of a four-bar turning round and round) in one assembly mode.
 ///
 /// It is the caller's value, made by [`ClosedMechanism::tracking`] for one simulation; the
-/// mechanism itself stays stateless. Read the last closed tree configuration with
+/// mechanism itself stays stateless. A warm start keeps the mode only for small steps: a call
+/// far from the last one (the state at the start of a simulation, after the simulation has
+/// run) may close the loops in another assembly mode; evaluate such states before, or with the
+/// mechanism's own stateless methods. Read the last closed tree configuration with
 /// [`configuration`](Self::configuration) (also from inside an integrator's control closure:
 /// it holds the configuration of the stage evaluated last).
 ///
