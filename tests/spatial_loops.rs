@@ -23,7 +23,7 @@
 
 use cogdyn::closed::ClosedMechanism;
 use cogdyn::cog_mechanism;
-use cogdyn::nalgebra::{SVector, Vector1, Vector2, Vector3};
+use cogdyn::nalgebra::{SVector, Vector1, Vector2, Vector3, Vector4};
 
 cog_mechanism! {
     /// Fig. 4(b), as `examples/four_bar.rs` writes it.
@@ -304,7 +304,9 @@ macro_rules! closed_checks {
 fn a_loop_on_the_ground_with_a_turned_joint_frame() {
     assert_eq!(
         SpatialFourBarCutAtD::<f64>::LOOP_ROWS,
-        ["D: x gap", "D: y gap"]
+        // Gap rows are along the parent joint frame's axes: pitched by 90°, its x is the
+        // world's −z (the row that vanishes), its y and z the world's y and x.
+        ["D: y gap", "D: z gap"]
     );
     let mut planar = FourBarA::new();
     let mut spatial = SpatialFourBarCutAtD::new();
@@ -384,6 +386,95 @@ fn passive_urdf_loop() {
             .unwrap();
         assert!((qdd - want).amax() <= 1e-12 * (1.0 + want.amax()));
     }
+}
+
+cog_mechanism! {
+    /// Issue 10's turntable: the four-bar in the table's xy plane, the table turning about the
+    /// world x axis (in the four-bar's plane). 2 degrees of freedom; the loop's out-of-plane
+    /// gap is redundant, but only in a frame that turns with the table.
+    pub struct TurntableFourBar;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, -g, 0.0];
+    link table   { mass: 2.0, inertia: [0.05, 0.04, 0.03], cog: [0.1, 0.02, 0.0] }
+    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    joint T: revolute { parent: ground, child: table, axis: [1.0, 0.0, 0.0], active }
+    joint A: revolute { parent: table, child: crank, axis: [0.0, 0.0, 1.0] }
+    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    joint D: revolute { parent: table, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
+    loop C: revolute {
+        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
+        axis: [0.0, 0.0, 1.0]
+    }
+}
+
+/// The four-bar on a turntable about x has 2 degrees of freedom (the out-of-plane row, redundant
+/// only in the turning frame, is dropped). Held at a table angle ψ (ψ̇ = ψ̈ = 0), the torque at D
+/// is the planar four-bar's (checked against absolute coordinates in `closed_loops`) under the
+/// in-plane gravity `g cos ψ`; a free 2-DOF motion (table spinning, linkage swinging) keeps the
+/// loop closed and conserves energy.
+#[test]
+fn a_four_bar_on_a_turntable_about_x() {
+    assert_eq!(TurntableFourBar::<f64>::DOF, 2);
+    assert_eq!(TurntableFourBar::<f64>::COORDINATE_NAMES, ["T", "D"]);
+    assert_eq!(TurntableFourBar::<f64>::LOOP_ROWS, ["C: x gap", "C: y gap"]);
+    let table = TurntableFourBar::new();
+    let (start, end) = (60f64.to_radians(), 120f64.to_radians());
+    let mut worst = 0.0f64;
+    for psi in [0.0, 0.4, -1.1, 2.5] {
+        let mut planar = FourBar::new();
+        planar.g = 9.81 * f64::cos(psi);
+        let mut warm_p = Vector3::new(start, -start, start);
+        let mut warm_t = Vector4::new(psi, start, -start, start);
+        for i in 0..=20 {
+            let (th, dth, ddth) = quintic(start, end, 1.0, i as f64 * 0.05);
+            let qp = planar.solve_from(&Vector1::new(th), &mut warm_p).unwrap().q;
+            let qt = table
+                .solve_from(&Vector2::new(psi, th), &mut warm_t)
+                .unwrap()
+                .q;
+            assert!((qt.fixed_rows::<3>(1) - qp).amax() <= 1e-11, "{qt} vs {qp}");
+            let want = planar
+                .inverse_dynamics_at(&qp, &Vector1::new(dth), &Vector1::new(ddth))
+                .unwrap()[0];
+            let got = table
+                .inverse_dynamics_at(&qt, &Vector2::new(0.0, dth), &Vector2::new(0.0, ddth))
+                .unwrap();
+            worst = worst.max((got[1] - want).abs() / (1.0 + want.abs()));
+        }
+    }
+    assert!(worst <= 1e-10, "τD vs the planar four-bar: {worst:e}");
+
+    use cogdyn::Mechanism;
+    use cogdyn::integrate::{State, rk4};
+    let q0 = table
+        .assemble(
+            &Vector2::new(0.3, start),
+            &Vector4::new(0.3, start, -start, start),
+        )
+        .unwrap()
+        .q;
+    let sim = table.tracking(q0);
+    let free = |_t: f64, _q: &Vector2<f64>, _qd: &Vector2<f64>| Vector2::zeros();
+    let mut s = State::new(0.0, Vector2::new(0.3, start), Vector2::new(2.0, 0.0));
+    let e0 = sim.energy(&s.q, &s.qd);
+    assert!(e0.is_finite());
+    let (mut drift, mut residual, mut swing) = (0.0f64, 0.0f64, 0.0f64);
+    for _ in 0..10 {
+        s = rk4(&sim, free, s, 1e-3, 100).expect("integration");
+        drift = drift.max((sim.energy(&s.q, &s.qd) - e0).abs());
+        residual = residual.max(table.loop_residual(&sim.configuration()).amax());
+        swing = swing.max((s.q[1] - start).abs());
+    }
+    eprintln!(
+        "turntable four-bar, 1 s free: |ΔE| ≤ {drift:.2e} J of {e0:.4} J, residual ≤ {residual:.2e}, rocker swing {swing:.3} rad, table at {:.3} rad; τD vs planar {worst:.1e}",
+        s.q[0]
+    );
+    assert!(swing > 0.1 && (s.q[0] - 0.3).abs() > 0.5, "it moved");
+    assert!(residual <= 1e-12, "residual {residual}");
+    assert!(drift <= 1e-8 * e0.abs().max(1.0), "energy drift {drift}");
 }
 
 #[test]

@@ -868,7 +868,23 @@ fn assemble(
     let nf = m.frames.len();
     let shell = emit::shell(emit::Shell {
         attrs,
-        doc: doc_lines(&struct_docs(g)),
+        doc: doc_lines(&{
+            let mut lines = struct_docs(g);
+            if let Some(c) = &closed {
+                let l = c.labels.len();
+                lines.extend([
+                    String::new(),
+                    format!(
+                        "Mobility: {n} tree coordinates − {l} independent loop row{} = {} degree{} of freedom. The rows are taken along the loop joints' frames (which move with the loop), and rows that vanish identically there (value and gradient below 1e-12 of the mechanism's scale at three pseudo-random configurations) are dropped: kept {}.",
+                        if l == 1 { "" } else { "s" },
+                        c.dof,
+                        if c.dof == 1 { "" } else { "s" },
+                        c.labels.iter().map(|x| format!("`{x}`")).collect::<Vec<_>>().join(", ")
+                    ),
+                ]);
+            }
+            lines
+        }),
         vis,
         name: &name,
         params: &m.params,
@@ -944,9 +960,9 @@ fn assemble(
                 n_links: nb,
                 jac_rows: 6,
                 multiplier_doc: vec![
-                    "One entry per row of `loop_residual` (`LOOP_ROWS`). Point rows: the force".to_string(),
-                    "(world x, y, z) that the child body exerts on the parent body at the joint point".to_string(),
-                    "(the child feels `−λ`). Axis rows of a revolute loop: the moment".to_string(),
+                    "One entry per row of `loop_residual` (`LOOP_ROWS`). Point rows: the force that the".to_string(),
+                    "child body exerts on the parent body at the joint point, along the axes x, y, z of".to_string(),
+                    "the parent's joint frame (the child feels `−λ`). Axis rows of a revolute loop: the moment".to_string(),
                     "`λ_k (e_k × u_c)` (world) that the child exerts on the parent, perpendicular to the".to_string(),
                     "axis (`e_k` the row's direction on the parent, `u_c` the child's axis).".to_string(),
                 ],

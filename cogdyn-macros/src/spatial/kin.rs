@@ -1234,10 +1234,57 @@ impl Symbolic {
             let jb = self.frame_jacobian(lp.child, &child_pl);
             let ba = self.frame_bias(lp.parent, &lp.parent_placement, &mo);
             let bb = self.frame_bias(lp.child, &child_pl, &mo);
+            let (w_p, wd_p) = lp
+                .parent
+                .map_or(([zero; 3], [zero; 3]), |p| (mo.omega[p], mo.omega_dot[p]));
+            // The gap `d = p_P − p_C` in the parent's joint frame (axes `e_r`, the columns of
+            // `rp`), so that a row that only a moving frame makes redundant (the out-of-plane
+            // gap of a planar loop carried by a turntable) vanishes identically and is dropped.
+            // With `ė = ω_P × e`:
+            //   Φ_r = e·d,   ∂Φ_r/∂θ_k = (ω_P,k × e)·d + e·(v_P,k − v_C,k),
+            //   (d/dt Φ_θ) θ̇ = (ω̇_P × e + ω_P × (ω_P × e))·d + 2 (ω_P × e)·ḋ + e·(J̇_P − J̇_C) θ̇
+            // (`ω̇_P` at θ̈ = 0, `ḋ = Σ_k (v_P,k − v_C,k) θ̇_k`).
+            let d = self.vsub(&pa, &pb);
+            let dv: Vec<V3> = (0..n)
+                .map(|k| {
+                    let (a, b) = (
+                        [ja[k][0], ja[k][1], ja[k][2]],
+                        [jb[k][0], jb[k][1], jb[k][2]],
+                    );
+                    self.vsub(&a, &b)
+                })
+                .collect();
+            let mut d_dot = [zero; 3];
+            for (k, v) in dv.iter().enumerate() {
+                let qd = self.coords[k].qd;
+                for r in 0..3 {
+                    let t = self.g.mul(v[r], qd);
+                    d_dot[r] = self.g.add(d_dot[r], t);
+                }
+            }
+            let d_bias = [0, 1, 2].map(|r| self.g.sub(ba[r], bb[r]));
             for (r, axis) in ["x", "y", "z"].iter().enumerate() {
-                let row = self.g.sub(pa[r], pb[r]);
-                let jac = (0..n).map(|k| self.g.sub(ja[k][r], jb[k][r])).collect();
-                let bias = self.g.sub(ba[r], bb[r]);
+                let e = [rp[0][r], rp[1][r], rp[2][r]];
+                let row = self.dot(&e, &d);
+                let jac = (0..n)
+                    .map(|k| {
+                        let wk = [ja[k][3], ja[k][4], ja[k][5]];
+                        let we = self.cross(&wk, &e);
+                        let turn = self.dot(&we, &d);
+                        let slide = self.dot(&e, &dv[k]);
+                        self.g.add(turn, slide)
+                    })
+                    .collect();
+                let we = self.cross(&w_p, &e);
+                let wde = self.cross(&wd_p, &e);
+                let wwe = self.cross(&w_p, &we);
+                let second = self.vadd(&wde, &wwe);
+                let b1 = self.dot(&second, &d);
+                let b2 = self.dot(&we, &d_dot);
+                let b2 = self.g.add(b2, b2);
+                let b3 = self.dot(&e, &d_bias);
+                let bias = self.g.add(b1, b2);
+                let bias = self.g.add(bias, b3);
                 rows.push((format!("{}: {axis} gap", lp.name), row, jac, bias));
             }
             if lp.kind == super::model::LoopKind::Revolute {
@@ -1248,9 +1295,6 @@ impl Symbolic {
                 let per = perpendiculars(lp.axis);
                 let uc_local = self.const_vec(&lp.child_axis);
                 let uc = self.mat_vec(&rc, &uc_local);
-                let (w_p, wd_p) = lp
-                    .parent
-                    .map_or(([zero; 3], [zero; 3]), |p| (mo.omega[p], mo.omega_dot[p]));
                 let (w_c, wd_c) = lp
                     .child
                     .map_or(([zero; 3], [zero; 3]), |c| (mo.omega[c], mo.omega_dot[c]));
@@ -1281,7 +1325,8 @@ impl Symbolic {
                 }
             }
         }
-        // Drop identically vanishing rows.
+        // Drop identically vanishing rows (in the joint frames, rows that a moving frame makes
+        // redundant vanish identically too).
         let mut samples: Vec<Vec<(NodeId, f64)>> = Vec::new();
         let mut seed: u64 = 0x9E37_79B9_7F4A_7C15;
         for _ in 0..3 {
@@ -1306,12 +1351,23 @@ impl Symbolic {
             jac: Vec::new(),
             bias: Vec::new(),
         };
+        // Relative to the mechanism's scale: the largest row value or Jacobian entry at each
+        // sample (rounding in an identically vanishing row grows with the lengths involved).
+        let scales: Vec<f64> = samples
+            .iter()
+            .map(|v| {
+                rows.iter()
+                    .flat_map(|(_, r, jac, _)| std::iter::once(*r).chain(jac.iter().copied()))
+                    .map(|e| self.g.eval(e, v).abs())
+                    .fold(1.0f64, f64::max)
+            })
+            .collect();
         for (label, r, jac, bias) in rows {
             let vanishes = self.g.is_zero(r)
-                || samples.iter().all(|v| {
+                || samples.iter().zip(&scales).all(|(v, &scale)| {
                     std::iter::once(r)
                         .chain(jac.iter().copied())
-                        .all(|e| self.g.eval(e, v).abs() < 1e-12)
+                        .all(|e| self.g.eval(e, v).abs() < 1e-12 * scale)
                 });
             if vanishes {
                 continue;

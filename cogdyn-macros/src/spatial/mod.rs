@@ -55,11 +55,14 @@
 //!   the joint frame on the parent, and `child_axis` in the child link frame (default: the
 //!   joint axis's components in the parent link frame, `R(rpy)·axis`, i.e. the child frame
 //!   parallel to the parent's at assembly).
-//! - Residual rows, parent minus child: `p_a − p_b` (world, 3 rows: the points coincide) and,
+//! - Residual rows, parent minus child: `R_Pᵀ (p_a − p_b)` (3 rows: the points coincide,
+//!   along the axes of the parent's joint frame, so that a row made redundant only by a moving
+//!   frame, such as the out-of-plane gap of a planar loop on a turntable, vanishes identically) and,
 //!   revolute, `(R_P e_k)·(R_C u_c)` for two unit vectors `e_1`, `e_2` perpendicular to the
 //!   axis in the joint frame (2 rows: the child's axis has no component across the parent's).
 //!   `Φ_θ` and `(d/dt Φ_θ) θ̇` follow by the tree's structured rules (the points' geometric
-//!   Jacobians and `J̇ θ̇`; `d/dt (e·u) = (u × e)·(ω_C − ω_P)` for the axis rows), checked
+//!   Jacobians and `J̇ θ̇`, `ė = ω_P × e` for the joint frame's axes; `d/dt (e·u) =
+//!   (u × e)·(ω_C − ω_P)` for the axis rows), checked
 //!   against scalar differentiation of the rows in the unit tests. Rows that vanish
 //!   identically (value and gradient zero at three pseudo-random configurations) are dropped:
 //!   with all axes parallel, the out-of-plane rows of a revolute loop constrain nothing, and
