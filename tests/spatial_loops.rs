@@ -477,6 +477,126 @@ fn a_four_bar_on_a_turntable_about_x() {
     assert!(drift <= 1e-8 * e0.abs().max(1.0), "energy drift {drift}");
 }
 
+cog_mechanism! {
+    /// `closed_loops`' planar slider-crank cut at the slide (a prismatic loop joint whose points
+    /// are off the pin; the pin runs along y = 0.03).
+    pub struct PlanarSliderCrankCutAtSlide;
+    param g = 9.81;
+    gravity: [0.0, -g];
+    link crank  { mass: 0.5, inertia: 1e-4, cog: [0.025, 0.0] }
+    link rod    { mass: 1.0, inertia: 4e-3, cog: [0.10, 0.0] }
+    link slider { mass: 2.0, inertia: 1e-3, cog: [0.0, 0.0] }
+    joint crank: revolute { parent: ground, child: crank, at: [0.0, 0.0], active }
+    joint A: revolute { parent: crank, child: rod, at: [0.05, 0.0] }
+    joint B: revolute { parent: rod, child: slider, at: [0.20, 0.0] }
+    loop slide: prismatic {
+        parent: ground, child: slider, at: [0.1, 0.01], child_at: [0.03, -0.02], axis: [1.0, 0.0]
+    }
+}
+
+cog_mechanism! {
+    /// The same slider-crank in the spatial language: a spatial prismatic loop joint.
+    pub struct SpatialSliderCrankCutAtSlide;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, -g, 0.0];
+    link crank  { mass: 0.5, inertia: [3e-5, 9e-5, 1e-4], cog: [0.025, 0.0, 0.0] }
+    link rod    { mass: 1.0, inertia: [1e-4, 4.1e-3, 4e-3], cog: [0.10, 0.0, 0.0] }
+    link slider { mass: 2.0, inertia: [6e-4, 8e-4, 1e-3] }
+    joint crank: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0], active }
+    joint A: revolute { parent: crank, child: rod, xyz: [0.05, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    joint B: revolute { parent: rod, child: slider, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    loop slide: prismatic {
+        parent: ground, child: slider, xyz: [0.1, 0.01, 0.0], child_xyz: [0.03, -0.02, 0.0],
+        axis: [1.0, 0.0, 0.0]
+    }
+}
+
+cog_mechanism! {
+    /// The four-bar as the chain A → B → C → D ending in a stub link welded to the ground at D
+    /// (a fixed loop joint): the planar four-bar driven at A.
+    pub struct WeldedFourBar;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, -g, 0.0];
+    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link stub    { mass: 0.3, inertia: [1e-4, 1e-4, 1e-4], cog: [0.02, 0.01, 0.0] }
+    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0], active }
+    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    joint C: revolute { parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    joint D: revolute { parent: rocker, child: stub, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    loop W: fixed { parent: ground, child: stub, xyz: [0.20, 0.0, 0.0] }
+}
+
+/// Spatial prismatic and fixed (weld) loop joints: with parallel axes they keep exactly the
+/// planar rows, and the torques are the planar mechanisms' (which `closed_loops` checks
+/// against absolute coordinates).
+#[test]
+fn prismatic_and_fixed_spatial_closures() {
+    assert_eq!(SpatialSliderCrankCutAtSlide::<f64>::DOF, 1);
+    assert_eq!(SpatialSliderCrankCutAtSlide::<f64>::LOOP_ROWS.len(), 2);
+    assert!(SpatialSliderCrankCutAtSlide::<f64>::LOOP_ROWS.contains(&"slide: twist about z"));
+    assert_eq!(WeldedFourBar::<f64>::DOF, 1);
+    assert_eq!(
+        WeldedFourBar::<f64>::LOOP_ROWS,
+        ["W: x gap", "W: y gap", "W: twist about z"]
+    );
+
+    let (planar, spatial) = (
+        PlanarSliderCrankCutAtSlide::new(),
+        SpatialSliderCrankCutAtSlide::new(),
+    );
+    let beta = (0.03f64 / 0.20).asin();
+    let mut warm_p = Vector3::new(0.0, beta, -beta);
+    let mut warm_s = warm_p;
+    let (mut worst, mut peak) = (0.0f64, 0.0f64);
+    for i in 0..=100 {
+        let (th, dth, ddth) = quintic(0.0, 2.0 * std::f64::consts::PI, 1.0, i as f64 * 0.01);
+        let (qa, qda, qdda) = (Vector1::new(th), Vector1::new(dth), Vector1::new(ddth));
+        let qp = planar.solve_from(&qa, &mut warm_p).unwrap().q;
+        let qs = spatial.solve_from(&qa, &mut warm_s).unwrap().q;
+        assert!((qp - qs).amax() <= 1e-10, "{qp} vs {qs}");
+        let a = planar.inverse_dynamics_at(&qp, &qda, &qdda).unwrap()[0];
+        let b = spatial.inverse_dynamics_at(&qs, &qda, &qdda).unwrap()[0];
+        peak = peak.max(a.abs());
+        worst = worst.max((a - b).abs());
+    }
+    eprintln!("prismatic loop: peak |τ| = {peak:.4} N m, spatial vs planar {worst:.1e}");
+    assert!(worst <= 1e-9 * peak, "{worst} vs {peak}");
+
+    let (planar, welded) = (FourBarA::new(), WeldedFourBar::new());
+    let (start, end) = (60f64.to_radians(), 120f64.to_radians());
+    let pi = std::f64::consts::PI;
+    let mut warm_p = Vector3::new(start, -start, start);
+    let mut warm_w = Vector4::new(start, -start, start + pi, -(start + pi));
+    let (mut worst, mut peak) = (0.0f64, 0.0f64);
+    for i in 0..=100 {
+        let (th, dth, ddth) = quintic(start, end, 1.0, i as f64 * 0.01);
+        let (qa, qda, qdda) = (Vector1::new(th), Vector1::new(dth), Vector1::new(ddth));
+        let qp = planar.solve_from(&qa, &mut warm_p).unwrap().q;
+        let qw = welded.solve_from(&qa, &mut warm_w).unwrap().q;
+        // The stub stays welded: its absolute angle (A + B + C + D) is zero.
+        assert!((qw.sum()).abs() <= 1e-12, "{qw}");
+        let a = planar.inverse_dynamics_at(&qp, &qda, &qdda).unwrap()[0];
+        let b = welded.inverse_dynamics_at(&qw, &qda, &qdda).unwrap()[0];
+        peak = peak.max(a.abs());
+        worst = worst.max((a - b).abs());
+        // The weld's reaction closes the tree's equations in every row.
+        let tau = Vector1::new(b);
+        let lambda = welded.constraint_forces_at(&qw, &qda, &qdda, &tau).unwrap();
+        let (qd, qdd) = welded.joint_motion(&qw, &qda, &qdda).unwrap();
+        let mut applied = SVector::<f64, 4>::zeros();
+        applied[0] = b;
+        let lhs = welded.tree_inverse_dynamics(&qw, &qd, &qdd);
+        let rhs = applied + welded.loop_jacobian(&qw).transpose() * lambda;
+        assert!((lhs - rhs).amax() <= 1e-9 * (1.0 + lhs.amax()));
+    }
+    eprintln!("fixed (weld) loop: peak |τ| = {peak:.4} N m, welded vs planar {worst:.1e}");
+    assert!(worst <= 1e-9 * peak, "{worst} vs {peak}");
+}
+
 #[test]
 fn spatial_revolute_closure() {
     assert_eq!(SpatialLoop::<f64>::DOF, 1);

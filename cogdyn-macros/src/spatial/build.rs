@@ -1610,10 +1610,14 @@ fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
         let kind = match kind.to_string().as_str() {
             "revolute" => model::LoopKind::Revolute,
             "spherical" => model::LoopKind::Spherical,
+            "prismatic" => model::LoopKind::Prismatic,
+            "fixed" => model::LoopKind::Fixed,
             other => {
                 cx.error(
                     kind.span(),
-                    format!("unknown loop joint kind `{other}` (expected revolute or spherical)"),
+                    format!(
+                        "unknown loop joint kind `{other}` (expected revolute, spherical, prismatic or fixed)"
+                    ),
                 );
                 continue;
             }
@@ -1629,6 +1633,7 @@ fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
                 "rpy",
                 "axis",
                 "child_axis",
+                "child_rpy",
             ],
             "a loop joint",
         );
@@ -1644,6 +1649,7 @@ fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
             .get("child_xyz")
             .map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
         let rpy = f.get("rpy").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
+        let child_rpy = f.get("child_rpy").map(|e| cx.vec3(&e.value));
         let unit = |cx: &mut Cx, key: &str| -> Option<Option<[f64; 3]>> {
             let Some(e) = f.get(key) else {
                 return Some(None);
@@ -1671,28 +1677,49 @@ fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
             continue;
         };
         let placement = Placement::from_xyz_rpy(xyz, rpy);
+        use model::LoopKind as K;
         let axis = match (kind, axis) {
-            (model::LoopKind::Revolute, Some(a)) => a,
-            (model::LoopKind::Revolute, None) => {
+            (K::Revolute | K::Prismatic, Some(a)) => a,
+            (K::Revolute | K::Prismatic, None) => {
                 cx.error(
                     name.span(),
                     format!("loop `{n}` needs `axis: [x, y, z]` (in the joint frame)"),
                 );
                 continue;
             }
-            (model::LoopKind::Spherical, None) => [0.0, 0.0, 1.0],
-            (model::LoopKind::Spherical, Some(_)) => {
-                cx.error(f["axis"].key.span(), "a spherical loop joint has no axis");
+            (K::Spherical | K::Fixed, None) => [0.0, 0.0, 1.0],
+            (K::Spherical | K::Fixed, Some(_)) => {
+                cx.error(
+                    f["axis"].key.span(),
+                    format!("a {} loop joint has no axis", kind.word()),
+                );
                 continue;
             }
         };
-        if kind == model::LoopKind::Spherical && child_axis.is_some() {
+        if kind != K::Revolute && child_axis.is_some() {
             cx.error(
                 f["child_axis"].key.span(),
-                "a spherical loop joint has no axis",
+                if kind == K::Spherical {
+                    "a spherical loop joint has no axis"
+                } else {
+                    "`child_axis` belongs to a revolute loop joint (prismatic and fixed ones take `child_rpy`)"
+                },
             );
             continue;
         }
+        let child_rpy = match (kind, child_rpy) {
+            (_, Some(None)) => continue,
+            (K::Prismatic | K::Fixed, Some(Some(r))) => r,
+            (K::Prismatic | K::Fixed, None) => rpy,
+            (K::Revolute | K::Spherical, Some(Some(_))) => {
+                cx.error(
+                    f["child_rpy"].key.span(),
+                    "`child_rpy` belongs to a prismatic or fixed loop joint (a revolute one takes `child_axis`)",
+                );
+                continue;
+            }
+            (K::Revolute | K::Spherical, None) => [0.0; 3],
+        };
         let child_axis = child_axis.unwrap_or_else(|| {
             let r = &placement.rot;
             [0, 1, 2].map(|i| (0..3).map(|k| r[i][k] * axis[k]).sum())
@@ -1716,6 +1743,7 @@ fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
             child_xyz,
             axis,
             child_axis,
+            child_rot: Placement::from_xyz_rpy([0.0; 3], child_rpy).rot,
             origin: Origin {
                 span: name.span(),
                 line: None,

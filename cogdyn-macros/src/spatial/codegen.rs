@@ -961,10 +961,11 @@ fn assemble(
                 jac_rows: 6,
                 multiplier_doc: vec![
                     "One entry per row of `loop_residual` (`LOOP_ROWS`). Point rows: the force that the".to_string(),
-                    "child body exerts on the parent body at the joint point, along the axes x, y, z of".to_string(),
-                    "the parent's joint frame (the child feels `−λ`). Axis rows of a revolute loop: the moment".to_string(),
-                    "`λ_k (e_k × u_c)` (world) that the child exerts on the parent, perpendicular to the".to_string(),
-                    "axis (`e_k` the row's direction on the parent, `u_c` the child's axis).".to_string(),
+                    "child body exerts on the parent body at the joint point, along the row's direction".to_string(),
+                    "in the parent's joint frame (x, y, z, or across a prismatic axis; the child feels".to_string(),
+                    "`−λ`). Axis-tilt and twist rows: the moment `λ_k (e_k × u_k)` (world) that the child".to_string(),
+                    "exerts on the parent (`e_k` the row's direction on the parent, `u_k` the child's: its".to_string(),
+                    "axis for a revolute loop, a child joint-frame axis for a prismatic or fixed one).".to_string(),
                 ],
             };
             let api = crate::codegen::closed_api(&spec);

@@ -1263,8 +1263,24 @@ impl Symbolic {
                 }
             }
             let d_bias = [0, 1, 2].map(|r| self.g.sub(ba[r], bb[r]));
-            for (r, axis) in ["x", "y", "z"].iter().enumerate() {
-                let e = [rp[0][r], rp[1][r], rp[2][r]];
+            use super::model::LoopKind;
+            const AXES: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+            // Gap directions in the joint frame: all three, or across a prismatic axis.
+            let gaps: Vec<(String, [f64; 3])> = match lp.kind {
+                LoopKind::Prismatic => perpendiculars(lp.axis)
+                    .iter()
+                    .enumerate()
+                    .map(|(k, e)| (format!("gap across the axis {}", k + 1), *e))
+                    .collect(),
+                _ => ["x", "y", "z"]
+                    .iter()
+                    .zip(AXES)
+                    .map(|(a, e)| (format!("{a} gap"), e))
+                    .collect(),
+            };
+            for (what, e_local) in gaps {
+                let e_local = self.const_vec(&e_local);
+                let e = self.mat_vec(&rp, &e_local);
                 let row = self.dot(&e, &d);
                 let jac = (0..n)
                     .map(|k| {
@@ -1285,24 +1301,43 @@ impl Symbolic {
                 let b3 = self.dot(&e, &d_bias);
                 let bias = self.g.add(b1, b2);
                 let bias = self.g.add(bias, b3);
-                rows.push((format!("{}: {axis} gap", lp.name), row, jac, bias));
+                rows.push((format!("{}: {what}", lp.name), row, jac, bias));
             }
-            if lp.kind == super::model::LoopKind::Revolute {
-                // `rp` is the joint frame's world rotation; `e_k` are perpendicular to the axis
-                // in it. With `ė = ω_P × e`, `u̇ = ω_C × u`:
+            // Orientation rows `(R_P e)·(R_C u)`, `e` fixed in the parent's joint frame, `u` in
+            // the child body frame: revolute, the child's axis has no component across the
+            // parent's (two rows); prismatic and fixed, the joint frames keep their relative
+            // rotation, `e_y·c_z`, `e_z·c_x`, `e_x·c_y` (`c_k` the child joint frame's axes; the
+            // rotation about x, y, z to first order).
+            let pairs: Vec<(String, [f64; 3], [f64; 3])> = match lp.kind {
+                LoopKind::Spherical => Vec::new(),
+                LoopKind::Revolute => perpendiculars(lp.axis)
+                    .iter()
+                    .enumerate()
+                    .map(|(k, e)| (format!("axis tilt {}", k + 1), *e, lp.child_axis))
+                    .collect(),
+                LoopKind::Prismatic | LoopKind::Fixed => {
+                    let c = |k: usize| [0, 1, 2].map(|i| lp.child_rot[i][k]);
+                    vec![
+                        ("twist about x".to_string(), AXES[1], c(2)),
+                        ("twist about y".to_string(), AXES[2], c(0)),
+                        ("twist about z".to_string(), AXES[0], c(1)),
+                    ]
+                }
+            };
+            if !pairs.is_empty() {
+                // `rp` is the joint frame's world rotation. With `ė = ω_P × e`, `u̇ = ω_C × u`:
                 //   d/dt (e·u) = (u × e)·(ω_C − ω_P)
                 //   (d/dt Φ_θ) θ̇ = ((ω_C × u) × e + u × (ω_P × e))·(ω_C − ω_P) + (u × e)·(ω̇_C − ω̇_P)|θ̈=0
-                let per = perpendiculars(lp.axis);
-                let uc_local = self.const_vec(&lp.child_axis);
-                let uc = self.mat_vec(&rc, &uc_local);
                 let (w_c, wd_c) = lp
                     .child
                     .map_or(([zero; 3], [zero; 3]), |c| (mo.omega[c], mo.omega_dot[c]));
                 let dw = self.vsub(&w_c, &w_p);
                 let dwd = self.vsub(&wd_c, &wd_p);
-                let wu = self.cross(&w_c, &uc);
-                for (k, e) in per.iter().enumerate() {
-                    let e_local = self.const_vec(e);
+                for (what, e, u) in pairs {
+                    let uc_local = self.const_vec(&u);
+                    let uc = self.mat_vec(&rc, &uc_local);
+                    let wu = self.cross(&w_c, &uc);
+                    let e_local = self.const_vec(&e);
                     let ew = self.mat_vec(&rp, &e_local);
                     let row = self.dot(&ew, &uc);
                     let ue = self.cross(&uc, &ew);
@@ -1321,7 +1356,7 @@ impl Symbolic {
                     let b1 = self.dot(&rate, &dw);
                     let b2 = self.dot(&ue, &dwd);
                     let bias = self.g.add(b1, b2);
-                    rows.push((format!("{}: axis tilt {}", lp.name, k + 1), row, jac, bias));
+                    rows.push((format!("{}: {what}", lp.name), row, jac, bias));
                 }
             }
         }

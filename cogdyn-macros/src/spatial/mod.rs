@@ -16,10 +16,13 @@
 //! joint NAME: revolute | prismatic | fixed {
 //!     parent: LINK | ground, child: LINK, xyz: [..], rpy: [..], axis: [..] }
 //! frame NAME { link: LINK, xyz: [..], rpy: [..] }
-//! loop NAME: revolute | spherical {      a loop-closing joint between two links of the tree
+//! loop NAME: revolute | spherical | prismatic | fixed {   a loop-closing joint of the tree
 //!     parent: LINK | ground, child: LINK, xyz: [..], rpy: [..], child_xyz: [..],
-//!     axis: [..], child_axis: [..] }     (axes: revolute only)
+//!     axis: [..],                       (revolute, prismatic)
+//!     child_axis: [..],                 (revolute)
+//!     child_rpy: [..] }                 (prismatic, fixed: the child's joint frame)
 //! joint NAME: revolute { …, active }     a flag: an actuator (meaningful with loops only)
+//! joint NAME: revolute { …, independent } a flag: a coordinate of the closed mechanism
 //!
 //! urdf: "models/robot.urdf";            relative to the calling crate's CARGO_MANIFEST_DIR
 //! root: "base_link";                    default: the file's one root link

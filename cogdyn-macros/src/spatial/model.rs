@@ -287,6 +287,23 @@ pub enum LoopKind {
     Revolute,
     /// Coincident points (3 rows).
     Spherical,
+    /// The child's point on the parent's axis line (2 rows) and the joint frames' relative
+    /// rotation kept (3 rows).
+    Prismatic,
+    /// A weld: coincident points (3 rows) and the relative rotation kept (3 rows).
+    Fixed,
+}
+
+impl LoopKind {
+    /// The kind as written.
+    pub fn word(self) -> &'static str {
+        match self {
+            LoopKind::Revolute => "revolute",
+            LoopKind::Spherical => "spherical",
+            LoopKind::Prismatic => "prismatic",
+            LoopKind::Fixed => "fixed",
+        }
+    }
 }
 
 /// A loop-closing joint as written, between two links of the tree.
@@ -306,6 +323,9 @@ pub struct RawLoop {
     /// Unit axis in the child link frame (revolute): `child_axis`, or by default the joint
     /// axis's components in the parent link frame, `R(rpy)·axis`.
     pub child_axis: [f64; 3],
+    /// The child's joint frame in the child link frame (prismatic, fixed): `R(child_rpy)`, by
+    /// default `R(rpy)` (the child link frame parallel to the parent's when closed).
+    pub child_rot: [[f64; 3]; 3],
     pub origin: Origin,
 }
 
@@ -325,6 +345,8 @@ pub struct Loop {
     pub axis: [f64; 3],
     /// Unit axis in the child body frame.
     pub child_axis: [f64; 3],
+    /// The child's joint frame in the child body frame.
+    pub child_rot: [[f64; 3]; 3],
     pub span: Span,
 }
 
@@ -349,6 +371,12 @@ impl Loop {
             child_point,
             axis: raw.axis,
             child_axis: matvec(&cplace.rot, &raw.child_axis),
+            child_rot: cplace
+                .then(&Placement {
+                    rot: raw.child_rot,
+                    xyz: [0.0; 3],
+                })
+                .rot,
             span: raw.origin.span,
         })
     }

@@ -306,15 +306,26 @@ fn identically_vanishing_loop_rows_are_dropped() {
 }
 
 /// The structured `Φ_θ` and `(d/dt Φ_θ) θ̇` of the loop rows equal scalar differentiation of
-/// the rows, for a revolute and a spherical closure of a skew spatial loop.
+/// the rows, for a revolute, a spherical, a prismatic and a fixed closure of a skew spatial
+/// loop.
 #[test]
 fn loop_derivatives_match_scalar_differentiation() {
-    for kind in ["revolute", "spherical"] {
-        let kind: proc_macro2::TokenStream = kind.parse().unwrap();
-        let axis = if kind.to_string() == "revolute" {
-            quote!(rpy: [0.3, -0.2, 0.5], axis: [0.0, 0.6, 0.8], child_axis: [0.48, 0.6, 0.64])
-        } else {
-            quote!(rpy: [0.3, -0.2, 0.5])
+    for (name, rows) in [
+        ("revolute", 5),
+        ("spherical", 3),
+        ("prismatic", 5),
+        ("fixed", 6),
+    ] {
+        let kind: proc_macro2::TokenStream = name.parse().unwrap();
+        let axis = match name {
+            "revolute" => {
+                quote!(rpy: [0.3, -0.2, 0.5], axis: [0.0, 0.6, 0.8], child_axis: [0.48, 0.6, 0.64])
+            }
+            "prismatic" => {
+                quote!(rpy: [0.3, -0.2, 0.5], axis: [0.0, 0.6, 0.8], child_rpy: [-0.4, 0.1, 0.7])
+            }
+            "fixed" => quote!(rpy: [0.3, -0.2, 0.5], child_rpy: [-0.4, 0.1, 0.7]),
+            _ => quote!(rpy: [0.3, -0.2, 0.5]),
         };
         let input = quote! {
             pub struct L;
@@ -335,10 +346,7 @@ fn loop_derivatives_match_scalar_differentiation() {
         let m = super::build::build(&parsed).unwrap_or_else(|e| panic!("{e}"));
         let mut s = super::kin::Symbolic::build(&m);
         let ls = s.loops(&m.loops, &[]);
-        assert_eq!(
-            ls.rows.len(),
-            if kind.to_string() == "revolute" { 5 } else { 3 }
-        );
+        assert_eq!(ls.rows.len(), rows, "{name}");
         let chain: Vec<_> = s.coords.iter().map(|c| (c.q, c.qd)).collect();
         let mut values = Vec::new();
         for (k, c) in s.coords.iter().enumerate() {
