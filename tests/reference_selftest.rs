@@ -1219,3 +1219,432 @@ fn assembly_failures_are_reported() {
     let err = red.velocities(&q, &[1.0, 0.0]).unwrap_err();
     assert!(matches!(err, RefError::Inconsistent { .. }), "{err:?}");
 }
+
+// ---------------------------------------------------------------------------------------------
+// Applied elements and forward simulation
+
+#[test]
+fn applied_elements_are_minus_the_gradient_of_their_potential() {
+    // Every side combination: point springs ground–link, link–link, link–ground; joint springs
+    // on tree joints (ground–link with an angle offset, link–link) and loop joints (link–link,
+    // link–ground). Arbitrary (not assembled) states: these are pointwise identities.
+    let abs = all_pairs_model();
+    let n = abs.n_coords();
+    let point = |a, sa, b, sb, k: f64, c: f64| {
+        Element::from(PointSpring {
+            a,
+            sa,
+            b,
+            sb,
+            stiffness: k,
+            damping: c,
+            rest_length: 0.15,
+        })
+    };
+    let joint = |joint, k: f64, c: f64| {
+        Element::from(JointSpring {
+            joint,
+            stiffness: k,
+            damping: c,
+            rest: 0.2,
+        })
+    };
+    let elements = |c: f64| {
+        vec![
+            point(None, [0.5, 0.4], Some(2), [0.1, -0.05], 30.0, c),
+            point(Some(0), [0.2, 0.1], Some(1), [-0.1, 0.05], 12.0, 0.5 * c),
+            point(Some(1), [0.3, 0.0], None, [-0.2, -0.3], 7.0, 2.0 * c),
+            joint(JointId::Tree(0), 3.0, c),
+            joint(JointId::Tree(2), 1.5, 0.3 * c),
+            joint(JointId::Loop(2), 0.8, 0.7 * c),
+            joint(JointId::Loop(3), 2.2, 1.1 * c),
+        ]
+    };
+    let (spring, damped) = (elements(0.0), elements(0.9));
+    let mut rng = XorShift64::new(10);
+    for _ in 0..30 {
+        let q = DVector::from_vec(rng.vec(n, -1.0, 1.0));
+        let qd = DVector::from_vec(rng.vec(n, -2.0, 2.0));
+        // Q_e = −∂V_e/∂q without damping.
+        let qe = abs.applied_force(&spring, &q, &DVector::zeros(n));
+        let h = 1e-6;
+        let grad: Vec<f64> = (0..n)
+            .map(|k| {
+                let mut qp = q.clone();
+                let mut qm = q.clone();
+                qp[k] += h;
+                qm[k] -= h;
+                (abs.elements_potential(&spring, &qp) - abs.elements_potential(&spring, &qm))
+                    / (2.0 * h)
+            })
+            .collect();
+        let minus_grad: Vec<f64> = grad.iter().map(|g| -g).collect();
+        assert_close(qe.as_slice(), &minus_grad, 1e-8, 1.0, "Q_e = −∂V/∂q");
+        // The springs do not depend on q̇; the damping part's power is −D.
+        let qe_v = abs.applied_force(&spring, &q, &qd);
+        assert_close(qe_v.as_slice(), qe.as_slice(), 0.0, 1.0, "springs ignore q̇");
+        let p_damp = (abs.applied_force(&damped, &q, &qd) - &qe).dot(&qd);
+        let d = abs.dissipated_power(&damped, &q, &qd);
+        assert!(d > 0.0);
+        assert!(
+            (p_damp + d).abs() <= 1e-12 * d,
+            "damper power {p_damp} vs −D = {}",
+            -d
+        );
+        // A link–link spring is internal: no net force, no net moment about the origin.
+        let internal = [damped[1]];
+        let qi = abs.applied_force(&internal, &q, &qd);
+        let (mut f, mut m) = ([0.0, 0.0], 0.0);
+        for i in 0..abs.links.len() {
+            let fi = [qi[3 * i], qi[3 * i + 1]];
+            f = add(f, fi);
+            m += qi[3 * i + 2] + cross([q[3 * i], q[3 * i + 1]], fi);
+        }
+        assert!(
+            max_abs(&f) < 1e-12 && m.abs() < 1e-12,
+            "internal spring: {f:?}, {m}"
+        );
+        // A joint spring is a pair of opposite couples.
+        let qj = abs.applied_force(&damped[5..6], &q, &qd);
+        assert!((qj[2] + qj[5]).abs() < 1e-14 && max_abs(&qj.as_slice()[6..]) == 0.0);
+    }
+}
+
+/// The passive four-bar (the drive at D removed: `n_active() = 0`) with a spring from the
+/// ground point (0.35, 0.05) to the coupler's midpoint (k = 40 N/m, ℓ0 = 0.05 m) and a
+/// torsional spring at the loop joint C (k = 0.3 N m/rad, θ0 = its initial angle); damping `c`
+/// on both (N s/m and, ×0.01, N m s/rad). Released from rest at θ_D = −30°, open
+/// (parallelogram) mode.
+fn sprung_four_bar(c: f64) -> (AbsModel, Vec<Element>, DVector<f64>) {
+    let driven = four_bar().absolute();
+    let th0 = -30f64.to_radians();
+    let q0 = driven.assemble(&four_bar_guess(th0), &[th0]).unwrap();
+    let mut mech = four_bar();
+    mech.joints[2].active = false;
+    let abs = mech.absolute();
+    assert_eq!(abs.n_active(), 0);
+    let rest_c = abs.joint_coords(&q0).loops[0];
+    let elements = vec![
+        Element::from(PointSpring {
+            a: None,
+            sa: [0.35, 0.05],
+            b: Some(1),
+            sb: [0.5 * FOUR_BAR_L, 0.0],
+            stiffness: 40.0,
+            damping: c,
+            rest_length: 0.05,
+        }),
+        Element::from(JointSpring {
+            joint: JointId::Loop(0),
+            stiffness: 0.3,
+            damping: 0.01 * c,
+            rest: rest_c,
+        }),
+    ];
+    (abs, elements, q0)
+}
+
+/// `max_k |Φ_j(q_k)|∞`.
+fn worst_residual(abs: &AbsModel, samples: &[SimSample]) -> f64 {
+    samples
+        .iter()
+        .map(|s| abs.joint_residual(&s.state.q).amax())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn passive_four_bar_with_a_spring_conserves_energy() {
+    let (abs, elements, q0) = sprung_four_bar(0.0);
+    let zero = DVector::zeros(abs.n_coords());
+    let (dt, steps) = (1e-4, 10_000);
+    let samples = abs
+        .simulate_passive(&q0, &zero, &elements, dt, steps)
+        .unwrap();
+    assert_eq!(samples.len(), steps + 1);
+    assert!((samples[steps].t - 1.0).abs() < 1e-15);
+    let energy: Vec<f64> = samples
+        .iter()
+        .map(|s| abs.total_energy(&elements, &s.state.q, &s.state.qd))
+        .collect();
+    let t_max = samples
+        .iter()
+        .map(|s| abs.kinetic_energy(&s.state.qd))
+        .fold(0.0, f64::max);
+    let drift = energy
+        .iter()
+        .map(|e| (e - energy[0]).abs())
+        .fold(0.0, f64::max);
+    let res = worst_residual(&abs, &samples);
+    // A visible swing that stays clear of the change points θ_D = 0, −π (links collinear).
+    let theta: Vec<f64> = samples
+        .iter()
+        .map(|s| abs.joint_coords(&s.state.q).tree[2])
+        .collect();
+    let (lo, hi) = theta
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+    println!(
+        "sprung four-bar, dt = {dt:e}: energy drift {:.1e} of max T = {t_max:.3} J ({:.1e} of |E0|), \
+         residual {res:.1e}, θ_D in [{:.1}°, {:.1}°]",
+        drift / t_max,
+        drift / energy[0].abs(),
+        lo.to_degrees(),
+        hi.to_degrees()
+    );
+    assert!(hi - lo > 0.5, "swing {:.3} rad", hi - lo);
+    assert!(lo > -PI + 0.3 && hi < -0.3, "near a change point");
+    assert!(
+        drift <= 1e-9 * t_max,
+        "energy drift {drift:e}, max T {t_max:e}"
+    );
+    assert!(res <= 1e-12, "constraint residual {res:e}");
+    // The velocity projection holds Φ_q q̇ = 0 to rounding.
+    let vres = samples
+        .iter()
+        .map(|s| (abs.joint_jacobian(&s.state.q) * &s.state.qd).amax())
+        .fold(0.0, f64::max);
+    assert!(vres <= 1e-12, "velocity residual {vres:e}");
+    // The simulation's Schur-complement solve against the SVD solve of the full KKT system.
+    for s in samples.iter().step_by(500) {
+        let (q, qd) = (&s.state.q, &s.state.qd);
+        let qa = abs.applied_force(&elements, q, qd);
+        let (qdd, _) = abs.forward_dynamics_applied(q, qd, &[], &qa).unwrap();
+        assert_close(
+            s.state.qdd.as_slice(),
+            qdd.as_slice(),
+            1e-12,
+            1.0,
+            "Schur vs SVD",
+        );
+    }
+    // The same mechanism with its drive at D kept but zero effort: the same motion.
+    let driven = four_bar().absolute();
+    let same = driven
+        .simulate(&q0, &zero, &elements, &|_, _, _| vec![0.0], dt, 200)
+        .unwrap();
+    for (a, b) in same.iter().zip(&samples) {
+        assert_close(a.state.q.as_slice(), b.state.q.as_slice(), 1e-14, 1.0, "q");
+        assert_close(
+            a.state.qd.as_slice(),
+            b.state.qd.as_slice(),
+            1e-13,
+            1.0,
+            "q̇",
+        );
+    }
+}
+
+#[test]
+fn damped_four_bar_dissipates_what_the_dampers_absorb() {
+    let (abs, elements, q0) = sprung_four_bar(0.4);
+    let zero = DVector::zeros(abs.n_coords());
+    let (dt, steps) = (1e-4, 10_000);
+    let samples = abs
+        .simulate_passive(&q0, &zero, &elements, dt, steps)
+        .unwrap();
+    let energy: Vec<f64> = samples
+        .iter()
+        .map(|s| abs.total_energy(&elements, &s.state.q, &s.state.qd))
+        .collect();
+    let e_scale = energy.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    // Monotone (up to rounding where the motion stops at a turning point).
+    let worst_rise = energy
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::MIN, f64::max);
+    assert!(
+        worst_rise <= 1e-14 * e_scale,
+        "energy rose by {worst_rise:e}"
+    );
+    let lost = energy[0] - energy[steps];
+    // −dE/dt (4th-order central differences of the samples) against D = Σ c ℓ̇² + Σ c θ̇².
+    let mut worst = 0.0f64;
+    let mut d_max = 0.0f64;
+    for k in 2..steps - 1 {
+        let de = (-energy[k + 2] + 8.0 * energy[k + 1] - 8.0 * energy[k - 1] + energy[k - 2])
+            / (12.0 * dt);
+        let d = abs.dissipated_power(&elements, &samples[k].state.q, &samples[k].state.qd);
+        worst = worst.max((d + de).abs());
+        d_max = d_max.max(d);
+    }
+    println!(
+        "damped four-bar: {lost:.4} J dissipated in 1 s, |D + dE/dt| {:.1e} of peak D = {d_max:.3} W, \
+         largest one-step change {worst_rise:.1e} J, residual {:.1e}",
+        worst / d_max,
+        worst_residual(&abs, &samples)
+    );
+    let t_max = samples
+        .iter()
+        .map(|s| abs.kinetic_energy(&s.state.qd))
+        .fold(0.0, f64::max);
+    assert!(
+        lost > 0.2 * t_max,
+        "visible damping: lost {lost:e} J, max T {t_max:e} J"
+    );
+    assert!(
+        worst <= 1e-6 * d_max,
+        "power balance {worst:e}, peak D {d_max:e}"
+    );
+    assert!(worst_residual(&abs, &samples) <= 1e-12);
+}
+
+/// The root of the cubic Hermite interpolant of `(f0, d0)` at 0 and `(f1, d1)` at `h` (a
+/// sign change `f0 < 0 ≤ f1` assumed), by bisection.
+fn hermite_root(f0: f64, d0: f64, f1: f64, d1: f64, h: f64) -> f64 {
+    let at = |s: f64| {
+        let (s2, s3) = (s * s, s * s * s);
+        (2.0 * s3 - 3.0 * s2 + 1.0) * f0
+            + (s3 - 2.0 * s2 + s) * h * d0
+            + (-2.0 * s3 + 3.0 * s2) * f1
+            + (s3 - s2) * h * d1
+    };
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if at(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi) * h
+}
+
+#[test]
+fn joint_spring_pendulum_period() {
+    // One link on a ground revolute joint (off-axis COG, a joint-frame angle offset), no
+    // gravity: I_O θ̈ = −k (θ − θ0) exactly (linear at every amplitude), I_O = I_G + m|c|².
+    let link = RefLink::new(0.8, 0.004, [0.15, 0.02]);
+    let joint = RefJoint::revolute(None, 0, [0.1, -0.05]).with_angle(0.4);
+    let abs = AbsModel::new(vec![link], vec![joint], vec![], [0.0, 0.0]);
+    assert_eq!(abs.n_active(), 0);
+    let (k, th0) = (2.0, 0.3);
+    let i_o = 0.004 + 0.8 * (0.15f64 * 0.15 + 0.02 * 0.02);
+    let omega = (k / i_o).sqrt();
+    let period = 2.0 * PI / omega;
+    let spring = [Element::from(JointSpring {
+        joint: JointId::Tree(0),
+        stiffness: k,
+        damping: 0.0,
+        rest: th0,
+    })];
+    let dt = 1e-4;
+    let steps = (2.2 * period / dt) as usize;
+    for amp in [1e-2, 1.0] {
+        let q0 = abs.pose_from_tree(&[th0 + amp]);
+        let zero = DVector::zeros(3);
+        let samples = abs
+            .simulate_passive(&q0, &zero, &spring, dt, steps)
+            .unwrap();
+        let f: Vec<(f64, f64)> = samples
+            .iter()
+            .map(|s| {
+                (
+                    abs.joint_coords(&s.state.q).tree[0] - th0,
+                    abs.joint_rates(&s.state.q, &s.state.qd).tree[0],
+                )
+            })
+            .collect();
+        // Upward zero crossings of θ − θ0, refined by Hermite interpolation.
+        let crossings: Vec<f64> = (0..steps)
+            .filter(|&j| f[j].0 < 0.0 && f[j + 1].0 >= 0.0)
+            .map(|j| samples[j].t + hermite_root(f[j].0, f[j].1, f[j + 1].0, f[j + 1].1, dt))
+            .collect();
+        assert_eq!(crossings.len(), 2, "two upward crossings in 2.2 periods");
+        let measured = crossings[1] - crossings[0];
+        let period_err = (measured - period).abs() / period;
+        // The whole motion: θ − θ0 = A cos ωt.
+        let traj_err = samples
+            .iter()
+            .zip(&f)
+            .map(|(s, x)| (x.0 - amp * (omega * s.t).cos()).abs())
+            .fold(0.0, f64::max)
+            / amp;
+        let energy: Vec<f64> = samples
+            .iter()
+            .map(|s| abs.total_energy(&spring, &s.state.q, &s.state.qd))
+            .collect();
+        let e_drift = energy
+            .iter()
+            .map(|e| (e - energy[0]).abs())
+            .fold(0.0, f64::max)
+            / energy[0];
+        println!(
+            "joint-spring pendulum, A = {amp}: period {measured:.12} s vs 2π√(I_O/k) = {period:.12} s \
+             (rel. {period_err:.1e}), |θ − θ0 − A cos ωt| {traj_err:.1e} A, energy drift {e_drift:.1e}"
+        );
+        assert!(period_err <= 1e-6, "period error {period_err:e}");
+        assert!(traj_err <= 1e-8, "trajectory error {traj_err:e}");
+        assert!(e_drift <= 1e-9, "energy drift {e_drift:e}");
+        assert!(worst_residual(&abs, &samples) <= 1e-12);
+        // The pivot stays put: the link frame origin is the joint point.
+        let pivot = abs.point_position(&samples[steps].state.q, 0, [0.0, 0.0]);
+        assert_close(&pivot, &[0.1, -0.05], 1e-13, 1.0, "pivot");
+    }
+}
+
+#[test]
+fn rk4_converges_at_fourth_order_on_the_four_bar() {
+    // End states at t = 1 s for dt = 1/100 … 1/800: successive differences shrink by 2⁴.
+    let (abs, elements, q0) = sprung_four_bar(0.4);
+    let zero = DVector::zeros(abs.n_coords());
+    let ends: Vec<DVector<f64>> = [100usize, 200, 400, 800]
+        .iter()
+        .map(|&steps| {
+            let s = abs
+                .simulate_passive(&q0, &zero, &elements, 1.0 / steps as f64, steps)
+                .unwrap();
+            let last = &s[steps].state;
+            DVector::from_iterator(
+                2 * abs.n_coords(),
+                last.q.iter().chain(last.qd.iter()).copied(),
+            )
+        })
+        .collect();
+    let diffs: Vec<f64> = ends.windows(2).map(|w| (&w[0] - &w[1]).amax()).collect();
+    let ratios: Vec<f64> = diffs.windows(2).map(|w| w[0] / w[1]).collect();
+    let shown: Vec<String> = diffs.iter().map(|d| format!("{d:.2e}")).collect();
+    println!("RK4 end-state differences {shown:?}, ratios {ratios:.2?}");
+    for r in &ratios {
+        assert!((14.0..18.0).contains(r), "ratio {r} (want ≈ 16)");
+    }
+}
+
+#[test]
+fn redundant_constraints_fall_back_to_the_svd_solve() {
+    // The loop joint C twice: 10 joint rows of rank 8, so Φ_j M⁻¹ Φ_jᵀ is singular and every
+    // solve takes the SVD path (minimum-norm multipliers); the motion is the same.
+    let (abs, elements, q0) = sprung_four_bar(0.4);
+    let mut mech = four_bar();
+    mech.joints[2].active = false;
+    mech.loops.push(mech.loops[0]);
+    let twice = mech.absolute();
+    assert_eq!(twice.n_joint_rows(), 10);
+    assert_eq!(twice.mobility(&q0), 1);
+    let zero = DVector::zeros(abs.n_coords());
+    let (dt, steps) = (1e-3, 20);
+    let a = abs
+        .simulate_passive(&q0, &zero, &elements, dt, steps)
+        .unwrap();
+    let b = twice
+        .simulate_passive(&q0, &zero, &elements, dt, steps)
+        .unwrap();
+    for (x, y) in a.iter().zip(&b) {
+        assert_close(y.state.q.as_slice(), x.state.q.as_slice(), 1e-13, 1.0, "q");
+        assert_close(
+            y.state.qd.as_slice(),
+            x.state.qd.as_slice(),
+            1e-11,
+            1.0,
+            "q̇",
+        );
+        assert_close(
+            y.state.qdd.as_slice(),
+            x.state.qdd.as_slice(),
+            1e-10,
+            1.0,
+            "q̈",
+        );
+    }
+    assert!(worst_residual(&twice, &b) <= 1e-12);
+}

@@ -31,6 +31,15 @@
 //! - a joint reaction ([`Reaction`]) is the force side a exerts on side b at b's joint point,
 //!   world frame, plus (prismatic only) the couple on b; the actuator effort is not included.
 //!
+//! # Applied elements and simulation
+//! [`PointSpring`] (a linear spring–damper between two points) and [`JointSpring`] (a torsional
+//! one on a revolute joint) are written directly in absolute coordinates:
+//! [`AbsModel::applied_force`] gives their generalised force `Q_e` (per link the force and its
+//! moment about the COG, on the same side as gravity), [`AbsModel::elements_potential`] their
+//! potential and [`AbsModel::dissipated_power`] their dampers' power. [`AbsModel::simulate`]
+//! integrates `M q̈ − Φ_jᵀ μ = Q + Q_e + Φ_dᵀ τ`, `Φ_j q̈ = γ_j` by classical RK4 on `(q, q̇)`
+//! with a coordinate projection onto `Φ_j = 0`, `Φ_q q̇ = 0` after every step.
+//!
 //! # Redundant actuation
 //! With more driving rows than the mobility, `Φ_qᵀ λ = M q̈ − Q` has a family of solutions
 //! `λ = λ_p + N z` (`λ_p` the minimum-norm solution and `N` an orthonormal basis of
@@ -833,13 +842,28 @@ impl AbsModel {
     /// Forward dynamics with the actuators applying efforts `tau` (no driving rows):
     /// `M q̈ − Φ_jᵀ μ = Q + Φ_dᵀ τ`, `Φ_j q̈ = γ_j` (Φ_j joint rows, Φ_d driving rows; μ are the
     /// joint multipliers with the same meaning as in `inverse_dynamics`). Returns `(q̈, μ)`.
+    /// `tau` has one effort per active joint (empty for a mechanism without actuators).
     pub fn forward_dynamics(
         &self,
         q: &DVector<f64>,
         qd: &DVector<f64>,
         tau: &[f64],
     ) -> Result<(DVector<f64>, DVector<f64>), RefError> {
+        self.forward_dynamics_applied(q, qd, tau, &DVector::zeros(self.n_coords()))
+    }
+
+    /// [`AbsModel::forward_dynamics`] with a further applied generalised force `q_applied`
+    /// (absolute coordinates, on the same side as gravity, e.g. [`AbsModel::applied_force`]):
+    /// `M q̈ − Φ_jᵀ μ = Q + q_applied + Φ_dᵀ τ`, `Φ_j q̈ = γ_j`.
+    pub fn forward_dynamics_applied(
+        &self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        tau: &[f64],
+        q_applied: &DVector<f64>,
+    ) -> Result<(DVector<f64>, DVector<f64>), RefError> {
         let n = self.n_coords();
+        assert_eq!(q_applied.len(), n);
         let nj = self.n_joint_rows();
         let na = self.n_active();
         assert_eq!(tau.len(), na);
@@ -855,7 +879,8 @@ impl AbsModel {
         k.view_mut((0, n), (n, nj)).copy_from(&(-jj.transpose()));
         k.view_mut((n, 0), (nj, n)).copy_from(&jj);
         let mut rhs = DVector::zeros(n + nj);
-        let qa = self.gravity_force() + jd.transpose() * DVector::from_column_slice(tau);
+        let qa =
+            self.gravity_force() + q_applied + jd.transpose() * DVector::from_column_slice(tau);
         rhs.rows_mut(0, n).copy_from(&qa);
         for (r, row) in rows.iter().take(nj).enumerate() {
             rhs[n + r] = -row.c;
@@ -1043,5 +1068,603 @@ impl AbsModel {
             });
         }
         Ok(out)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Applied elements and forward simulation
+
+/// A linear spring–damper between two points, acting along the line that joins them.
+///
+/// With `p_a`, `p_b` the world positions of the attachment points, `d = p_b − p_a`,
+/// `ℓ = |d|`, `e = d/ℓ` and `ℓ̇ = e·(ṗ_b − ṗ_a)`, the *tension* is
+/// `T = k (ℓ − ℓ0) + c ℓ̇` (positive: the spring pulls the two points towards each other). The
+/// force on b is `F_b = −T e` at `p_b`, the force on a is `F_a = +T e` at `p_a`. The potential is
+/// `V = ½ k (ℓ − ℓ0)²`; the damper dissipates `c ℓ̇²`. `ℓ = 0` (direction undefined) panics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointSpring {
+    /// Side a: a link index, `None` = ground.
+    pub a: Option<usize>,
+    /// Attachment on a in a's *link frame* (the frame of [`RefLink::cog`], as for
+    /// [`RefLoopJoint::at_a`] and [`AbsModel::point_position`]); a world point if a is ground.
+    pub sa: V2,
+    /// Side b: a link index, `None` = ground.
+    pub b: Option<usize>,
+    /// Attachment on b, as `sa`.
+    pub sb: V2,
+    /// `k`, N/m.
+    pub stiffness: f64,
+    /// `c`, N s/m.
+    pub damping: f64,
+    /// `ℓ0`, m.
+    pub rest_length: f64,
+}
+
+/// A torsional spring–damper on a revolute joint (tree or loop).
+///
+/// With the joint coordinate `θ = φ_b − φ_a − angle` (unwrapped, as
+/// [`AbsModel::joint_coords`]) and `θ̇ = φ̇_b − φ̇_a`, the torque on side b is
+/// `τ_s = −k (θ − θ0) − c θ̇` (positive CCW), the reaction `−τ_s` acts on side a. The potential
+/// is `V = ½ k (θ − θ0)²`; the damper dissipates `c θ̇²`. A prismatic joint panics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointSpring {
+    pub joint: JointId,
+    /// `k`, N m/rad.
+    pub stiffness: f64,
+    /// `c`, N m s/rad.
+    pub damping: f64,
+    /// `θ0`, rad.
+    pub rest: f64,
+}
+
+/// An applied element of [`AbsModel::applied_force`] and [`AbsModel::simulate`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Element {
+    Point(PointSpring),
+    Joint(JointSpring),
+}
+
+impl From<PointSpring> for Element {
+    fn from(s: PointSpring) -> Self {
+        Element::Point(s)
+    }
+}
+
+impl From<JointSpring> for Element {
+    fn from(s: JointSpring) -> Self {
+        Element::Joint(s)
+    }
+}
+
+/// A point fixed on one side, at one state: world position `p = r + w`, lever arm
+/// `w = R(φ) s'` from the COG (`s'` relative to the COG; zero for ground) and velocity
+/// `ṗ = ṙ + φ̇ perp(w)`.
+#[derive(Clone, Copy, Debug)]
+struct Attached {
+    p: V2,
+    w: V2,
+    v: V2,
+}
+
+/// Geometry of a [`PointSpring`] at one state.
+#[derive(Clone, Copy, Debug)]
+struct SpringLine {
+    a: Attached,
+    b: Attached,
+    /// Unit vector from p_a to p_b.
+    e: V2,
+    /// `ℓ`.
+    len: f64,
+    /// `ℓ̇ = e·(ṗ_b − ṗ_a)`.
+    rate: f64,
+}
+
+/// Actuator efforts of [`AbsModel::simulate`] as a function of `(t, q, q̇)`: one per active
+/// joint, with the meaning of [`AbsModel::forward_dynamics`]'s `tau`.
+pub type Efforts = dyn Fn(f64, &DVector<f64>, &DVector<f64>) -> Vec<f64>;
+
+/// One sample of [`AbsModel::simulate`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimSample {
+    pub t: f64,
+    /// `q`, `q̇` after the projection and `q̈` of the forward dynamics there.
+    pub state: AbsState,
+    /// The actuator efforts at `t` (one per active joint).
+    pub efforts: Vec<f64>,
+}
+
+/// Gauss–Newton iteration bound of [`AbsModel::project`].
+pub const PROJECTION_MAX_ITER: usize = 20;
+
+/// Adds the generalised force of a force `f` acting at the point with lever arm `w` on
+/// `side`: `(f_x, f_y, w × f)`, i.e. `(∂p/∂q)ᵀ f` with `∂p/∂φ = perp(w)`.
+fn add_point_force(out: &mut DVector<f64>, side: Option<usize>, w: V2, f: V2) {
+    if let Some(i) = side {
+        out[3 * i] += f[0];
+        out[3 * i + 1] += f[1];
+        out[3 * i + 2] += cross(w, f);
+    }
+}
+
+/// Adds a pure couple `m` on `side` (its φ component).
+fn add_couple(out: &mut DVector<f64>, side: Option<usize>, m: f64) {
+    if let Some(i) = side {
+        out[3 * i + 2] += m;
+    }
+}
+
+/// The two blocks of a row of `Φ_q` (at most two links): `(link, ∂row/∂q_link)`.
+fn row_blocks(row: &Row) -> [(Option<usize>, &[f64; 3]); 2] {
+    [(row.a, &row.ja), (row.b, &row.jb)]
+}
+
+/// `Σ_k J_r,k w_k J_s,k` for rows r, s of `Φ_q` (`w` diagonal weights per coordinate).
+fn weighted_row_product(r: &Row, s: &Row, w: &[f64]) -> f64 {
+    let mut sum = 0.0;
+    for (side_r, jr) in row_blocks(r) {
+        let Some(i) = side_r else { continue };
+        for (side_s, js) in row_blocks(s) {
+            if side_s == Some(i) {
+                let w = &w[3 * i..3 * i + 3];
+                sum += jr[0] * w[0] * js[0] + jr[1] * w[1] * js[1] + jr[2] * w[2] * js[2];
+            }
+        }
+    }
+    sum
+}
+
+/// The symmetric matrix `Φ W Φᵀ` of the rows `rows` (`W = diag(w)`), row-major.
+fn weighted_gram(rows: &[Row], w: &[f64]) -> Vec<f64> {
+    let k = rows.len();
+    let mut g = vec![0.0; k * k];
+    for r in 0..k {
+        for c in r..k {
+            let x = weighted_row_product(&rows[r], &rows[c], w);
+            g[r * k + c] = x;
+            g[c * k + r] = x;
+        }
+    }
+    g
+}
+
+/// `Jᵀ x` for the rows `rows` of `Φ_q` (`n` coordinates).
+fn rows_transpose_times(rows: &[Row], x: &DVector<f64>, n: usize) -> DVector<f64> {
+    let mut out = DVector::zeros(n);
+    for (row, &xr) in rows.iter().zip(x.iter()) {
+        for (side, j) in row_blocks(row) {
+            if let Some(i) = side {
+                for c in 0..3 {
+                    out[3 * i + c] += j[c] * xr;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Pivot bound of [`SpdFactor::new`]: `min L_ii ≥ SPD_PIVOT_TOL · max L_ii`.
+const SPD_PIVOT_TOL: f64 = 1e-6;
+
+/// Cholesky factor `A = L Lᵀ` of a small symmetric positive definite matrix, plain row-major
+/// storage (nalgebra's generic decomposition costs tens of µs in the unoptimised test build,
+/// and [`AbsModel::simulate`] factors several times per step).
+struct SpdFactor {
+    n: usize,
+    /// `L`, row-major (upper triangle zero).
+    l: Vec<f64>,
+}
+
+impl SpdFactor {
+    /// Factors the row-major `n × n` matrix `a`; `None` when `a` is not numerically positive
+    /// definite or is near singular (`min L_ii < SPD_PIVOT_TOL · max L_ii`: the callers then
+    /// fall back to the SVD solves, which check the rank).
+    fn new(n: usize, a: &[f64]) -> Option<Self> {
+        assert_eq!(a.len(), n * n);
+        let mut l = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..=i {
+                let s = a[i * n + j] - (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum::<f64>();
+                if i == j {
+                    if s.is_nan() || s <= 0.0 {
+                        return None;
+                    }
+                    l[i * n + i] = s.sqrt();
+                } else {
+                    l[i * n + j] = s / l[j * n + j];
+                }
+            }
+        }
+        let diag = (0..n).map(|i| l[i * n + i]);
+        let (lo, hi) = diag.fold((f64::MAX, 0.0f64), |(lo, hi), d| (lo.min(d), hi.max(d)));
+        (lo >= SPD_PIVOT_TOL * hi).then_some(SpdFactor { n, l })
+    }
+
+    /// `A⁻¹ b`: `L y = b` forwards, then `Lᵀ x = y` backwards.
+    fn solve(&self, b: &DVector<f64>) -> DVector<f64> {
+        let (n, l) = (self.n, &self.l);
+        assert_eq!(b.len(), n);
+        let mut x: Vec<f64> = b.iter().copied().collect();
+        for i in 0..n {
+            let s = x[i] - (0..i).map(|k| l[i * n + k] * x[k]).sum::<f64>();
+            x[i] = s / l[i * n + i];
+        }
+        for i in (0..n).rev() {
+            let s = x[i] - (i + 1..n).map(|k| l[k * n + i] * x[k]).sum::<f64>();
+            x[i] = s / l[i * n + i];
+        }
+        DVector::from_vec(x)
+    }
+}
+
+impl AbsModel {
+    /// The point `local` of `side` (link frame; world point for ground) at state `(q, q̇)`.
+    fn attached(
+        &self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        side: Option<usize>,
+        local: V2,
+    ) -> Attached {
+        match side {
+            None => Attached {
+                p: local,
+                w: [0.0, 0.0],
+                v: [0.0, 0.0],
+            },
+            Some(i) => {
+                let (r, phi) = body(q, Some(i));
+                let (r_dot, phi_dot) = body(qd, Some(i));
+                let w = rot(phi, sub(local, self.links[i].cog));
+                Attached {
+                    p: add(r, w),
+                    w,
+                    v: add(r_dot, scale(phi_dot, perp(w))),
+                }
+            }
+        }
+    }
+
+    fn spring_line(&self, s: &PointSpring, q: &DVector<f64>, qd: &DVector<f64>) -> SpringLine {
+        let a = self.attached(q, qd, s.a, s.sa);
+        let b = self.attached(q, qd, s.b, s.sb);
+        let d = sub(b.p, a.p);
+        let len = norm(d);
+        assert!(
+            len > 0.0,
+            "point spring of zero length: direction undefined"
+        );
+        let e = scale(1.0 / len, d);
+        SpringLine {
+            a,
+            b,
+            e,
+            len,
+            rate: dot(e, sub(b.v, a.v)),
+        }
+    }
+
+    /// Sides `(a, b)` and fixed angle of a revolute joint (panics for a prismatic one).
+    fn revolute_sides(&self, joint: JointId) -> (Option<usize>, Option<usize>, f64) {
+        let (a, b, angle, kind) = match joint {
+            JointId::Tree(j) => {
+                let jt = &self.joints[j];
+                (jt.parent, Some(jt.child), jt.angle, jt.kind)
+            }
+            JointId::Loop(j) => {
+                let lj = &self.loops[j];
+                (lj.a, lj.b, lj.angle, lj.kind)
+            }
+        };
+        assert!(
+            kind == RefJointKind::Revolute,
+            "a joint spring needs a revolute joint, {joint:?} is prismatic"
+        );
+        (a, b, angle)
+    }
+
+    /// `(θ, θ̇)` of a revolute joint: `θ = φ_b − φ_a − angle`, `θ̇ = φ̇_b − φ̇_a`.
+    fn revolute_state(
+        &self,
+        joint: JointId,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+    ) -> (Option<usize>, Option<usize>, f64, f64) {
+        let (a, b, angle) = self.revolute_sides(joint);
+        let (_, pha) = body(q, a);
+        let (_, phb) = body(q, b);
+        let (_, wa) = body(qd, a);
+        let (_, wb) = body(qd, b);
+        (a, b, phb - pha - angle, wb - wa)
+    }
+
+    /// Length `ℓ` and rate `ℓ̇` of a point spring.
+    pub fn spring_length(
+        &self,
+        s: &PointSpring,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+    ) -> (f64, f64) {
+        let l = self.spring_line(s, q, qd);
+        (l.len, l.rate)
+    }
+
+    /// Generalised applied force `Q_e` of the elements, absolute coordinates, on the same side as
+    /// gravity: `M q̈ = Q + Q_e + Φ_dᵀτ + Φ_jᵀμ` (see [`AbsModel::forward_dynamics_applied`]).
+    /// Per link, `(F_x, F_y, M_G)`: the resultant force and its moment about the COG.
+    ///
+    /// - [`PointSpring`]: `F_b = −T e` at `p_b`, `F_a = +T e` at `p_a`, `T = k(ℓ − ℓ0) + cℓ̇`, each
+    ///   entering as `(F, w × F)` (`w` the lever arm from the COG).
+    /// - [`JointSpring`]: couple `τ_s = −k(θ − θ0) − cθ̇` on b, `−τ_s` on a.
+    ///
+    /// With zero damping `Q_e = −∂V_e/∂q` ([`AbsModel::elements_potential`]); the damping part
+    /// has power `Q_e·q̇ = −`[`AbsModel::dissipated_power`].
+    pub fn applied_force(
+        &self,
+        elements: &[Element],
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+    ) -> DVector<f64> {
+        let mut out = DVector::zeros(self.n_coords());
+        for el in elements {
+            match el {
+                Element::Point(s) => {
+                    let l = self.spring_line(s, q, qd);
+                    let tension = s.stiffness * (l.len - s.rest_length) + s.damping * l.rate;
+                    let f_b = scale(-tension, l.e);
+                    add_point_force(&mut out, s.b, l.b.w, f_b);
+                    add_point_force(&mut out, s.a, l.a.w, scale(-1.0, f_b));
+                }
+                Element::Joint(s) => {
+                    let (a, b, th, th_dot) = self.revolute_state(s.joint, q, qd);
+                    let torque = -s.stiffness * (th - s.rest) - s.damping * th_dot;
+                    add_couple(&mut out, b, torque);
+                    add_couple(&mut out, a, -torque);
+                }
+            }
+        }
+        out
+    }
+
+    /// Potential of the elements' springs: `Σ ½k(ℓ − ℓ0)² + Σ ½k(θ − θ0)²`.
+    pub fn elements_potential(&self, elements: &[Element], q: &DVector<f64>) -> f64 {
+        let zero = DVector::zeros(self.n_coords());
+        elements
+            .iter()
+            .map(|el| match el {
+                Element::Point(s) => {
+                    let stretch = self.spring_line(s, q, &zero).len - s.rest_length;
+                    0.5 * s.stiffness * stretch * stretch
+                }
+                Element::Joint(s) => {
+                    let (_, _, th, _) = self.revolute_state(s.joint, q, &zero);
+                    0.5 * s.stiffness * (th - s.rest) * (th - s.rest)
+                }
+            })
+            .sum()
+    }
+
+    /// Power dissipated by the elements' dampers, `Σ c ℓ̇² + Σ c θ̇² ≥ 0`, from the rates.
+    pub fn dissipated_power(
+        &self,
+        elements: &[Element],
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+    ) -> f64 {
+        elements
+            .iter()
+            .map(|el| match el {
+                Element::Point(s) => s.damping * self.spring_line(s, q, qd).rate.powi(2),
+                Element::Joint(s) => s.damping * self.revolute_state(s.joint, q, qd).3.powi(2),
+            })
+            .sum()
+    }
+
+    /// `E = T + V_gravity + V_elements`. Along a motion, `dE/dt = τ·θ̇_active − D` with `D`
+    /// the [`AbsModel::dissipated_power`] (the joint constraint forces do no work).
+    pub fn total_energy(&self, elements: &[Element], q: &DVector<f64>, qd: &DVector<f64>) -> f64 {
+        self.kinetic_energy(qd) + self.potential_energy(q) + self.elements_potential(elements, q)
+    }
+
+    /// `Φ_j(q)`, the joint rows only (no driving rows).
+    pub fn joint_residual(&self, q: &DVector<f64>) -> DVector<f64> {
+        let rows = self.joint_rows(q, &DVector::zeros(self.n_coords()));
+        DVector::from_iterator(rows.len(), rows.iter().map(|r| r.val))
+    }
+
+    /// `∂Φ_j/∂q`, the joint rows of [`AbsModel::jacobian`].
+    pub fn joint_jacobian(&self, q: &DVector<f64>) -> DMatrix<f64> {
+        self.jacobian_rows(&self.joint_rows(q, &DVector::zeros(self.n_coords())))
+    }
+
+    /// Coordinate projection onto the joint constraints (the actuators are free):
+    ///
+    /// 1. `q ← q − Φ_q⁺ Φ_j(q)`: Gauss–Newton with the minimum-norm step,
+    ///    `Φ_q⁺ = Φ_qᵀ(Φ_q Φ_qᵀ)⁻¹` (the SVD pseudo-inverse if `Φ_q` is row-rank deficient),
+    ///    while `|Φ_j|∞ > 1e-15` and a step still lowers `|Φ_j|∞` (the rounding floor), at
+    ///    most [`PROJECTION_MAX_ITER`] steps; `NotConverged` if `|Φ_j|∞ > 1e-12` is left;
+    /// 2. `q̇ ← q̇ − Φ_q⁺ Φ_q q̇`, the nearest (Euclidean) `q̇` with `Φ_q q̇ = 0`.
+    ///
+    /// Both corrections are minimum-norm in the plain Euclidean metric of `(x, y, φ)`; after an
+    /// RK4 step they are at the level of the local truncation error.
+    pub fn project(
+        &self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+    ) -> Result<(DVector<f64>, DVector<f64>), RefError> {
+        let mut q = q.clone();
+        if self.n_joint_rows() == 0 {
+            return Ok((q, qd.clone()));
+        }
+        let mut phi = self.joint_residual(&q);
+        let mut res = phi.amax();
+        let mut iterations = 0;
+        while res > 1e-15 && iterations < PROJECTION_MAX_ITER {
+            iterations += 1;
+            let qn = &q - self.min_norm_solution(&q, &phi);
+            let phin = self.joint_residual(&qn);
+            if phin.amax() >= res {
+                break;
+            }
+            q = qn;
+            phi = phin;
+            res = phi.amax();
+        }
+        if res > 1e-12 {
+            return Err(RefError::NotConverged {
+                iterations,
+                residual: res,
+            });
+        }
+        let jq = self.joint_jacobian(&q) * qd;
+        let qd = qd - self.min_norm_solution(&q, &jq);
+        Ok((q, qd))
+    }
+
+    /// The minimum-norm solution `x = Φ_qᵀ(Φ_q Φ_qᵀ)⁻¹ b` of `Φ_q x = b` (joint rows at `q`;
+    /// Cholesky of the sparse product `Φ_q Φ_qᵀ`), or SVD least squares ([`lstsq_v`]) when
+    /// `Φ_q` is (near) row-rank deficient.
+    fn min_norm_solution(&self, q: &DVector<f64>, b: &DVector<f64>) -> DVector<f64> {
+        let n = self.n_coords();
+        let rows = self.joint_rows(q, &DVector::zeros(n));
+        match SpdFactor::new(rows.len(), &weighted_gram(&rows, &vec![1.0; n])) {
+            Some(ch) => rows_transpose_times(&rows, &ch.solve(b), n),
+            None => lstsq_v(&self.jacobian_rows(&rows), b),
+        }
+    }
+
+    /// `q̈` of the forward dynamics with the elements' forces and the efforts at `(t, q, q̇)`.
+    fn sim_accel(
+        &self,
+        elements: &[Element],
+        efforts: &Efforts,
+        t: f64,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+    ) -> Result<(DVector<f64>, Vec<f64>), RefError> {
+        let tau = efforts(t, q, qd);
+        assert_eq!(tau.len(), self.n_active(), "one effort per active joint");
+        let qa = self.applied_force(elements, q, qd);
+        let qdd = match self.forward_dynamics_schur(q, qd, &tau, &qa) {
+            Some(qdd) => qdd,
+            None => self.forward_dynamics_applied(q, qd, &tau, &qa)?.0,
+        };
+        Ok((qdd, tau))
+    }
+
+    /// The KKT system of [`AbsModel::forward_dynamics_applied`] by its Schur complement, the
+    /// fast path of [`AbsModel::simulate`] (the SVD solves cost milliseconds in the unoptimised
+    /// test build): with `Q_t = Q + q_applied + Φ_dᵀτ`,
+    /// `(Φ_j M⁻¹ Φ_jᵀ) μ = γ_j − Φ_j M⁻¹ Q_t` (Cholesky) and `q̈ = M⁻¹ (Q_t + Φ_jᵀ μ)`.
+    /// `None` (then the SVD path decides) unless every mass and inertia is positive and
+    /// `Φ_j M⁻¹ Φ_jᵀ` is well conditioned ([`SpdFactor::new`]), i.e. `Φ_j` has full row rank.
+    fn forward_dynamics_schur(
+        &self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        tau: &[f64],
+        q_applied: &DVector<f64>,
+    ) -> Option<DVector<f64>> {
+        let (n, nj) = (self.n_coords(), self.n_joint_rows());
+        let m = self.mass_diagonal();
+        if !m.iter().all(|&x| x > 0.0) {
+            return None;
+        }
+        let m_inv = m.map(|x| 1.0 / x);
+        let rows = self.all_rows(q, qd);
+        let (joint, drive) = rows.split_at(nj);
+        let q_total = self.gravity_force()
+            + q_applied
+            + rows_transpose_times(drive, &DVector::from_column_slice(tau), n);
+        let free = m_inv.component_mul(&q_total);
+        if nj == 0 {
+            return Some(free);
+        }
+        let schur = SpdFactor::new(nj, &weighted_gram(joint, m_inv.as_slice()))?;
+        let rhs = DVector::from_iterator(nj, joint.iter().map(|r| -r.c - Self::row_dot(r, &free)));
+        let mu = schur.solve(&rhs);
+        Some(free + m_inv.component_mul(&rows_transpose_times(joint, &mu, n)))
+    }
+
+    /// Forward simulation from `(q0, q̇0)` at `t = 0` over `steps` steps of `dt`: classical RK4
+    /// on `(q, q̇)` with `q̈` from the KKT system of [`AbsModel::forward_dynamics_applied`]
+    /// (gravity, the elements' [`AbsModel::applied_force`], and the actuator efforts
+    /// `efforts(t, q, q̇)`, one per active joint; see [`AbsModel::simulate_passive`]), solved by
+    /// its Schur complement (Cholesky), by the SVD path when that is ill conditioned. Every
+    /// step, with `h = dt`, `y = (q, q̇)`, `f(t, y) = (q̇, q̈)`:
+    ///
+    /// `k1 = f(t, y)`, `k2 = f(t + h/2, y + h/2 k1)`, `k3 = f(t + h/2, y + h/2 k2)`,
+    /// `k4 = f(t + h, y + h k3)`, `y ← y + h/6 (k1 + 2k2 + 2k3 + k4)`,
+    ///
+    /// then [`AbsModel::project`], so that the joint constraints hold to rounding. `(q0, q̇0)`
+    /// are projected first (q0 must be assembled up to small errors, e.g. by
+    /// [`AbsModel::assemble`]). Returns `steps + 1` samples, `t = k·dt`; the `q̈` of a sample is
+    /// the next step's `k1`.
+    pub fn simulate(
+        &self,
+        q0: &DVector<f64>,
+        qd0: &DVector<f64>,
+        elements: &[Element],
+        efforts: &Efforts,
+        dt: f64,
+        steps: usize,
+    ) -> Result<Vec<SimSample>, RefError> {
+        assert_eq!(q0.len(), self.n_coords());
+        assert_eq!(qd0.len(), self.n_coords());
+        assert!(dt > 0.0, "dt must be positive");
+        let (mut q, mut v) = self.project(q0, qd0)?;
+        let (mut acc, mut tau) = self.sim_accel(elements, efforts, 0.0, &q, &v)?;
+        let mut out = Vec::with_capacity(steps + 1);
+        out.push(SimSample {
+            t: 0.0,
+            state: AbsState {
+                q: q.clone(),
+                qd: v.clone(),
+                qdd: acc.clone(),
+            },
+            efforts: tau.clone(),
+        });
+        let h = dt;
+        for k in 0..steps {
+            let t = k as f64 * h;
+            let (q1, v1, a1) = (&q, &v, &acc);
+            let q2 = q1 + v1 * (0.5 * h);
+            let v2 = v1 + a1 * (0.5 * h);
+            let (a2, _) = self.sim_accel(elements, efforts, t + 0.5 * h, &q2, &v2)?;
+            let q3 = q1 + &v2 * (0.5 * h);
+            let v3 = v1 + &a2 * (0.5 * h);
+            let (a3, _) = self.sim_accel(elements, efforts, t + 0.5 * h, &q3, &v3)?;
+            let q4 = q1 + &v3 * h;
+            let v4 = v1 + &a3 * h;
+            let (a4, _) = self.sim_accel(elements, efforts, t + h, &q4, &v4)?;
+            let qn = q1 + (v1 + &v2 * 2.0 + &v3 * 2.0 + &v4) * (h / 6.0);
+            let vn = v1 + (a1 + &a2 * 2.0 + &a3 * 2.0 + &a4) * (h / 6.0);
+            (q, v) = self.project(&qn, &vn)?;
+            let tn = (k + 1) as f64 * h;
+            (acc, tau) = self.sim_accel(elements, efforts, tn, &q, &v)?;
+            out.push(SimSample {
+                t: tn,
+                state: AbsState {
+                    q: q.clone(),
+                    qd: v.clone(),
+                    qdd: acc.clone(),
+                },
+                efforts: tau.clone(),
+            });
+        }
+        Ok(out)
+    }
+
+    /// [`AbsModel::simulate`] with zero actuator efforts: every joint is passive (the drives are
+    /// ignored), also for `n_active() == 0`.
+    pub fn simulate_passive(
+        &self,
+        q0: &DVector<f64>,
+        qd0: &DVector<f64>,
+        elements: &[Element],
+        dt: f64,
+        steps: usize,
+    ) -> Result<Vec<SimSample>, RefError> {
+        let na = self.n_active();
+        self.simulate(q0, qd0, elements, &move |_, _, _| vec![0.0; na], dt, steps)
     }
 }
