@@ -166,6 +166,20 @@ cog_mechanism! {
     loop tip: revolute { parent: ldist, child: rdist, at: [0.20, 0.0], child_at: [0.20, 0.0] }
 }
 
+cog_mechanism! {
+    /// The passive four-bar with a point `s` at the coupler's midpoint, for a spring.
+    pub struct SpringFourBar;
+    param g = 9.81;
+    gravity: [0.0, -g];
+    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0], points { s: [0.10, 0.0] } }
+    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
+    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
+    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], independent }
+    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The generated closed-loop types share `cogdyn::closed::ClosedMechanism`; this adds the one
 // inherent method whose array length (the link count) a trait cannot carry, so that the checks
@@ -1009,6 +1023,127 @@ fn independent_coordinates_apart_from_actuators() {
         "{gain} vs {work}"
     );
     assert!(five.loop_residual(&sim.configuration()).amax() <= 1e-12);
+}
+
+/// A passive four-bar swinging under gravity, a spring–damper from a ground anchor to the
+/// coupler's midpoint and a torsional spring–damper at B, simulated with the adaptive
+/// integrator through `tracking(…).with_forces(…)`, against Lagrange multipliers in absolute
+/// coordinates with the same springs written there (`AbsModel::simulate`, RK4 at 0.1 ms with
+/// projection): the trajectory to 1e-8 over 1 s at every 0.1 s; without damping the energy
+/// (kinetic + gravity + springs) is conserved to 1e-9 and equals the reference's; with damping
+/// it decreases.
+#[test]
+fn spring_loaded_passive_four_bar_matches_absolute_coordinates() {
+    use cogdyn::forces::{JointSpring, PointSpring, SpringDamper};
+    use cogdyn::integrate::{Dopri5Options, dopri5};
+    use common::absolute::{Element, JointSpring as RefJointSpring, PointSpring as RefPointSpring};
+    let (anchor, k, l0, kb) = ([0.35, 0.05], 40.0, 0.05, 0.3);
+    for c in [0.0, 0.4] {
+        // The reference: the driven four-bar's model with its drive removed.
+        let th0 = deg(-30.0);
+        let q0 = four_bar()
+            .absolute()
+            .assemble(&four_bar_guess(th0), &[th0])
+            .unwrap();
+        let mut mech = four_bar();
+        mech.joints[2].active = false;
+        let abs = mech.absolute();
+        let rest_b = abs.joint_coords(&q0).tree[1];
+        let elements = [
+            Element::from(RefPointSpring {
+                a: None,
+                sa: anchor,
+                b: Some(1),
+                sb: [0.5 * FOUR_BAR_L, 0.0],
+                stiffness: k,
+                damping: c,
+                rest_length: l0,
+            }),
+            Element::from(RefJointSpring {
+                joint: JointId::Tree(1),
+                stiffness: kb,
+                damping: 0.01 * c,
+                rest: rest_b,
+            }),
+        ];
+        let zero = DVector::zeros(abs.n_coords());
+        let reference = abs
+            .simulate_passive(&q0, &zero, &elements, 1e-4, 10_000)
+            .unwrap();
+
+        // The generated mechanism with the same elements on its tree coordinates.
+        let m = SpringFourBar::new();
+        let point = |q: &SVector<f64, 3>| (m.tree_point_s(q), m.tree_point_jacobian_s(q));
+        let springs = (
+            PointSpring::new(
+                SpringDamper::new(k, c, l0),
+                Vector2::new(anchor[0], anchor[1]),
+                point,
+            ),
+            JointSpring {
+                joint: 1,
+                stiffness: kb,
+                damping: 0.01 * c,
+                rest: rest_b,
+            },
+        );
+        let q_tree = SVector::from_column_slice(&abs.joint_coords(&q0).tree);
+        let sim = m.tracking(q_tree).with_forces(springs);
+        let free =
+            |_t: f64, _q: &SVector<f64, 1>, _qd: &SVector<f64, 1>| SVector::<f64, 1>::zeros();
+        let opts = Dopri5Options {
+            rtol: 1e-12,
+            atol: 1e-12,
+            ..Dopri5Options::default()
+        };
+        let mut s = State::new(0.0, Vector1::new(th0), Vector1::new(0.0));
+        let e0 = sim.energy(&s.q, &s.qd);
+        let e0_ref = abs.total_energy(&elements, &q0, &zero);
+        assert!(
+            (e0 - e0_ref).abs() <= 1e-12 * (1.0 + e0_ref.abs()),
+            "{e0} vs {e0_ref}"
+        );
+        let (mut worst_q, mut worst_v, mut drift, mut t_max, mut steps) =
+            (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0);
+        let mut last = e0;
+        for seg in 1..=10 {
+            let (next, stats) = dopri5(&sim, free, s, 0.1 * seg as f64, &opts).unwrap();
+            s = next;
+            steps += stats.accepted;
+            let r = &reference[1000 * seg];
+            assert!((r.t - s.t).abs() < 1e-12);
+            let jc = abs.joint_coords(&r.state.q).tree;
+            let jr = abs.joint_rates(&r.state.q, &r.state.qd).tree;
+            worst_q = worst_q.max(max_angle_diff(sim.configuration().as_slice(), &jc));
+            worst_v = worst_v.max((s.qd[0] - jr[2]).abs());
+            let e = sim.energy(&s.q, &s.qd);
+            let e_ref = abs.total_energy(&elements, &r.state.q, &r.state.qd);
+            assert!(
+                (e - e_ref).abs() <= 1e-8 * (1.0 + e_ref.abs()),
+                "E {e} vs {e_ref}"
+            );
+            drift = drift.max((e - e0).abs());
+            t_max = t_max.max(sim.kinetic_energy(&s.q, &s.qd));
+            if c > 0.0 {
+                assert!(e < last, "damped: the energy decreases");
+            }
+            last = e;
+        }
+        println!(
+            "sprung passive four-bar, c = {c}: dopri5 (rtol 1e-12, {steps} steps) vs absolute coordinates: \
+             θ {worst_q:.1e} rad, θ̇D {worst_v:.1e} rad/s; energy drift {:.1e} of max T = {t_max:.3} J",
+            drift / t_max
+        );
+        assert!(t_max > 0.05, "it swings");
+        assert!(
+            worst_q <= 1e-8 && worst_v <= 1e-8,
+            "{worst_q:e} {worst_v:e}"
+        );
+        if c == 0.0 {
+            assert!(drift <= 1e-9 * t_max, "energy drift {drift:e}");
+        }
+        assert!(m.loop_residual(&sim.configuration()).amax() <= 1e-12);
+    }
 }
 
 /// `solve` walks from the assembly mode to far crank angles and stays in the open

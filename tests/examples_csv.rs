@@ -22,13 +22,14 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::sync::OnceLock;
 
-const EXAMPLES: [&str; 6] = [
+const EXAMPLES: [&str; 7] = [
     "two_link",
     "four_bar",
     "redundant_four_bar",
     "slider_crank",
     "five_bar",
     "solo12_standing",
+    "passive_four_bar",
 ];
 
 /// Builds the examples once (same profile as this test) and returns their executables by name.
@@ -393,6 +394,63 @@ fn solo12_standing_csv() {
             (a.min(z), b.max(z))
         });
     assert!(hi - lo > 0.05, "the base squats: {lo}..{hi}");
+}
+
+/// The passive four-bar on a spring: its trajectory against Lagrange multipliers in absolute
+/// coordinates with the same spring (RK4 at 0.1 ms with projection) to 1e-8 rad at every
+/// sample, and its total energy constant to 1e-9 of the largest kinetic energy.
+#[test]
+fn passive_four_bar_csv() {
+    use common::absolute::{Element, PointSpring};
+    use nalgebra::DVector;
+    let text = run("passive_four_bar", &["--csv"]);
+    let cols = parse_csv(
+        "passive_four_bar",
+        &text,
+        "t,th_D,dth_D,kinetic,gravity,spring,total",
+    );
+    let th0 = -30f64.to_radians();
+    let q0 = four_bar()
+        .absolute()
+        .assemble(&four_bar_guess(th0), &[th0])
+        .unwrap();
+    let mut mech = four_bar();
+    mech.joints[2].active = false;
+    let abs = mech.absolute();
+    let spring = [Element::from(PointSpring {
+        a: None,
+        sa: [0.35, 0.05],
+        b: Some(1),
+        sb: [0.5 * FOUR_BAR_L, 0.0],
+        stiffness: 40.0,
+        damping: 0.0,
+        rest_length: 0.05,
+    })];
+    let zero = DVector::zeros(abs.n_coords());
+    let reference = abs
+        .simulate_passive(&q0, &zero, &spring, 1e-4, 10_000)
+        .unwrap();
+    let (mut worst, mut t_max) = (0.0f64, 0.0f64);
+    for (k, (&th, &e)) in cols[1].iter().zip(&cols[6]).enumerate() {
+        let r = &reference[100 * k];
+        assert!((r.t - cols[0][k]).abs() < 1e-12);
+        worst = worst.max((th - abs.joint_coords(&r.state.q).tree[2]).abs());
+        let e_ref = abs.total_energy(&spring, &r.state.q, &r.state.qd);
+        assert!(
+            (e - e_ref).abs() <= 1e-8 * (1.0 + e_ref.abs()),
+            "E {e} vs {e_ref}"
+        );
+        t_max = t_max.max(cols[3][k]);
+    }
+    let drift = cols[6]
+        .iter()
+        .map(|e| (e - cols[6][0]).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "passive_four_bar: θD vs absolute coordinates {worst:.1e} rad, energy drift {drift:.1e} J"
+    );
+    assert!(worst <= 1e-8, "θD {worst:e}");
+    assert!(drift <= 1e-9 * t_max && t_max > 0.1, "{drift:e} of {t_max}");
 }
 
 /// Without `--csv`: a summary on stdout and the SVG plot at `--plot`.

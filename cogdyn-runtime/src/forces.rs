@@ -414,5 +414,240 @@ impl<M: Mechanism<T, N>, T: Real, const N: usize> Mechanism<T, N> for WithDrives
     }
 }
 
+/// An applied element: a generalized force on a mechanism's `N` coordinates from its state,
+/// and the potential of its conservative part.
+///
+/// Elements are the one way applied forces enter the dynamics: [`WithForces`] adds them to a
+/// tree, [`Tracking::with_forces`](crate::closed::Tracking::with_forces) to a closed loop (on
+/// its tree coordinates, from the assembled state of every joint). Forward dynamics solves
+/// `H θ̈ = τ + Q − B`, inverse dynamics returns `τ = H θ̈ + B − Q`, and the energies include
+/// `V_e`, so that `τ·θ̇ = dE/dt + P_dissipated`. Tuples of elements and arrays of one kind are
+/// elements too (their sum); `()` is none.
+///
+/// Ready-made: [`JointSpring`] (torsional or linear spring–damper on one coordinate),
+/// [`PointSpring`] (a [`SpringDamper`] between two [`End`]s: points of the mechanism given by
+/// their position and Jacobian, or fixed anchors). Anything else (contact models, point forces,
+/// wrenches) implements the trait with the force helpers above.
+pub trait Element<T: Real, const N: usize> {
+    /// `true` only for `()`, the absence of elements (lets the closed-loop tracker skip `E`).
+    const NONE: bool = false;
+
+    /// Applied generalized force `Q(θ, θ̇)` (the applied side: it adds to `τ`).
+    fn force(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N>;
+
+    /// Potential `V_e(θ)` of the conservative part, with `Q = −∂V_e/∂θ` at rest; zero for an
+    /// element that stores no energy.
+    fn potential(&self, _q: &SVector<T, N>) -> T {
+        T::zero()
+    }
+}
+
+impl<T: Real, const N: usize> Element<T, N> for () {
+    const NONE: bool = true;
+
+    fn force(&self, _q: &SVector<T, N>, _qd: &SVector<T, N>) -> SVector<T, N> {
+        SVector::zeros()
+    }
+}
+
+impl<T: Real, const N: usize, E: Element<T, N>, const K: usize> Element<T, N> for [E; K] {
+    fn force(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
+        self.iter()
+            .fold(SVector::zeros(), |acc, e| acc + e.force(q, qd))
+    }
+    fn potential(&self, q: &SVector<T, N>) -> T {
+        self.iter().fold(T::zero(), |acc, e| acc + e.potential(q))
+    }
+}
+
+macro_rules! element_tuple {
+    ($($e:ident $i:tt),+) => {
+        impl<T: Real, const N: usize, $($e: Element<T, N>),+> Element<T, N> for ($($e,)+) {
+            fn force(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
+                SVector::zeros() $(+ self.$i.force(q, qd))+
+            }
+            fn potential(&self, q: &SVector<T, N>) -> T {
+                T::zero() $(+ self.$i.potential(q))+
+            }
+        }
+    };
+}
+element_tuple!(A 0);
+element_tuple!(A 0, B 1);
+element_tuple!(A 0, B 1, C 2);
+element_tuple!(A 0, B 1, C 2, D 3);
+
+/// A spring–damper on one coordinate `θ_j`: `Q_j = −k (θ_j − θ₀) − c θ̇_j`, potential
+/// `½ k (θ_j − θ₀)²` (a torsional spring on a revolute joint, a linear one on a prismatic
+/// joint).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointSpring<T> {
+    /// Index of the coordinate (for a closed loop: of the tree coordinate, `JOINT_NAMES` order).
+    pub joint: usize,
+    /// Stiffness `k` (torque per radian, or force per metre).
+    pub stiffness: T,
+    /// Damping `c`.
+    pub damping: T,
+    /// Rest value `θ₀`.
+    pub rest: T,
+}
+
+impl<T: Real, const N: usize> Element<T, N> for JointSpring<T> {
+    fn force(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
+        let mut f = SVector::zeros();
+        if self.joint < N {
+            f[self.joint] =
+                -self.stiffness * (q[self.joint] - self.rest) - self.damping * qd[self.joint];
+        }
+        f
+    }
+    fn potential(&self, q: &SVector<T, N>) -> T {
+        if self.joint < N {
+            let x = q[self.joint] - self.rest;
+            T::lit(0.5) * self.stiffness * x * x
+        } else {
+            T::zero()
+        }
+    }
+}
+
+/// One end of a [`PointSpring`]: where it is and how it moves.
+pub trait End<T: Real, const D: usize, const N: usize> {
+    /// Position `p`, Jacobian `J = ∂p/∂θ` (zero for a fixed anchor) at `θ`.
+    fn at(&self, q: &SVector<T, N>) -> (SVector<T, D>, SMatrix<T, D, N>);
+}
+
+/// A fixed anchor in the world.
+impl<T: Real, const D: usize, const N: usize> End<T, D, N> for SVector<T, D> {
+    fn at(&self, _q: &SVector<T, N>) -> (SVector<T, D>, SMatrix<T, D, N>) {
+        (*self, SMatrix::zeros())
+    }
+}
+
+/// A point of the mechanism, from its generated kernels, e.g.
+/// `|q| (m.tree_point_s(q), m.tree_point_jacobian_s(q))`.
+impl<T: Real, const D: usize, const N: usize, F> End<T, D, N> for F
+where
+    F: Fn(&SVector<T, N>) -> (SVector<T, D>, SMatrix<T, D, N>),
+{
+    fn at(&self, q: &SVector<T, N>) -> (SVector<T, D>, SMatrix<T, D, N>) {
+        self(q)
+    }
+}
+
+/// A [`SpringDamper`] between two [`End`]s `a` and `b` (points of the mechanism or anchors) in
+/// `D = 2` (planar) or `3` (spatial) world coordinates: `Q = (J_a − J_b)ᵀ s u`, potential
+/// `½ k (L − L₀)²`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointSpring<T, A, B, const D: usize> {
+    /// Stiffness, damping and rest length.
+    pub spring: SpringDamper<T>,
+    /// End `a`.
+    pub a: A,
+    /// End `b`.
+    pub b: B,
+}
+
+impl<T: Real, A, B, const D: usize> PointSpring<T, A, B, D> {
+    /// The spring–damper `spring` between `a` and `b`.
+    pub fn new(spring: SpringDamper<T>, a: A, b: B) -> Self {
+        Self { spring, a, b }
+    }
+}
+
+impl<T, A, B, const N: usize, const D: usize> Element<T, N> for PointSpring<T, A, B, D>
+where
+    T: Real,
+    A: End<T, D, N>,
+    B: End<T, D, N>,
+{
+    fn force(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
+        let (pa, ja) = self.a.at(q);
+        let (pb, jb) = self.b.at(q);
+        let a = PointMotion::new(pa, ja, qd);
+        let b = PointMotion::new(pb, jb, qd);
+        self.spring.between(&a, &b)
+    }
+    fn potential(&self, q: &SVector<T, N>) -> T {
+        let (pa, pb) = (self.a.at(q).0, self.b.at(q).0);
+        self.spring.potential_energy(&pa, &pb)
+    }
+}
+
+/// A mechanism with applied [`Element`]s: `H θ̈ + B − Q(θ, θ̇) = τ`, energies with `V_e`. A
+/// [`Mechanism`], so it plugs into the integrators; the control closure's `τ` comes on top of
+/// the elements'.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WithForces<M, E> {
+    /// The rigid mechanism.
+    pub mechanism: M,
+    /// The applied elements.
+    pub elements: E,
+}
+
+impl<M, E> WithForces<M, E> {
+    /// `mechanism` with `elements` applied.
+    pub fn new(mechanism: M, elements: E) -> Self {
+        Self {
+            mechanism,
+            elements,
+        }
+    }
+}
+
+impl<M: Mechanism<T, N>, E: Element<T, N>, T: Real, const N: usize> Mechanism<T, N>
+    for WithForces<M, E>
+{
+    const JOINT_NAMES: [&'static str; N] = M::JOINT_NAMES;
+
+    fn mass_matrix(&self, q: &SVector<T, N>) -> SMatrix<T, N, N> {
+        self.mechanism.mass_matrix(q)
+    }
+
+    /// `B − Q(θ, θ̇)`.
+    fn bias(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
+        self.mechanism.bias(q, qd) - self.elements.force(q, qd)
+    }
+
+    /// `g − Q(θ, 0)`: what holds the mechanism still against gravity and the elements.
+    fn gravity_torques(&self, q: &SVector<T, N>) -> SVector<T, N> {
+        self.mechanism.gravity_torques(q) - self.elements.force(q, &SVector::zeros())
+    }
+
+    /// `τ = H θ̈ + B − Q`.
+    fn inverse_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        qdd: &SVector<T, N>,
+    ) -> SVector<T, N> {
+        self.mechanism.inverse_dynamics(q, qd, qdd) - self.elements.force(q, qd)
+    }
+
+    /// `θ̈ = H⁻¹ (τ + Q − B)`, through the mechanism's own forward dynamics.
+    ///
+    /// # Errors
+    /// The mechanism's; [`DynamicsError::NonFinite`] (`"applied"`) for a non-finite `Q`.
+    fn forward_dynamics(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        tau: &SVector<T, N>,
+    ) -> Result<SVector<T, N>, DynamicsError> {
+        let f = self.elements.force(q, qd);
+        crate::check_finite("applied", &f)?;
+        self.mechanism.forward_dynamics(q, qd, &(tau + f))
+    }
+
+    fn kinetic_energy(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> T {
+        self.mechanism.kinetic_energy(q, qd)
+    }
+
+    /// `V + V_e`.
+    fn potential_energy(&self, q: &SVector<T, N>) -> T {
+        self.mechanism.potential_energy(q) + self.elements.potential(q)
+    }
+}
+
 #[cfg(test)]
 mod tests;

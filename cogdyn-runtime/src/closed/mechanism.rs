@@ -10,6 +10,7 @@ use super::{
     Assembly, LoopKernels, LoopOptions, Partition, acceleration_bias, assemble, distribute,
     null_space_projector, solve_lu, velocity_map,
 };
+use crate::forces::Element;
 use crate::{DynamicsError, Mechanism, Real, check_finite, solve_spd};
 
 /// The generated kernels of the cut tree (`N` coordinates `θ`) that a closed mechanism's dynamics
@@ -175,6 +176,7 @@ pub trait ClosedMechanism<T: Real, const N: usize, const D: usize, const L: usiz
         Tracking {
             mechanism: self,
             configuration: Cell::new(q0),
+            elements: (),
         }
     }
 
@@ -543,12 +545,15 @@ where
 /// fallible ones check their inputs before solving, so a call with a non-finite input leaves the
 /// warm start as it was.
 #[derive(Debug)]
-pub struct Tracking<'a, M, T: Copy, const N: usize, const L: usize, const A: usize> {
+pub struct Tracking<'a, M, T: Copy, const N: usize, const L: usize, const A: usize, E = ()> {
     mechanism: &'a M,
     configuration: Cell<SVector<T, N>>,
+    elements: E,
 }
 
-impl<M, T: Real, const N: usize, const L: usize, const A: usize> Tracking<'_, M, T, N, L, A> {
+impl<'a, M, T: Real, const N: usize, const L: usize, const A: usize, E>
+    Tracking<'a, M, T, N, L, A, E>
+{
     /// The last closed tree configuration (the start `q0` before any solve).
     pub fn configuration(&self) -> SVector<T, N> {
         self.configuration.get()
@@ -564,6 +569,23 @@ impl<M, T: Real, const N: usize, const L: usize, const A: usize> Tracking<'_, M,
         self.mechanism
     }
 
+    /// The applied elements.
+    pub fn elements(&self) -> &E {
+        &self.elements
+    }
+
+    /// The same tracker with applied [`Element`]s on the **tree** coordinates (`JOINT_NAMES`
+    /// order): each sees the assembled state of every joint, `(θ, θ̇ = E θ̇a)`, and acts on the
+    /// independent coordinates as `Eᵀ Q(θ, θ̇)`. Forward dynamics adds them to `τ`, inverse
+    /// dynamics and the bias subtract them, and the potential energy includes theirs.
+    pub fn with_forces<F>(self, elements: F) -> Tracking<'a, M, T, N, L, A, F> {
+        Tracking {
+            mechanism: self.mechanism,
+            configuration: self.configuration,
+            elements,
+        }
+    }
+
     /// Closes the loops for `qa` warm-started from the last configuration, and keeps the result.
     ///
     /// # Errors
@@ -577,13 +599,49 @@ impl<M, T: Real, const N: usize, const L: usize, const A: usize> Tracking<'_, M,
         self.configuration.set(q);
         Ok(asm)
     }
+
+    /// The assembled state `(θ, θ̇ = E θ̇a)` of every tree joint for `(θa, θ̇a)`, warm-started.
+    ///
+    /// # Errors
+    /// As [`solve`](Self::solve); `SingularConstraint` at a dead centre.
+    pub fn joint_state<const D: usize>(
+        &self,
+        qa: &SVector<T, D>,
+        qda: &SVector<T, D>,
+    ) -> Result<(SVector<T, N>, SVector<T, N>), DynamicsError>
+    where
+        M: ClosedMechanism<T, N, D, L, A>,
+    {
+        let q = self.solve(qa)?.q;
+        Ok((q, self.mechanism.velocity_map(&q)? * qda))
+    }
+
+    /// `Eᵀ Q(θ, E θ̇a)`: the elements' generalized force on `θa` at a closed `q`.
+    fn applied<const D: usize>(
+        &self,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+    ) -> Result<SVector<T, D>, DynamicsError>
+    where
+        M: ClosedMechanism<T, N, D, L, A>,
+        E: Element<T, N>,
+    {
+        if E::NONE {
+            return Ok(SVector::zeros());
+        }
+        let e = self.mechanism.velocity_map(q)?;
+        let f = self.elements.force(q, &(e * qda));
+        check_finite("applied", &f)?;
+        Ok(e.tr_mul(&f))
+    }
 }
 
-impl<M, T, const N: usize, const D: usize, const L: usize, const A: usize> Mechanism<T, D>
-    for Tracking<'_, M, T, N, L, A>
+impl<M, T, const N: usize, const D: usize, const L: usize, const A: usize, E> Mechanism<T, D>
+    for Tracking<'_, M, T, N, L, A, E>
 where
     T: Real,
     M: ClosedMechanism<T, N, D, L, A>,
+    E: Element<T, N>,
 {
     const JOINT_NAMES: [&'static str; D] = M::COORDINATE_NAMES;
 
@@ -591,12 +649,28 @@ where
         self.mechanism.via_mass_matrix(self.solve(q))
     }
 
+    /// `B − Eᵀ Q`.
     fn bias(&self, q: &SVector<T, D>, qd: &SVector<T, D>) -> SVector<T, D> {
-        self.mechanism.via_bias(self.solve(q), qd)
+        let asm = self.solve(q);
+        let applied = asm
+            .as_ref()
+            .map_err(|e| *e)
+            .and_then(|a| self.applied(&a.q, qd));
+        match applied {
+            Ok(f) => self.mechanism.via_bias(asm, qd) - f,
+            Err(_) => nan(),
+        }
     }
 
+    /// `g − Eᵀ Q(θ, 0)`.
     fn gravity_torques(&self, q: &SVector<T, D>) -> SVector<T, D> {
-        self.mechanism.via_gravity_torques(self.solve(q))
+        let asm = self.solve(q);
+        let applied =
+            (asm.as_ref().map_err(|e| *e)).and_then(|a| self.applied(&a.q, &SVector::zeros()));
+        match applied {
+            Ok(f) => self.mechanism.via_gravity_torques(asm) - f,
+            Err(_) => nan(),
+        }
     }
 
     fn inverse_dynamics(
@@ -605,10 +679,11 @@ where
         qd: &SVector<T, D>,
         qdd: &SVector<T, D>,
     ) -> SVector<T, D> {
-        self.mechanism
-            .via_inverse_dynamics_or_nan(self.solve(q), qd, qdd)
+        self.inverse_dynamics_checked(q, qd, qdd)
+            .unwrap_or_else(|_| nan())
     }
 
+    /// `θ̈a = H⁻¹ (τ + Eᵀ Q − B)`.
     fn forward_dynamics(
         &self,
         q: &SVector<T, D>,
@@ -619,17 +694,24 @@ where
         check_finite("q", q)?;
         check_finite("qd", qd)?;
         check_finite("tau", tau)?;
-        self.mechanism.via_forward_dynamics(self.solve(q), qd, tau)
+        let a = self.solve(q)?;
+        let f = self.applied(&a.q, qd)?;
+        self.mechanism.via_forward_dynamics(Ok(a), qd, &(tau + f))
     }
 
     fn kinetic_energy(&self, q: &SVector<T, D>, qd: &SVector<T, D>) -> T {
         self.mechanism.via_kinetic_energy(self.solve(q), qd)
     }
 
+    /// `V + V_e`.
     fn potential_energy(&self, q: &SVector<T, D>) -> T {
-        self.mechanism.via_potential_energy(self.solve(q))
+        match self.solve(q) {
+            Ok(a) => self.mechanism.potential_energy_at(&a.q) + self.elements.potential(&a.q),
+            Err(_) => T::lit(f64::NAN),
+        }
     }
 
+    /// `τa = Eᵀ τ_tree − Eᵀ Q`.
     fn inverse_dynamics_checked(
         &self,
         q: &SVector<T, D>,
@@ -639,7 +721,9 @@ where
         check_finite("q", q)?;
         check_finite("qd", qd)?;
         check_finite("qdd", qdd)?;
-        self.mechanism.via_inverse_dynamics(self.solve(q), qd, qdd)
+        let a = self.solve(q)?;
+        let f = self.applied(&a.q, qd)?;
+        Ok(self.mechanism.via_inverse_dynamics(Ok(a), qd, qdd)? - f)
     }
 
     fn forward_dynamics_checked(
@@ -648,10 +732,6 @@ where
         qd: &SVector<T, D>,
         tau: &SVector<T, D>,
     ) -> Result<SVector<T, D>, DynamicsError> {
-        // Inputs first, so that a bad call leaves the warm start as it was.
-        check_finite("q", q)?;
-        check_finite("qd", qd)?;
-        check_finite("tau", tau)?;
-        self.mechanism.via_forward_dynamics(self.solve(q), qd, tau)
+        self.forward_dynamics(q, qd, tau)
     }
 }

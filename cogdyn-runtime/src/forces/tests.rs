@@ -265,3 +265,97 @@ fn force_helpers_do_not_allocate() {
     });
     assert_eq!(n, 0);
 }
+
+/// The elements' forces are minus the gradients of their potentials (central differences) at
+/// rest, and the damping acts against the motion.
+#[test]
+fn element_forces_are_the_gradients_of_their_potentials() {
+    let arm = TwoLinkArm::<f64>::new();
+    let tip = |q: &SVector<f64, 2>| arm.tip(q);
+    let cog1 = |q: &SVector<f64, 2>| arm.cog1(q);
+    let elements = (
+        PointSpring::new(
+            SpringDamper::new(30.0, 0.0, 0.05),
+            Vector2::new(0.3, -0.1),
+            tip,
+        ),
+        PointSpring::new(SpringDamper::new(12.0, 0.0, 0.02), cog1, tip),
+        JointSpring {
+            joint: 1,
+            stiffness: 0.7,
+            damping: 0.0,
+            rest: 0.2,
+        },
+    );
+    let mut rng = Lcg(11);
+    for _ in 0..5 {
+        let q: Vector2<f64> = rng.vector(1.5);
+        let f = elements.force(&q, &Vector2::zeros());
+        let h = 1e-6;
+        for k in 0..2 {
+            let mut dq = Vector2::zeros();
+            dq[k] = h;
+            let grad = (elements.potential(&(q + dq)) - elements.potential(&(q - dq))) / (2.0 * h);
+            assert!(
+                (f[k] + grad).abs() <= 1e-7 * (1.0 + grad.abs()),
+                "{k}: {} vs {}",
+                f[k],
+                -grad
+            );
+        }
+    }
+    let damped = JointSpring {
+        joint: 0,
+        stiffness: 0.0,
+        damping: 0.5,
+        rest: 0.0,
+    };
+    let qd = Vector2::new(2.0, -1.0);
+    assert!(Element::<f64, 2>::force(&damped, &Vector2::zeros(), &qd).dot(&qd) < 0.0);
+    assert_eq!(Element::<f64, 2>::force(&(), &qd, &qd), Vector2::zeros());
+}
+
+/// A tree with springs: inverse(forward) round-trips, and a free swing conserves `T + V + V_e`.
+#[test]
+fn with_forces_conserves_energy_and_round_trips() {
+    let arm = TwoLinkArm::<f64>::new();
+    let tip = |q: &SVector<f64, 2>| arm.tip(q);
+    let sprung = WithForces::new(
+        arm,
+        [
+            PointSpring::new(
+                SpringDamper::new(20.0, 0.0, 0.1),
+                Vector2::new(0.2, 0.2),
+                tip,
+            ),
+            PointSpring::new(
+                SpringDamper::new(5.0, 0.0, 0.0),
+                Vector2::new(-0.1, 0.0),
+                tip,
+            ),
+        ],
+    );
+    let (q, qd, qdd) = (
+        Vector2::new(0.3, -0.4),
+        Vector2::new(1.0, 0.5),
+        Vector2::new(-2.0, 3.0),
+    );
+    let tau = sprung.inverse_dynamics(&q, &qd, &qdd);
+    let back = sprung.forward_dynamics(&q, &qd, &tau).unwrap();
+    assert!((back - qdd).amax() < 1e-10);
+    // The elements changed the dynamics: the bare arm needs other torques.
+    assert!((arm.inverse_dynamics(&q, &qd, &qdd) - tau).amax() > 1e-3);
+    let mut s = State::new(0.0, Vector2::new(0.8, -0.3), Vector2::zeros());
+    let e0 = sprung.energy(&s.q, &s.qd);
+    let mut drift = 0.0f64;
+    let zero = |_t: f64, _q: &Vector2<f64>, _qd: &Vector2<f64>| Vector2::zeros();
+    for _ in 0..2000 {
+        s = rk4_step(&sprung, zero, &s, 5e-4).unwrap();
+        drift = drift.max((sprung.energy(&s.q, &s.qd) - e0).abs());
+    }
+    println!(
+        "two-link arm with two point springs, 1 s RK4 0.5 ms: |ΔE| ≤ {drift:.2e} J of {e0:.4} J"
+    );
+    assert!(drift <= 1e-8 * (1.0 + e0.abs()), "{drift}");
+    assert!((s.q[0] - 0.8).abs() > 0.05, "it moved");
+}
