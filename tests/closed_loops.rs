@@ -180,6 +180,20 @@ cog_mechanism! {
     loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
 }
 
+cog_mechanism! {
+    /// The four-bar with its loop joint written on named points (`at: end`).
+    pub struct NamedPointFourBar;
+    param g = 9.81;
+    gravity: [0.0, -g];
+    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0], points { c_end: [0.20, 0.0] } }
+    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0], points { r_end: [0.20, 0.0] } }
+    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
+    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
+    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], active }
+    loop C: revolute { parent: coupler, child: rocker, at: c_end, child_at: r_end }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The generated closed-loop types share `cogdyn::closed::ClosedMechanism`; this adds the one
 // inherent method whose array length (the link count) a trait cannot carry, so that the checks
@@ -1144,6 +1158,67 @@ fn spring_loaded_passive_four_bar_matches_absolute_coordinates() {
         }
         assert!(m.loop_residual(&sim.configuration()).amax() <= 1e-12);
     }
+}
+
+/// A named point of a closed mechanism in the independent coordinate: `J E` against central
+/// differences of its position along the loop manifold, and `J̇θ̇` with the loops' term
+/// (`J γ + J̇θ̇`) against the second difference of its position along a motion; the
+/// absolute-coordinate reference places the point at the same spot.
+#[test]
+fn points_of_a_closed_mechanism_in_its_coordinate() {
+    let m = SpringFourBar::new();
+    let abs = four_bar().absolute();
+    let mut warm = SVector::from([deg(-60.0), deg(60.0), deg(-60.0)]);
+    let at = |th: f64, warm: &mut SVector<f64, 3>| m.solve_from(&Vector1::new(th), warm).unwrap().q;
+    let (mut worst_j, mut worst_b) = (0.0f64, 0.0f64);
+    for k in 0..12 {
+        // θD(t) = a + b t + c t², sampled at t = 0: θ̇ = b, θ̈ = 2c.
+        let (a, b, c) = (deg(-80.0 + 4.0 * k as f64), 1.3 - 0.2 * k as f64, 0.7);
+        let q = at(a, &mut warm);
+        let j = m.point_jacobian_s_at(&q).unwrap();
+        let h = 1e-5;
+        let (mut wp, mut wm) = (warm, warm);
+        let dp =
+            (m.tree_point_s(&at(a + h, &mut wp)) - m.tree_point_s(&at(a - h, &mut wm))) / (2.0 * h);
+        worst_j = worst_j.max((j.column(0) - dp).amax());
+        let acc = j * Vector1::new(2.0 * c)
+            + m.point_acceleration_bias_s_at(&q, &Vector1::new(b))
+                .unwrap();
+        let th = |t: f64| a + b * t + c * t * t;
+        let hs = 1e-4;
+        let (mut w1, mut w2) = (warm, warm);
+        let pp = m.tree_point_s(&at(th(hs), &mut w1));
+        let pm = m.tree_point_s(&at(th(-hs), &mut w2));
+        let fd = (pp - 2.0 * m.tree_point_s(&q) + pm) / (hs * hs);
+        worst_b = worst_b.max((acc - fd).amax() / (1.0 + fd.amax()));
+        // The reference's coupler midpoint at the same configuration.
+        let r = abs.assemble(&four_bar_guess(a), &[a]).unwrap();
+        let want = abs.point_position(&r, 1, [0.5 * FOUR_BAR_L, 0.0]);
+        let got = m.tree_point_s(&q);
+        assert!((got[0] - want[0]).abs() < 1e-10 && (got[1] - want[1]).abs() < 1e-10);
+    }
+    println!(
+        "closed point: J E vs central differences {worst_j:.1e}, J̇θ̇ (with γ) vs second differences {worst_b:.1e}"
+    );
+    assert!(worst_j <= 1e-8, "J E {worst_j:e}");
+    assert!(worst_b <= 1e-5, "bias {worst_b:e}");
+}
+
+/// A loop joint may be written on the links' named points: the same mechanism.
+#[test]
+fn loop_joints_on_named_points() {
+    let (named, plain) = (NamedPointFourBar::new(), FourBar::new());
+    let q = plain
+        .assemble(
+            &Vector1::new(deg(70.0)),
+            &SVector::from([deg(70.0), deg(-70.0), deg(70.0)]),
+        )
+        .unwrap()
+        .q;
+    assert_eq!(named.loop_residual(&q), plain.loop_residual(&q));
+    assert_eq!(named.mass_matrix_at(&q), plain.mass_matrix_at(&q));
+    // The two named points coincide where the loop is closed.
+    assert!((named.tree_point_c_end(&q) - named.tree_point_r_end(&q)).amax() < 1e-12);
 }
 
 /// `solve` walks from the assembly mode to far crank angles and stays in the open

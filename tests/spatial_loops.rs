@@ -408,6 +408,7 @@ cog_mechanism! {
         parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
         axis: [0.0, 0.0, 1.0]
     }
+    frame mid { link: coupler, xyz: [0.10, 0.0, 0.0] }
 }
 
 /// The four-bar on a turntable about x has 2 degrees of freedom (the out-of-plane row, redundant
@@ -446,6 +447,27 @@ fn a_four_bar_on_a_turntable_about_x() {
         }
     }
     assert!(worst <= 1e-10, "τD vs the planar four-bar: {worst:e}");
+
+    // A frame of the closed mechanism in (ψ, θD): `J E` against central differences of its
+    // position along each independent coordinate, and its local Jacobian's angular rows.
+    let qa = Vector2::new(0.4, 1.2);
+    let mut warm = Vector4::new(0.4, 1.2, -1.2, 1.2);
+    let q = table.solve_from(&qa, &mut warm).unwrap().q;
+    let j = table.frame_jacobian_mid_at(&q).unwrap();
+    let jl = table.frame_jacobian_local_mid_at(&q).unwrap();
+    let r = table.tree_frame_rotation_mid(&q);
+    for k in 0..2 {
+        let mut d = Vector2::zeros();
+        d[k] = 1e-6;
+        let (mut wp, mut wm) = (warm, warm);
+        let pp = table.tree_frame_position_mid(&table.solve_from(&(qa + d), &mut wp).unwrap().q);
+        let pm = table.tree_frame_position_mid(&table.solve_from(&(qa - d), &mut wm).unwrap().q);
+        let fd = (pp - pm) / 2e-6;
+        assert!((j.fixed_view::<3, 1>(0, k) - fd).amax() <= 1e-8, "J E column {k}");
+        let w = r.transpose() * j.fixed_view::<3, 1>(3, k);
+        assert!((jl.fixed_view::<3, 1>(3, k) - w).amax() <= 1e-12);
+    }
+    assert!(table.frame_acceleration_bias_mid_at(&q, &Vector2::new(1.0, -0.5)).is_ok());
 
     use cogdyn::Mechanism;
     use cogdyn::integrate::{State, rk4};

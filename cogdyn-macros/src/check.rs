@@ -1235,7 +1235,14 @@ fn check_joint_common<'a>(
             let end = resolve_link(cx, decls, &ident, child_role, excused)?;
             Some((end.link()?, ident))
         });
-    let at = f.value_or(AT, zero2, |v, colon| values.vector(v, colon, "`at`"));
+    let parent_link = match parent {
+        Some(End::Link(l)) => Some(l),
+        _ => None,
+    };
+    let at = f.value_or(AT, zero2, |v, colon| {
+        let v = named_point(decls, parent_link, v).unwrap_or(v);
+        values.vector(v, colon, "`at`")
+    });
     let angle = f.value_or(
         ANGLE,
         || Scalar::Lit(0.0),
@@ -1341,6 +1348,7 @@ fn check_loop(values: &Values, decls: &Decls, joint: &ast::Joint, excused: &mut 
         );
     }
     let child_at = f.value_or(CHILD_AT, zero2, |v, colon| {
+        let v = named_point(decls, c.child.as_ref().map(|(l, _)| *l), v).unwrap_or(v);
         values.vector(v, colon, "`child_at`")
     });
     if let (Some(End::Link(parent)), Some((child, ident))) = (c.parent, &c.child)
@@ -1377,6 +1385,26 @@ fn check_loop(values: &Values, decls: &Decls, joint: &ast::Joint, excused: &mut 
         child: c.child.map(|(child, _)| child),
         model,
     }
+}
+
+/// `at: e` (and a loop's `child_at: e`) may name a point of the link it is on, declared in its
+/// `points { e: [x, y] }`: the point's value, else `None` (the value is read as written).
+fn named_point<'a>(
+    decls: &Decls<'a>,
+    link: Option<usize>,
+    v: &ast::Value,
+) -> Option<&'a ast::Value> {
+    let name: Ident = syn::parse2(v.tokens.clone()).ok()?;
+    let link = decls.links.get(link?)?;
+    link.body.entries.iter().find_map(|e| match &e.value {
+        EntryValue::Block(points) if e.key == POINTS => {
+            points.entries.iter().find_map(|p| match &p.value {
+                EntryValue::Value { value, .. } if p.key == name => Some(value),
+                _ => None,
+            })
+        }
+        _ => None,
+    })
 }
 
 /// A prismatic axis: a parameter-free axis must not be zero and is normalised here, so that the

@@ -431,6 +431,21 @@ pub struct ClosedSpec<'a> {
     pub jac_rows: usize,
     /// Doc lines of `constraint_forces_at` saying what each entry of `λ` is.
     pub multiplier_doc: Vec<String>,
+    /// Named points and frames: their tree kernels, to be offered in `θa` as `<jacobian>_at`
+    /// and `<bias>_at`.
+    pub kinematics: Vec<ClosedKinematics>,
+}
+
+/// A point's or frame's tree kernels (names without the `tree_` prefix).
+pub struct ClosedKinematics {
+    /// `*_jacobian_*` kernel (`R × N`).
+    pub jacobian: String,
+    /// Its `J̇θ̇` kernel, if the quantity has one.
+    pub bias: Option<String>,
+    /// Rows `R`.
+    pub rows: usize,
+    /// What it is, for the docs (``point `tip` ``).
+    pub what: String,
 }
 
 impl ClosedSpec<'_> {
@@ -486,6 +501,17 @@ fn planar_spec<'a>(g: &Gen<'a>) -> ClosedSpec<'a> {
         ]
         .map(String::from)
         .to_vec(),
+        kinematics: m
+            .links
+            .iter()
+            .flat_map(|l| &l.points)
+            .map(|p| ClosedKinematics {
+                jacobian: format!("point_jacobian_{}", p.name),
+                bias: Some(format!("point_acceleration_bias_{}", p.name)),
+                rows: 2,
+                what: format!("point `{}`", p.name),
+            })
+            .collect(),
     }
 }
 
@@ -503,7 +529,49 @@ pub fn closed_api(spec: &ClosedSpec) -> TokenStream {
         " COG Jacobians of the closed mechanism `G_i = G_i,tree E` ({jr} × DOF) at a closed `q`."
     );
     let vn = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    let vd = quote!(::cogdyn::nalgebra::SVector<T, #d>);
+    let res = quote!(::core::result::Result);
+    let err = quote!(::cogdyn::DynamicsError);
+    let mut kinematics = TokenStream::new();
+    for k in &spec.kinematics {
+        let r = k.rows;
+        let tree_jac = ident(&format!("tree_{}", k.jacobian));
+        let jac_at = ident(&format!("{}_at", k.jacobian));
+        let doc = format!(
+            " Jacobian of {} in the independent coordinates, `J E` ({r} × DOF), at a closed `q` (its position is the tree kernel's at `q`).",
+            k.what
+        );
+        kinematics.extend(quote! {
+            #[doc = #doc]
+            ///
+            /// # Errors
+            /// `SingularConstraint` when `Φp` is singular at `q`.
+            pub fn #jac_at(&self, q: &#vn) -> #res<::cogdyn::nalgebra::SMatrix<T, #r, #d>, #err> {
+                ::cogdyn::closed::ClosedMechanism::jacobian_at(self, q, &self.#tree_jac(q))
+            }
+        });
+        if let Some(bias) = &k.bias {
+            let tree_bias = ident(&format!("tree_{bias}"));
+            let bias_at = ident(&format!("{bias}_at"));
+            let doc = format!(
+                " `J̇ θ̇` of {} in the independent coordinates, with the loops' acceleration term: its acceleration is `J E θ̈a + J γ + J̇ θ̇` (`θ̇ = E θ̇a`), this is `J γ + J̇ θ̇`.",
+                k.what
+            );
+            kinematics.extend(quote! {
+                #[doc = #doc]
+                ///
+                /// # Errors
+                /// `SingularConstraint` when `Φp` is singular at `q`.
+                pub fn #bias_at(&self, q: &#vn, qda: &#vd) -> #res<::cogdyn::nalgebra::SVector<T, #r>, #err> {
+                    let j = self.#tree_jac(q);
+                    ::cogdyn::closed::ClosedMechanism::acceleration_bias_at(self, q, qda, &j, |qd| self.#tree_bias(q, qd))
+                }
+            });
+        }
+    }
     quote! {
+        #kinematics
+
         /// Indices of the independent coordinates `θa` in the tree coordinates `θ`.
         pub const INDEPENDENT: [usize; #d] = [#(#independent),*];
         /// Indices of the dependent coordinates `θp` (solved from the loops) in `θ`.

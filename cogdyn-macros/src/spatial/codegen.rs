@@ -967,6 +967,27 @@ fn assemble(
                     "exerts on the parent (`e_k` the row's direction on the parent, `u_k` the child's: its".to_string(),
                     "axis for a revolute loop, a child joint-frame axis for a prismatic or fixed one).".to_string(),
                 ],
+                kinematics: m
+                    .frames
+                    .iter()
+                    .flat_map(|f| {
+                        let fname = sanitize(&f.name);
+                        [
+                            crate::codegen::ClosedKinematics {
+                                jacobian: format!("frame_jacobian_{fname}"),
+                                bias: Some(format!("frame_acceleration_bias_{fname}")),
+                                rows: 6,
+                                what: format!("frame `{}` (world-aligned `[ṗ; ω]`)", f.name),
+                            },
+                            crate::codegen::ClosedKinematics {
+                                jacobian: format!("frame_jacobian_local_{fname}"),
+                                bias: None,
+                                rows: 6,
+                                what: format!("frame `{}` in its own axes", f.name),
+                            },
+                        ]
+                    })
+                    .collect(),
             };
             let api = crate::codegen::closed_api(&spec);
             let imp = crate::codegen::closed_mechanism_impl(&spec);

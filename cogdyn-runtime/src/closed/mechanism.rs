@@ -214,6 +214,37 @@ pub trait ClosedMechanism<T: Real, const N: usize, const D: usize, const L: usiz
         ))
     }
 
+    /// `J E`: the Jacobian in `θa` of a quantity (a point, a frame) whose Jacobian in the tree
+    /// coordinates at the closed `q` is `j` (its rate is `J E θ̇a`).
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`.
+    fn jacobian_at<const R: usize>(
+        &self,
+        q: &SVector<T, N>,
+        j: &SMatrix<T, R, N>,
+    ) -> Result<SMatrix<T, R, D>, DynamicsError> {
+        Ok(j * self.velocity_map(q)?)
+    }
+
+    /// The velocity-product part of the same quantity's acceleration in `θa`:
+    /// `ẍ = J E θ̈a + (J γ + J̇ θ̇)`, with `θ̇ = E θ̇a`, `γ` the loops' acceleration term and
+    /// `tree_bias(θ̇) = J̇ θ̇` the tree's.
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`.
+    fn acceleration_bias_at<const R: usize>(
+        &self,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+        j: &SMatrix<T, R, N>,
+        tree_bias: impl FnOnce(&SVector<T, N>) -> SVector<T, R>,
+    ) -> Result<SVector<T, R>, DynamicsError> {
+        let qd = self.velocity_map(q)? * qda;
+        let gamma = acceleration_bias(self, &Self::PARTITION, q, &qd)?;
+        Ok(j * gamma + tree_bias(&qd))
+    }
+
     /// Mass matrix in the independent coordinates, `H = Eᵀ H_tree E`, at a closed `q`.
     ///
     /// # Errors
