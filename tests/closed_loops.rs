@@ -1356,7 +1356,9 @@ fn unreachable_configurations_are_loop_not_closed() {
     );
     // The error carries the residual reached: at least the vertical gap between the slide
     // (y = 0.3) and the farthest the rod's end gets (crank tip 0.05 sin 0.5 plus the 0.2 rod).
-    if let DynamicsError::LoopNotClosed { residual, .. } = err {
+    if let DynamicsError::LoopNotClosed { residual, row, .. } = err {
+        // The vertical gap is what cannot close.
+        assert_eq!(SliderCrank::<f64>::LOOP_ROWS[row], "B: y gap");
         let gap = 0.3 - 0.05 * 0.5f64.sin() - 0.2;
         assert!(
             residual.is_finite() && residual >= gap - 1e-12,

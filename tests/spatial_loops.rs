@@ -463,11 +463,18 @@ fn a_four_bar_on_a_turntable_about_x() {
         let pp = table.tree_frame_position_mid(&table.solve_from(&(qa + d), &mut wp).unwrap().q);
         let pm = table.tree_frame_position_mid(&table.solve_from(&(qa - d), &mut wm).unwrap().q);
         let fd = (pp - pm) / 2e-6;
-        assert!((j.fixed_view::<3, 1>(0, k) - fd).amax() <= 1e-8, "J E column {k}");
+        assert!(
+            (j.fixed_view::<3, 1>(0, k) - fd).amax() <= 1e-8,
+            "J E column {k}"
+        );
         let w = r.transpose() * j.fixed_view::<3, 1>(3, k);
         assert!((jl.fixed_view::<3, 1>(3, k) - w).amax() <= 1e-12);
     }
-    assert!(table.frame_acceleration_bias_mid_at(&q, &Vector2::new(1.0, -0.5)).is_ok());
+    assert!(
+        table
+            .frame_acceleration_bias_mid_at(&q, &Vector2::new(1.0, -0.5))
+            .is_ok()
+    );
 
     use cogdyn::Mechanism;
     use cogdyn::integrate::{State, rk4};

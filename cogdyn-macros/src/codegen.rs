@@ -288,6 +288,26 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     let real_methods = &gen_.real_methods;
     let costs = emit::cost_table(&gen_.costs);
     let independent_names = m.independent.iter().map(|&j| m.joints[j].name.as_str());
+    // What each row of `loop_residual` (and entry of `constraint_forces_at`) is.
+    let loop_rows = (!m.loops.is_empty()).then(|| {
+        let labels: Vec<String> = m
+            .loops
+            .iter()
+            .flat_map(|lj| {
+                let rows = match lj.kind {
+                    JointKind::Revolute => ["x gap", "y gap"],
+                    JointKind::Prismatic { .. } => ["offset across the axis", "relative angle"],
+                };
+                rows.map(|r| format!("{}: {r}", lj.name))
+            })
+            .collect();
+        let l = labels.len();
+        quote! {
+            /// What each loop-constraint row (of `loop_residual`, and entry of
+            /// `constraint_forces_at`) is; `DynamicsError::LoopNotClosed::row` indexes it.
+            pub const LOOP_ROWS: [&'static str; #l] = [#(#labels),*];
+        }
+    });
 
     Ok(quote! {
         #shell
@@ -309,6 +329,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             pub const LINK_NAMES: [&'static str; #n_links] = [#(#link_names),*];
             /// Which tree joints are actuated.
             pub const ACTIVE: [bool; #n_tree] = [#(#active),*];
+            #loop_rows
             #costs
 
             #methods

@@ -113,6 +113,20 @@ fn max_abs<T: Real, const L: usize>(v: &SVector<T, L>) -> T {
     m
 }
 
+/// The index of the largest `|v_k|` (the first non-finite entry, if any).
+fn argmax_abs<T: Real, const L: usize>(v: &SVector<T, L>) -> usize {
+    let mut best = 0;
+    for (k, &x) in v.iter().enumerate() {
+        if !x.is_finite() {
+            return k;
+        }
+        if x.abs() > v[best].abs() {
+            best = k;
+        }
+    }
+    best
+}
+
 /// Solves `A x = b` by Gaussian elimination with partial pivoting; `None` when a pivot is
 /// below `1e-10 · max |A|` (numerically singular) or not finite.
 pub fn solve_lu<T: Real, const L: usize>(
@@ -206,11 +220,12 @@ where
             residual,
         })
     };
-    let failed = |iterations: usize, residual: T| {
+    let failed = |iterations: usize, residual: T, r: &SVector<T, L>| {
         Err(DynamicsError::LoopNotClosed {
             iterations,
             // Every `Real` embeds f64 (`SupersetOf<f64>`); NaN if a scalar type cannot say.
             residual: nalgebra::try_convert::<T, f64>(residual).unwrap_or(f64::NAN),
+            row: argmax_abs(r),
         })
     };
     for it in 0..opts.max_iterations {
@@ -218,7 +233,7 @@ where
             return done(q, it, err);
         }
         if !err.is_finite() {
-            return failed(it, err);
+            return failed(it, err, &r);
         }
         let phi_p = columns(&kernels.loop_jacobian(&q), &part.dependent);
         let step = solve_lu(&phi_p, &(-r)).ok_or(DynamicsError::SingularConstraint)?;
@@ -244,14 +259,14 @@ where
             return if err <= rounding_level(&q) {
                 done(q, it + 1, err)
             } else {
-                failed(it + 1, err)
+                failed(it + 1, err, &r)
             };
         }
     }
     if err <= opts.tolerance || err <= rounding_level(&q) {
         return done(q, opts.max_iterations, err);
     }
-    failed(opts.max_iterations, err)
+    failed(opts.max_iterations, err, &r)
 }
 
 /// `64 ε (1 + max |θ_i|)`: the residual below which `Φ(θ)` is rounding noise (see
@@ -449,8 +464,9 @@ mod tests {
             Err(DynamicsError::LoopNotClosed {
                 iterations,
                 residual,
+                row,
             }) => {
-                assert!(iterations >= 1);
+                assert!(iterations >= 1 && row == 0);
                 assert!((1.25..1.5).contains(&residual), "{residual}");
             }
             other => panic!("{other:?}"),

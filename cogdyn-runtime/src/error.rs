@@ -47,6 +47,9 @@ pub enum DynamicsError {
         /// `max |Φ_k|` at the last iterate (metres or radians, converted to `f64`; NaN or ∞
         /// when `Φ` was not finite there).
         residual: f64,
+        /// The row `k` of that largest `|Φ_k|`: `LOOP_ROWS[row]` of the generated type names the
+        /// loop joint and the direction.
+        row: usize,
     },
     /// The constraint Jacobian of the dependent joints `Φ_p` is singular here (a dead-centre or
     /// change-point configuration): the dependent velocities are not determined. Also the
@@ -86,10 +89,11 @@ impl fmt::Display for DynamicsError {
             Self::LoopNotClosed {
                 iterations,
                 residual,
+                row,
             } => write!(
                 f,
                 "the loops could not be closed (no assembly found in {iterations} Newton \
-                 iterations; max |Φ| = {residual:e})"
+                 iterations; max |Φ| = {residual:e}, in loop row {row})"
             ),
             Self::SingularConstraint => f.write_str(
                 "the constraints are singular (loop constraints at a dead centre for the dependent \

@@ -1011,7 +1011,7 @@ fn assemble(
                     /// Which tree coordinates are actuated.
                     pub const ACTIVE: [bool; #n] = [#(#active),*];
                     /// What each loop-constraint row (of `loop_residual`, and entry of
-                    /// `constraint_forces_at`) is.
+                    /// `constraint_forces_at`) is; `DynamicsError::LoopNotClosed::row` indexes it.
                     pub const LOOP_ROWS: [&'static str; #l] = [#(#labels),*];
                 },
                 imp,

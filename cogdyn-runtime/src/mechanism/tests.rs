@@ -246,10 +246,11 @@ fn error_messages() {
     assert_eq!(
         show(DynamicsError::LoopNotClosed {
             iterations: 4,
-            residual: 0.0625
+            residual: 0.0625,
+            row: 1,
         }),
         "the loops could not be closed (no assembly found in 4 Newton iterations; \
-         max |Φ| = 6.25e-2)"
+         max |Φ| = 6.25e-2, in loop row 1)"
     );
     assert!(show(DynamicsError::StepSizeUnderflow).contains("minimum step"));
     assert!(show(DynamicsError::MaxStepsExceeded { steps: 7 }).contains("7 steps"));
