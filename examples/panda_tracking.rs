@@ -140,4 +140,20 @@ fn main() {
         &series,
         "torque (N m)",
     );
+    // The tracking error beside it: `<plot>_error.svg`.
+    let error_plot = opts.plot.with_file_name(format!(
+        "{}_error.svg",
+        opts.plot
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("panda_tracking")
+    ));
+    let error = [("max |θ_d − θ|", rows.iter().map(|r| r[1]).collect())];
+    support::write_plot(
+        &error_plot,
+        "Franka Panda: tracking error",
+        &t,
+        &error,
+        "max joint error (rad)",
+    );
 }

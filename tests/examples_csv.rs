@@ -22,7 +22,7 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::sync::OnceLock;
 
-const EXAMPLES: [&str; 7] = [
+const EXAMPLES: [&str; 8] = [
     "two_link",
     "four_bar",
     "redundant_four_bar",
@@ -30,6 +30,7 @@ const EXAMPLES: [&str; 7] = [
     "five_bar",
     "solo12_standing",
     "passive_four_bar",
+    "four_bar_wall",
 ];
 
 /// Builds the examples once (same profile as this test) and returns their executables by name.
@@ -451,6 +452,26 @@ fn passive_four_bar_csv() {
     );
     assert!(worst <= 1e-8, "θD {worst:e}");
     assert!(drift <= 1e-9 * t_max && t_max > 0.1, "{drift:e} of {t_max}");
+}
+
+/// The four-bar against a wall: the wall stops the swing (without it the rocker would reach
+/// −150°) and pushes it back, never pulls, and the total energy (kinetic + gravity + the
+/// contact's penalty potential) stays constant through the impacts.
+#[test]
+fn four_bar_wall_csv() {
+    let text = run("four_bar_wall", &["--csv"]);
+    let cols = parse_csv("four_bar_wall", &text, "t,th_D,x_s,wall_force,energy");
+    let lowest = cols[1].iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(lowest > -2.4, "the wall stops the swing: θD ≥ {lowest}");
+    assert!(cols[3].iter().all(|&f| f >= 0.0), "the wall only pushes");
+    assert!(cols[3].iter().any(|&f| f > 1.0), "it is hit");
+    assert!(cols[2].iter().all(|&x| x > -0.02), "shallow penetration");
+    let e0 = cols[4][0];
+    let drift = cols[4].iter().map(|e| (e - e0).abs()).fold(0.0, f64::max);
+    assert!(drift <= 1e-7 * e0.abs(), "energy drift {drift:e} of {e0}");
+    // It comes back: after the lowest point, θD rises again.
+    let k = cols[1].iter().position(|&x| x == lowest).unwrap();
+    assert!(k + 5 < cols[1].len() && cols[1][k + 5] > lowest + 0.1);
 }
 
 /// Without `--csv`: a summary on stdout and the SVG plot at `--plot`.

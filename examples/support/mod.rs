@@ -130,7 +130,19 @@ pub fn plot_torques(
         .y_desc(y_label)
         .label_style(("sans-serif", 14))
         .draw()?;
-    let colors = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
+    // Ten distinct colours (the "tab10" palette), so that a 7-joint arm's curves differ.
+    let colors = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
     for (k, (name, ys)) in series.iter().enumerate() {
         let color = colors[k % colors.len()];
         chart
