@@ -435,6 +435,20 @@ pub trait Element<T: Real, const N: usize> {
     /// Applied generalized force `Q(θ, θ̇)` (the applied side: it adds to `τ`).
     fn force(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N>;
 
+    /// [`force`](Self::force), or the reason it cannot be computed: what forward dynamics (and
+    /// so every integrator) and the checked inverse dynamics call, so that an element's error
+    /// ends the computation with that error. Default: `Ok(force)`.
+    ///
+    /// # Errors
+    /// The element's own (see [`ForceFn`]).
+    fn try_force(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+    ) -> Result<SVector<T, N>, DynamicsError> {
+        Ok(self.force(q, qd))
+    }
+
     /// Potential `V_e(θ)` of the conservative part, with `Q = −∂V_e/∂θ` at rest; zero for an
     /// element that stores no energy.
     fn potential(&self, _q: &SVector<T, N>) -> T {
@@ -455,6 +469,17 @@ impl<T: Real, const N: usize, E: Element<T, N>, const K: usize> Element<T, N> fo
         self.iter()
             .fold(SVector::zeros(), |acc, e| acc + e.force(q, qd))
     }
+    fn try_force(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+    ) -> Result<SVector<T, N>, DynamicsError> {
+        let mut sum = SVector::zeros();
+        for e in self {
+            sum += e.try_force(q, qd)?;
+        }
+        Ok(sum)
+    }
     fn potential(&self, q: &SVector<T, N>) -> T {
         self.iter().fold(T::zero(), |acc, e| acc + e.potential(q))
     }
@@ -466,6 +491,13 @@ macro_rules! element_tuple {
             fn force(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
                 SVector::zeros() $(+ self.$i.force(q, qd))+
             }
+            fn try_force(
+                &self,
+                q: &SVector<T, N>,
+                qd: &SVector<T, N>,
+            ) -> Result<SVector<T, N>, DynamicsError> {
+                Ok(SVector::zeros() $(+ self.$i.try_force(q, qd)?)+)
+            }
             fn potential(&self, q: &SVector<T, N>) -> T {
                 T::zero() $(+ self.$i.potential(q))+
             }
@@ -476,6 +508,30 @@ element_tuple!(A 0);
 element_tuple!(A 0, B 1);
 element_tuple!(A 0, B 1, C 2);
 element_tuple!(A 0, B 1, C 2, D 3);
+
+/// An element from a closure of the state that may fail, `Q = f(θ, θ̇)?`: the force callback
+/// of a simulation (for a closed loop through
+/// [`Tracking::with_forces`](crate::closed::Tracking::with_forces), `θ, θ̇` are every tree
+/// joint's, assembled). An error ends forward dynamics, and so the integration, with it; the
+/// infallible paths (`inverse_dynamics`, `bias`) see NaN entries instead. It stores no energy.
+#[derive(Clone, Copy, Debug)]
+pub struct ForceFn<F>(pub F);
+
+impl<T: Real, const N: usize, F> Element<T, N> for ForceFn<F>
+where
+    F: Fn(&SVector<T, N>, &SVector<T, N>) -> Result<SVector<T, N>, DynamicsError>,
+{
+    fn force(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
+        (self.0)(q, qd).unwrap_or_else(|_| SVector::repeat(T::lit(f64::NAN)))
+    }
+    fn try_force(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+    ) -> Result<SVector<T, N>, DynamicsError> {
+        (self.0)(q, qd)
+    }
+}
 
 /// A spring–damper on one coordinate `θ_j`: `Q_j = −k (θ_j − θ₀) − c θ̇_j`, potential
 /// `½ k (θ_j − θ₀)²` (a torsional spring on a revolute joint, a linear one on a prismatic
@@ -627,14 +683,15 @@ impl<M: Mechanism<T, N>, E: Element<T, N>, T: Real, const N: usize> Mechanism<T,
     /// `θ̈ = H⁻¹ (τ + Q − B)`, through the mechanism's own forward dynamics.
     ///
     /// # Errors
-    /// The mechanism's; [`DynamicsError::NonFinite`] (`"applied"`) for a non-finite `Q`.
+    /// The mechanism's; the elements' ([`Element::try_force`]); [`DynamicsError::NonFinite`]
+    /// (`"applied"`) for a non-finite `Q`.
     fn forward_dynamics(
         &self,
         q: &SVector<T, N>,
         qd: &SVector<T, N>,
         tau: &SVector<T, N>,
     ) -> Result<SVector<T, N>, DynamicsError> {
-        let f = self.elements.force(q, qd);
+        let f = self.elements.try_force(q, qd)?;
         crate::check_finite("applied", &f)?;
         self.mechanism.forward_dynamics(q, qd, &(tau + f))
     }

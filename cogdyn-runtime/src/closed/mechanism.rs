@@ -661,7 +661,7 @@ impl<'a, M, T: Real, const N: usize, const L: usize, const A: usize, E>
             return Ok(SVector::zeros());
         }
         let e = self.mechanism.velocity_map(q)?;
-        let f = self.elements.force(q, &(e * qda));
+        let f = self.elements.try_force(q, &(e * qda))?;
         check_finite("applied", &f)?;
         Ok(e.tr_mul(&f))
     }

@@ -359,3 +359,54 @@ fn with_forces_conserves_energy_and_round_trips() {
     assert!(drift <= 1e-8 * (1.0 + e0.abs()), "{drift}");
     assert!((s.q[0] - 0.8).abs() > 0.05, "it moved");
 }
+
+/// A force callback that fails ends the integration with its error, at the step where it
+/// fails; before that it acts like any element.
+#[test]
+fn a_failing_force_callback_ends_the_integration() {
+    let arm = TwoLinkArm::<f64>::new();
+    // A torsional spring on joint 0, and "the tool broke" once joint 0 passes 0.5 rad.
+    let limit = ForceFn(|q: &Vector2<f64>, _qd: &Vector2<f64>| {
+        if q[0] > 0.5 {
+            Err(DynamicsError::SingularConstraint)
+        } else {
+            Ok(Vector2::new(-2.0 * q[0], 0.0))
+        }
+    });
+    let spring = JointSpring {
+        joint: 0,
+        stiffness: 2.0,
+        damping: 0.0,
+        rest: 0.0,
+    };
+    let a = WithForces::new(arm, limit);
+    let b = WithForces::new(arm, spring);
+    let (q, qd) = (Vector2::new(0.2, 0.1), Vector2::new(0.3, 0.0));
+    assert_eq!(
+        a.forward_dynamics(&q, &qd, &Vector2::zeros()),
+        b.forward_dynamics(&q, &qd, &Vector2::zeros())
+    );
+    let zero = |_t: f64, _q: &Vector2<f64>, _qd: &Vector2<f64>| Vector2::zeros();
+    let push = |_t: f64, _q: &Vector2<f64>, _qd: &Vector2<f64>| Vector2::new(50.0, 0.0);
+    let mut s = State::new(0.0, q, qd);
+    let mut failed = None;
+    for k in 0..2000 {
+        match rk4_step(&a, push, &s, 1e-3) {
+            Ok(next) => s = next,
+            Err(e) => {
+                failed = Some((k, e));
+                break;
+            }
+        }
+    }
+    let (k, e) = failed.expect("the limit is reached");
+    assert_eq!(e, DynamicsError::SingularConstraint);
+    assert!(
+        k > 0 && s.q[0] <= 0.5 + 1e-3,
+        "stopped at step {k}, θ0 = {}",
+        s.q[0]
+    );
+    assert!(rk4_step(&b, zero, &s, 1e-3).is_ok());
+    // The infallible path sees NaN, not a wrong number.
+    assert!(a.inverse_dynamics(&Vector2::new(0.6, 0.0), &qd, &qd)[0].is_nan());
+}
