@@ -194,6 +194,23 @@ cog_mechanism! {
     loop C: revolute { parent: coupler, child: rocker, at: c_end, child_at: r_end }
 }
 
+cog_mechanism! {
+    /// The five-bar in both pivot angles, driven at the left elbow only (a dependent joint):
+    /// `S` has no zero entry, and one actuator still cannot produce a general motion.
+    pub struct ElbowDrivenFiveBar;
+    param g = 9.81;
+    gravity: [0.0, -g];
+    link lprox { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
+    link ldist { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
+    link rprox { mass: 0.2, inertia: 0.2 * 0.15 * 0.15 / 12.0, cog: [0.075, 0.0] }
+    link rdist { mass: 0.2, inertia: 0.2 * 0.20 * 0.20 / 12.0, cog: [0.10, 0.0] }
+    joint left: revolute { parent: ground, child: lprox, at: [0.0, 0.0], independent }
+    joint lelbow: revolute { parent: lprox, child: ldist, at: [0.15, 0.0], active }
+    joint right: revolute { parent: ground, child: rprox, at: [0.10, 0.0], independent }
+    joint relbow: revolute { parent: rprox, child: rdist, at: [0.15, 0.0] }
+    loop tip: revolute { parent: ldist, child: rdist, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The generated closed-loop types share `cogdyn::closed::ClosedMechanism`; this adds the one
 // inherent method whose array length (the link count) a trait cannot carry, so that the checks
@@ -1037,6 +1054,31 @@ fn independent_coordinates_apart_from_actuators() {
         "{gain} vs {work}"
     );
     assert!(five.loop_residual(&sim.configuration()).amax() <= 1e-12);
+
+    // An actuator at a dependent joint: `S` is a full row, `Sᵀ W⁻¹ S` singular (rank 1 of 2),
+    // and inverse dynamics is refused for every motion, never answered with noise.
+    let elbow = ElbowDrivenFiveBar::new();
+    let s = elbow.actuator_map(&q5).unwrap();
+    assert!(s[(0, 0)].abs() > 0.1 && s[(0, 1)].abs() > 0.1, "{s}");
+    for qdda in [
+        Vector2::new(1.0, 1.0),
+        Vector2::new(-0.3, 2.0),
+        Vector2::zeros(),
+    ] {
+        assert_eq!(
+            elbow.inverse_dynamics_at(&q5, &qda, &qdda),
+            Err(DynamicsError::SingularActuation)
+        );
+    }
+    assert_eq!(
+        elbow.null_space_at(&q5),
+        Err(DynamicsError::SingularActuation)
+    );
+    assert!(
+        elbow
+            .forward_dynamics_at(&q5, &qda, &Vector1::new(0.1))
+            .is_ok()
+    );
 }
 
 /// A passive four-bar swinging under gravity, a spring–damper from a ground anchor to the
@@ -1560,6 +1602,23 @@ fn non_finite_inputs_are_typed_errors() {
     assert_eq!(
         fb.forward_dynamics_at(&closed, &Vector1::new(nan), &z),
         Err(nf("qd", 0))
+    );
+    // Every `_at` method checks its rates: no `Ok` holds a NaN.
+    let bad = Vector1::new(nan);
+    assert_eq!(fb.bias_at(&closed, &bad), Err(nf("qd", 0)));
+    assert_eq!(fb.kinetic_energy_at(&closed, &bad), Err(nf("qd", 0)));
+    assert_eq!(fb.joint_motion(&closed, &z, &bad), Err(nf("qdd", 0)));
+    assert_eq!(
+        fb.generalized_forces_at(&closed, &bad, &z),
+        Err(nf("qd", 0))
+    );
+    assert_eq!(
+        fb.constraint_forces_at(&closed, &z, &z, &bad),
+        Err(nf("tau", 0))
+    );
+    assert_eq!(
+        fb.forward_dynamics_at(&SVector::from([nan, 0.0, 0.0]), &z, &z),
+        Err(nf("q", 0))
     );
     assert_eq!(
         fb.inverse_dynamics_at(&closed, &z, &Vector1::new(nan)),

@@ -109,7 +109,8 @@ const JOINT_FIELDS: &[FieldSpec] = &[
 ];
 
 /// A loop-closing joint: a tree joint's geometry plus the point on the child. It is never a
-/// coordinate, so `active` and `follows` are recognised only to explain why they do not apply.
+/// coordinate, so `active`, `independent` and `follows` are recognised only to explain why they
+/// do not apply.
 const LOOP_FIELDS: &[FieldSpec] = &[
     field(PARENT, Shape::Value, true),
     field(CHILD, Shape::Value, true),

@@ -484,13 +484,15 @@ pub fn closed_fields(n: usize, n_act: usize) -> (TokenStream, TokenStream) {
             /// Weights `w` of the minimum-norm actuator torques, `min τᵀ diag(w) τ`, one per
             /// actuated joint (`ACTUATED` order). Default: all one.
             pub actuator_weights: ::cogdyn::nalgebra::SVector<T, #n_act>,
-            /// Tolerance and iteration budget of the loop-closure solves. Default: `64 ε`,
-            /// 50 iterations.
+            /// Tolerance, iteration budget and continuation step of the loop-closure solves.
+            /// Default: `64 ε`, 50 iterations, steps of 0.1.
             pub loop_options: ::cogdyn::closed::LoopOptions<T>,
-            /// Tree coordinates `θ` in the assembly mode to close the loops in: the start of
-            /// Newton's method in `solve` and in the `Mechanism` methods (the independent
-            /// entries are replaced by `θa`). Default: all zero. To follow a motion, keep the
-            /// last closed configuration yourself (`solve_from`, `tracking`).
+            /// Tree coordinates `θ` in the assembly mode to close the loops in: `solve` (and
+            /// so the `Mechanism` methods) closes the loops at this configuration's own
+            /// independent coordinates, then walks to the requested `θa` by continuation.
+            /// Default: all zero, which is a dead centre of many linkages (a parallelogram laid
+            /// flat): set it. To follow a motion, keep the last closed configuration yourself
+            /// (`solve_from`, `tracking`).
             pub assembly_mode: ::cogdyn::nalgebra::SVector<T, #n>,
         },
         quote! {

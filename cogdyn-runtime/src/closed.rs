@@ -23,7 +23,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::{DynamicsError, Real, solve_spd};
+use crate::{DynamicsError, Real};
 
 mod mechanism;
 pub use mechanism::{ClosedMechanism, Tracking, TreeKernels, Via};
@@ -339,20 +339,30 @@ where
 /// invertible, this is the unique `S⁻ᵀ τa`.
 ///
 /// # Errors
-/// [`DynamicsError::SingularActuation`] when `Sᵀ W⁻¹ S` is not positive definite (the actuators
-/// cannot drive every independent direction here, or a weight is not positive);
+/// [`DynamicsError::SingularActuation`] when `Sᵀ W⁻¹ S` is not positive definite to within
+/// `1e-10` of its diagonal (the actuators cannot drive every independent direction here:
+/// always with fewer actuators than degrees of freedom, `A < D`), or a weight is not positive;
 /// [`DynamicsError::NonFinite`] (`"tau"`) when `tau_indep` or the result is not finite.
 pub fn distribute<T: Real, const A: usize, const D: usize>(
     s: &SMatrix<T, A, D>,
     w: &SVector<T, A>,
     tau_indep: &SVector<T, D>,
 ) -> Result<SVector<T, A>, DynamicsError> {
+    // Fewer actuators than degrees of freedom cannot produce a general motion: `Sᵀ W⁻¹ S` is
+    // singular, and its last pivot would be rounding noise of either sign.
+    if A < D {
+        return Err(DynamicsError::SingularActuation);
+    }
     let winv_s = winv_times(s, w)?;
     let gram = s.transpose() * winv_s;
     crate::check_finite("tau", tau_indep)?;
     // With a finite right-hand side, a failed solve (a pivot ≤ 0, or a y that overflows) means
     // the actuators cannot drive the mechanism here.
-    let y = solve_spd(&gram, tau_indep).map_err(|_| DynamicsError::SingularActuation)?;
+    // A pivot at the rounding level of its diagonal is a rank-deficient `S`, not a direction
+    // the actuators can drive.
+    let y = crate::solve::Ldlt::factor(&gram, T::lit(1e-10))
+        .map_err(|_| DynamicsError::SingularActuation)?
+        .solve(tau_indep);
     let tau = winv_s * y;
     crate::check_finite("tau", &tau)?;
     Ok(tau)
@@ -385,13 +395,18 @@ pub fn null_space_projector<T: Real, const A: usize, const D: usize>(
     s: &SMatrix<T, A, D>,
     w: &SVector<T, A>,
 ) -> Result<SMatrix<T, A, A>, DynamicsError> {
+    if A < D {
+        return Err(DynamicsError::SingularActuation);
+    }
     let winv_s = winv_times(s, w)?;
     let gram = s.transpose() * winv_s;
+    let factor = crate::solve::Ldlt::factor(&gram, T::lit(1e-10))
+        .map_err(|_| DynamicsError::SingularActuation)?;
     let mut p = SMatrix::<T, A, A>::identity();
     for c in 0..A {
         // Column c of W⁻¹S (SᵀW⁻¹S)⁻¹ Sᵀ is W⁻¹S (SᵀW⁻¹S)⁻¹ (row c of S)ᵀ.
         let sc = s.row(c).transpose();
-        let y = solve_spd(&gram, &sc).map_err(|_| DynamicsError::SingularActuation)?;
+        let y = factor.solve(&sc);
         let col = winv_s * y;
         for r in 0..A {
             p[(r, c)] -= col[r];

@@ -430,6 +430,7 @@ impl<M: Mechanism<T, N>, T: Real, const N: usize> Mechanism<T, N> for WithDrives
 /// wrenches) implements the trait with the force helpers above.
 pub trait Element<T: Real, const N: usize> {
     /// `true` only for `()`, the absence of elements (lets the closed-loop tracker skip `E`).
+    #[doc(hidden)]
     const NONE: bool = false;
 
     /// Applied generalized force `Q(θ, θ̇)` (the applied side: it adds to `τ`).
@@ -548,22 +549,38 @@ pub struct JointSpring<T> {
     pub rest: T,
 }
 
+/// A `joint` index out of range (`≥ N`) is an error, not a spring that silently does nothing:
+/// `try_force` reports [`DynamicsError::NonFinite`] (`"applied"`, the index), `force` and
+/// `potential` are NaN.
 impl<T: Real, const N: usize> Element<T, N> for JointSpring<T> {
     fn force(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
-        let mut f = SVector::zeros();
-        if self.joint < N {
-            f[self.joint] =
-                -self.stiffness * (q[self.joint] - self.rest) - self.damping * qd[self.joint];
+        if self.joint >= N {
+            return SVector::repeat(T::lit(f64::NAN));
         }
+        let mut f = SVector::zeros();
+        f[self.joint] =
+            -self.stiffness * (q[self.joint] - self.rest) - self.damping * qd[self.joint];
         f
     }
-    fn potential(&self, q: &SVector<T, N>) -> T {
-        if self.joint < N {
-            let x = q[self.joint] - self.rest;
-            T::lit(0.5) * self.stiffness * x * x
-        } else {
-            T::zero()
+    fn try_force(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+    ) -> Result<SVector<T, N>, DynamicsError> {
+        if self.joint >= N {
+            return Err(DynamicsError::NonFinite {
+                argument: "applied",
+                index: self.joint,
+            });
         }
+        Ok(self.force(q, qd))
+    }
+    fn potential(&self, q: &SVector<T, N>) -> T {
+        if self.joint >= N {
+            return T::lit(f64::NAN);
+        }
+        let x = q[self.joint] - self.rest;
+        T::lit(0.5) * self.stiffness * x * x
     }
 }
 
@@ -691,9 +708,27 @@ impl<M: Mechanism<T, N>, E: Element<T, N>, T: Real, const N: usize> Mechanism<T,
         qd: &SVector<T, N>,
         tau: &SVector<T, N>,
     ) -> Result<SVector<T, N>, DynamicsError> {
+        crate::check_finite("q", q)?;
+        crate::check_finite("qd", qd)?;
         let f = self.elements.try_force(q, qd)?;
         crate::check_finite("applied", &f)?;
         self.mechanism.forward_dynamics(q, qd, &(tau + f))
+    }
+
+    /// `τ = H θ̈ + B − Q` with every input and `Q` checked.
+    ///
+    /// # Errors
+    /// [`DynamicsError::NonFinite`] for an input or `Q` (`"applied"`); the elements' errors.
+    fn inverse_dynamics_checked(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+        qdd: &SVector<T, N>,
+    ) -> Result<SVector<T, N>, DynamicsError> {
+        let tau = self.mechanism.inverse_dynamics_checked(q, qd, qdd)?;
+        let f = self.elements.try_force(q, qd)?;
+        crate::check_finite("applied", &f)?;
+        Ok(tau - f)
     }
 
     fn kinetic_energy(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> T {

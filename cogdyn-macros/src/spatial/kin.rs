@@ -1203,16 +1203,20 @@ impl Symbolic {
     /// Residual rows of the loop-closing joints, parent minus child (so that a multiplier is
     /// what the child exerts on the parent):
     ///
-    /// - `p_a − p_b` (world, 3 rows): the joint point on the parent, `p_P + R_P·xyz`, minus the
-    ///   one on the child, `p_C + R_C·child_xyz`;
-    /// - revolute, 2 more: `(R_P e_k) · (R_C u_c)`, `k = 1, 2`, the components of the child's
-    ///   axis `u_c` (child frame) along two directions `e_1`, `e_2` perpendicular to the joint
-    ///   axis in the parent frame: zero when the axes are parallel.
+    /// - gaps `e·d`, `d = p_a − p_b` the joint point on the parent, `p_P + R_P·xyz`, minus the
+    ///   one on the child, `p_C + R_C·child_xyz`, along directions `e` fixed in the parent's
+    ///   joint frame: its three axes (revolute, spherical, fixed) or the two across a prismatic
+    ///   axis;
+    /// - orientation rows `(R_P e) · (R_C u)`: revolute, the child's axis `u_c` (child frame)
+    ///   along two directions perpendicular to the joint axis (zero when the axes are
+    ///   parallel); prismatic and fixed, the twists `e_y·c_z`, `e_z·c_x`, `e_x·c_y` of the two
+    ///   joint frames.
     ///
     /// `Φ_θ` and `(d/dt Φ_θ) θ̇` by the structured rules of the tree (never by differentiating
     /// the expanded rows): the point rows from the two points' geometric Jacobians and their
-    /// `J̇ θ̇` by the velocity recursion ([`Self::frame_jacobian`], [`Self::frame_bias`]); the
-    /// axis rows from `d/dt (e·u) = (u × e)·(ω_C − ω_P)` (see the body). The unit tests check
+    /// `J̇ θ̇` by the velocity recursion ([`Self::frame_jacobian`], [`Self::frame_bias`]) and
+    /// `ė = ω_P × e`; the orientation rows from `d/dt (e·u) = (u × e)·(ω_C − ω_P)` (see the
+    /// body). The unit tests check
     /// both against scalar differentiation of the rows. Rows that vanish identically (evaluated at several
     /// configurations, with their gradients) are dropped: in a planar arrangement of parallel
     /// axes the out-of-plane rows constrain nothing.

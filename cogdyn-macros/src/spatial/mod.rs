@@ -62,7 +62,10 @@
 //!   along the axes of the parent's joint frame, so that a row made redundant only by a moving
 //!   frame, such as the out-of-plane gap of a planar loop on a turntable, vanishes identically) and,
 //!   revolute, `(R_P e_k)·(R_C u_c)` for two unit vectors `e_1`, `e_2` perpendicular to the
-//!   axis in the joint frame (2 rows: the child's axis has no component across the parent's).
+//!   axis in the joint frame (2 rows: the child's axis has no component across the parent's);
+//!   prismatic, the two gaps across the axis and the three twists `e_y·c_z`, `e_z·c_x`,
+//!   `e_x·c_y` of the joint frames (`c_k` the child joint frame's axes, `child_rpy`); fixed,
+//!   the three gaps and the three twists.
 //!   `Φ_θ` and `(d/dt Φ_θ) θ̇` follow by the tree's structured rules (the points' geometric
 //!   Jacobians and `J̇ θ̇`, `ė = ω_P × e` for the joint frame's axes; `d/dt (e·u) =
 //!   (u × e)·(ω_C − ω_P)` for the axis rows), checked
@@ -72,9 +75,10 @@
 //!   the mechanism is the planar one. `LOOP_ROWS` names the kept rows (the entries of
 //!   `constraint_forces_at`).
 //! - Degrees of freedom = tree coordinates − kept rows (no further redundancy is assumed); the
-//!   independent coordinates `θa` are the first `DOF` joints marked `active` (coordinate
-//!   order), and the actuators are every `active` joint. Fewer actuators than `DOF`, or
-//!   `DOF ≤ 0`, is a compile error on the last loop.
+//!   independent coordinates `θa` are the joints marked `independent` (exactly `DOF`), else
+//!   the first `DOF` joints marked `active` (coordinate order), and the actuators are every
+//!   `active` joint (none: a passive mechanism). Without `independent`, fewer actuators than
+//!   `DOF` is a compile error on the last loop; `DOF ≤ 0` always is.
 //! - Next to a URDF, `actuated: [..]` names the actuators and, unlike a tree import, does not
 //!   lock the other joints: they stay passive coordinates of the cut tree (`lock` still locks).
 //!

@@ -318,7 +318,7 @@ pub struct RawLoop {
     pub placement: Placement,
     /// The joint point on the child link, child link frame.
     pub child_xyz: [f64; 3],
-    /// Unit axis in the joint frame (revolute).
+    /// Unit axis in the joint frame (revolute, prismatic).
     pub axis: [f64; 3],
     /// Unit axis in the child link frame (revolute): `child_axis`, or by default the joint
     /// axis's components in the parent link frame, `R(rpy)·axis`.

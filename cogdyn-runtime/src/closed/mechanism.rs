@@ -49,8 +49,8 @@ pub trait TreeKernels<T: Real, const N: usize> {
 /// | [`constraint_forces_at`](Self::constraint_forces_at) | loop-joint reactions `λ` |
 /// | [`kinetic_energy_at`](Self::kinetic_energy_at), [`potential_energy_at`](Self::potential_energy_at) | energies |
 ///
-/// Methods named `…_at` take a closed configuration `q` (tree coordinates, from `solve`), the
-/// others solve the loops first.
+/// Methods named `…_at` take a closed configuration `q` (tree coordinates, from `solve`);
+/// `actuator_torques` and `forward_dynamics_actuated` solve the loops first.
 ///
 /// # Assembly state
 /// A generated closed type holds no hidden state: it is `Copy + Send + Sync`, and equal inputs
@@ -136,15 +136,20 @@ pub trait ClosedMechanism<T: Real, const N: usize, const D: usize, const L: usiz
         } else {
             1
         };
-        let mut q = assemble(self, &part, &qa0, &mode, &opts)?.q;
-        let (mut at, mut total) = (qa0, 0);
+        let start = assemble(self, &part, &qa0, &mode, &opts)?;
+        let (mut q, mut at, mut total) = (start.q, qa0, start.iterations);
+        // The first-order predictor `q + E Δθa`; where `E` does not exist (the start at a dead
+        // centre, say) Newton starts from `q` itself.
+        let predict = |q: &SVector<T, N>, step: SVector<T, D>| match self.velocity_map(q) {
+            Ok(e) => q + e * step,
+            Err(_) => *q,
+        };
         for k in 1..steps {
             let next = qa0 + delta * T::lit(k as f64 / steps as f64);
-            let guess = q + self.velocity_map(&q)? * (next - at);
-            let asm = assemble(self, &part, &next, &guess, &opts)?;
+            let asm = assemble(self, &part, &next, &predict(&q, next - at), &opts)?;
             (q, at, total) = (asm.q, next, total + asm.iterations);
         }
-        let guess = q + self.velocity_map(&q)? * (qa - at);
+        let guess = if qa == &at { q } else { predict(&q, qa - at) };
         let asm = assemble(self, &part, qa, &guess, &opts)?;
         Ok(Assembly {
             iterations: total + asm.iterations,
@@ -240,6 +245,7 @@ pub trait ClosedMechanism<T: Real, const N: usize, const D: usize, const L: usiz
         j: &SMatrix<T, R, N>,
         tree_bias: impl FnOnce(&SVector<T, N>) -> SVector<T, R>,
     ) -> Result<SVector<T, R>, DynamicsError> {
+        check_finite("qd", qda)?;
         let qd = self.velocity_map(q)? * qda;
         let gamma = acceleration_bias(self, &Self::PARTITION, q, &qd)?;
         Ok(j * gamma + tree_bias(&qd))
@@ -336,15 +342,20 @@ pub trait ClosedMechanism<T: Real, const N: usize, const D: usize, const L: usiz
         qda: &SVector<T, D>,
         tau: &SVector<T, A>,
     ) -> Result<SVector<T, D>, DynamicsError> {
+        check_finite("q", q)?;
+        check_finite("qd", qda)?;
         check_finite("tau", tau)?;
-        let s = self.actuator_map(q)?;
-        forward_with(self, q, qda, &(s.transpose() * tau))
+        let e = self.velocity_map(q)?;
+        let s = actuated_rows::<T, N, D, A>(&e, &Self::ACTUATED);
+        forward_with(self, &e, q, qda, &(s.transpose() * tau))
     }
 
     /// Loop-joint reaction forces `λ` at a closed `q` for the motion `(θ̇a, θ̈a)` driven by
     /// actuator torques `tau`, from the cut tree's equations
     /// `τ_tree(θ, θ̇, θ̈) = τ_applied + Φ_θᵀ λ` (dependent rows). What each entry is (which force
-    /// on which link) is listed on the generated type's `constraint_forces_at`.
+    /// on which link) is listed in the docs of the generated type's `ClosedMechanism` impl,
+    /// and named by its `LOOP_ROWS`. Applied elements are not included (they enter the tree's
+    /// equations as part of `τ_applied`).
     ///
     /// # Errors
     /// `SingularConstraint` when `Φp` is singular at `q`.
@@ -355,6 +366,7 @@ pub trait ClosedMechanism<T: Real, const N: usize, const D: usize, const L: usiz
         qdda: &SVector<T, D>,
         tau: &SVector<T, A>,
     ) -> Result<SVector<T, L>, DynamicsError> {
+        check_finite("tau", tau)?;
         let (qd, qdd) = self.joint_motion(q, qda, qdda)?;
         let mut rhs = self.tree_inverse_dynamics(q, &qd, &qdd);
         for (k, &j) in Self::ACTUATED.iter().enumerate() {
@@ -376,6 +388,7 @@ pub trait ClosedMechanism<T: Real, const N: usize, const D: usize, const L: usiz
         q: &SVector<T, N>,
         qda: &SVector<T, D>,
     ) -> Result<T, DynamicsError> {
+        check_finite("qd", qda)?;
         let qd = self.velocity_map(q)? * qda;
         Ok(self.tree_kinetic_energy(q, &qd))
     }
@@ -436,14 +449,20 @@ where
     T: Real,
     M: ClosedMechanism<T, N, D, L, A> + ?Sized,
 {
+    // A non-finite rate must not pass through `solve_lu` (which checks pivots only) into an
+    // `Ok`.
+    check_finite("qd", qda)?;
+    check_finite("qdd", qdda)?;
     let qd = e * qda;
     let gamma = acceleration_bias(m, &M::PARTITION, q, &qd)?;
     Ok((qd, e * qdda + gamma))
 }
 
-/// `θ̈a = H⁻¹ (τa − B)` at a closed `q` for generalized forces `tau_a` on `θa`, with one `E`.
+/// `θ̈a = H⁻¹ (τa − B)` at a closed `q` for generalized forces `tau_a` on `θa`, with the
+/// velocity map `e` already computed at `q` (inputs checked by the caller).
 fn forward_with<M, T, const N: usize, const D: usize, const L: usize, const A: usize>(
     m: &M,
+    e: &SMatrix<T, N, D>,
     q: &SVector<T, N>,
     qda: &SVector<T, D>,
     tau_a: &SVector<T, D>,
@@ -452,12 +471,9 @@ where
     T: Real,
     M: ClosedMechanism<T, N, D, L, A> + ?Sized,
 {
-    check_finite("q", q)?;
-    check_finite("qd", qda)?;
     check_finite("tau", tau_a)?;
-    let e = m.velocity_map(q)?;
     let h = e.transpose() * m.tree_mass_matrix(q) * e;
-    let (qd, gamma) = motion_with(m, &e, q, qda, &SVector::zeros())?;
+    let (qd, gamma) = motion_with(m, e, q, qda, &SVector::zeros())?;
     let b = e.transpose() * m.tree_inverse_dynamics(q, &qd, &gamma);
     let qdd = solve_spd(&h, &(tau_a - b))?;
     check_finite("qdd", &qdd)?;
@@ -535,7 +551,10 @@ pub trait Via<T: Real, const N: usize, const D: usize, const L: usize, const A: 
         qd: &SVector<T, D>,
         tau: &SVector<T, D>,
     ) -> Result<SVector<T, D>, DynamicsError> {
-        forward_with(self, &asm?.q, qd, tau)
+        let a = asm?;
+        check_finite("qd", qd)?;
+        let e = self.velocity_map(&a.q)?;
+        forward_with(self, &e, &a.q, qd, tau)
     }
 
     /// `Mechanism::kinetic_energy`.
@@ -567,15 +586,16 @@ where
 /// far from the last one (the state at the start of a simulation, after the simulation has
 /// run) may close the loops in another assembly mode; evaluate such states before, or with the
 /// mechanism's own stateless methods. Read the last closed tree configuration with
-/// [`configuration`](Self::configuration) (also from inside an integrator's control closure:
-/// it holds the configuration of the stage evaluated last).
+/// [`configuration`](Self::configuration); inside an integrator's control closure that is the
+/// previous stage's (the closure runs before the stage's loop solve): call
+/// [`joint_state`](Self::joint_state) there for the current one.
 ///
 /// The [`Mechanism`] methods' `τ` is the generalized force on `θa` (`Sᵀ τ_act` for actuator
 /// torques). If the loops cannot be closed, the infallible methods return NaN entries; the
 /// fallible ones (`forward_dynamics`, `*_checked`, so every integrator) the typed error. The
 /// fallible ones check their inputs before solving, so a call with a non-finite input leaves the
 /// warm start as it was.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Tracking<'a, M, T: Copy, const N: usize, const L: usize, const A: usize, E = ()> {
     mechanism: &'a M,
     configuration: Cell<SVector<T, N>>,
@@ -605,8 +625,8 @@ impl<'a, M, T: Real, const N: usize, const L: usize, const A: usize, E>
         &self.elements
     }
 
-    /// The same tracker with applied [`Element`]s on the **tree** coordinates (`JOINT_NAMES`
-    /// order): each sees the assembled state of every joint, `(θ, θ̇ = E θ̇a)`, and acts on the
+    /// The same tracker with applied [`Element`]s on the **tree** coordinates (the generated
+    /// type's inherent `JOINT_NAMES` order, not this tracker's `θa`): each sees the assembled state of every joint, `(θ, θ̇ = E θ̇a)`, and acts on the
     /// independent coordinates as `Eᵀ Q(θ, θ̇)`. Forward dynamics adds them to `τ`, inverse
     /// dynamics and the bias subtract them, and the potential energy includes theirs.
     pub fn with_forces<F>(self, elements: F) -> Tracking<'a, M, T, N, L, A, F> {
@@ -660,7 +680,22 @@ impl<'a, M, T: Real, const N: usize, const L: usize, const A: usize, E>
         if E::NONE {
             return Ok(SVector::zeros());
         }
-        let e = self.mechanism.velocity_map(q)?;
+        self.applied_with(&self.mechanism.velocity_map(q)?, q, qda)
+    }
+
+    /// [`applied`](Self::applied) with the velocity map `e` at `q` already computed.
+    fn applied_with<const D: usize>(
+        &self,
+        e: &SMatrix<T, N, D>,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+    ) -> Result<SVector<T, D>, DynamicsError>
+    where
+        E: Element<T, N>,
+    {
+        if E::NONE {
+            return Ok(SVector::zeros());
+        }
         let f = self.elements.try_force(q, &(e * qda))?;
         check_finite("applied", &f)?;
         Ok(e.tr_mul(&f))
@@ -726,8 +761,10 @@ where
         check_finite("qd", qd)?;
         check_finite("tau", tau)?;
         let a = self.solve(q)?;
-        let f = self.applied(&a.q, qd)?;
-        self.mechanism.via_forward_dynamics(Ok(a), qd, &(tau + f))
+        // One velocity map for the elements and the dynamics.
+        let e = self.mechanism.velocity_map(&a.q)?;
+        let f = self.applied_with(&e, &a.q, qd)?;
+        forward_with(self.mechanism, &e, &a.q, qd, &(tau + f))
     }
 
     fn kinetic_energy(&self, q: &SVector<T, D>, qd: &SVector<T, D>) -> T {

@@ -409,4 +409,25 @@ fn a_failing_force_callback_ends_the_integration() {
     assert!(rk4_step(&b, zero, &s, 1e-3).is_ok());
     // The infallible path sees NaN, not a wrong number.
     assert!(a.inverse_dynamics(&Vector2::new(0.6, 0.0), &qd, &qd)[0].is_nan());
+    // The checked one reports the element's error; an out-of-range joint spring is an error.
+    assert_eq!(
+        a.inverse_dynamics_checked(&Vector2::new(0.6, 0.0), &qd, &qd),
+        Err(DynamicsError::SingularConstraint)
+    );
+    let stray = WithForces::new(
+        arm,
+        JointSpring {
+            joint: 2,
+            stiffness: 1.0,
+            damping: 0.0,
+            rest: 0.0,
+        },
+    );
+    assert!(matches!(
+        stray.forward_dynamics(&q, &qd, &Vector2::zeros()),
+        Err(DynamicsError::NonFinite {
+            argument: "applied",
+            index: 2
+        })
+    ));
 }
