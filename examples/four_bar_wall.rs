@@ -10,33 +10,15 @@
 //! cargo run --release --example four_bar_wall -- --csv   # CSV on stdout
 //! ```
 
+mod passive;
 mod support;
 
-use cogdyn::cog_mechanism;
+use passive::PassiveFourBar;
+
 use cogdyn::forces::{Element, planar_point_force};
-use cogdyn::integrate::{Dopri5Options, State, dopri5};
-use cogdyn::nalgebra::{SVector, Vector1, Vector2, Vector3};
+use cogdyn::integrate::Dopri5Options;
+use cogdyn::nalgebra::{SVector, Vector2, Vector3};
 use cogdyn::prelude::*;
-
-cog_mechanism! {
-    /// The four-bar of Fig. 4(b) with no actuator; `s` is the coupler's midpoint.
-    pub struct PassiveFourBar;
-
-    /// Gravity along −y in m/s².
-    param g = 9.81;
-    gravity: [0.0, -g];
-
-    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
-    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0], points { s: [0.10, 0.0] } }
-    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
-
-    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
-    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
-    /// The coordinate of the closed mechanism (no actuator anywhere).
-    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], independent }
-
-    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
-}
 
 /// Penalty stiffness of the wall (N/m).
 const WALL_STIFFNESS: f64 = 2.0e4;
@@ -74,7 +56,6 @@ fn main() {
     let sim = linkage
         .tracking(Vector3::new(th0, -th0, th0))
         .with_forces(wall);
-    let free = |_t: f64, _q: &SVector<f64, 1>, _qd: &SVector<f64, 1>| SVector::<f64, 1>::zeros();
     let dopri = Dopri5Options {
         rtol: 1e-10,
         atol: 1e-12,
@@ -83,28 +64,14 @@ fn main() {
         ..Dopri5Options::default()
     };
 
-    let mut state = State::new(0.0, Vector1::new(th0), Vector1::new(0.0));
     let mut rows = Vec::new();
-    let mut steps = 0;
-    for t in support::sample_times() {
-        if t > state.t {
-            match dopri5(&sim, free, state, t, &dopri) {
-                Ok((next, stats)) => {
-                    state = next;
-                    steps += stats.accepted;
-                }
-                Err(e) => {
-                    eprintln!("error at t = {t}: {e}");
-                    std::process::exit(1);
-                }
-            }
-        }
+    let steps = passive::swing(&sim, th0, &dopri, |t, state| {
         let q = sim.configuration();
         let x = linkage.tree_point_s(&q)[0];
         let penetration = sim.elements().penetration(&q);
         let energy = sim.energy(&state.q, &state.qd);
         rows.push([t, state.q[0], x, WALL_STIFFNESS * penetration, energy]);
-    }
+    });
 
     if opts.csv {
         println!("t,th_D,x_s,wall_force,energy");
