@@ -47,8 +47,12 @@ fn executables() -> &'static HashMap<String, PathBuf> {
             .expect("target/<profile>/deps layout");
         let profile = if dir == "debug" { "dev" } else { dir };
         let mut cmd = Command::new(env!("CARGO"));
+        // `--workspace`, as the README's `cargo test --workspace`: the same feature set for the
+        // workspace members (cogdyn-runtime's `default`), so the examples that run built are
+        // reused instead of rebuilt (2–3 minutes on a clean CI machine).
         cmd.args([
             "build",
+            "--workspace",
             "--offline",
             "--message-format=json",
             "--profile",
