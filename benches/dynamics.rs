@@ -5,9 +5,9 @@
 //! the 7-DOF Panda from `models/panda.urdf` with its fingers locked).
 //!
 //! ```text
-//! cargo bench --bench dynamics                 # everything
-//! cargo bench --bench dynamics -- two_link/    # one model (two_link, panda, four_bar, five_bar)
-//! cargo bench --bench dynamics -- batch/       # Panda over 4096 states: f64 calls vs F64x4 lanes
+//! cargo bench -p cogdyn-benches --bench dynamics                 # everything
+//! cargo bench -p cogdyn-benches --bench dynamics -- two_link/    # one model (two_link, panda, four_bar, five_bar)
+//! cargo bench -p cogdyn-benches --bench dynamics -- batch/       # Panda over 4096 states: f64 calls vs F64x4 lanes
 //! ```
 //!
 //! Each iteration is one call on the next state (cycling through all of them), so criterion's

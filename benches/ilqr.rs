@@ -4,8 +4,8 @@
 //! differences of `forward_dynamics` (ten calls per step instead of one derivative call).
 //!
 //! ```text
-//! cargo bench --bench ilqr                                          # both groups
-//! cargo bench --bench ilqr -- --measurement-time 3 --warm-up-time 1 # a shorter run
+//! cargo bench -p cogdyn-benches --bench ilqr                                          # both groups
+//! cargo bench -p cogdyn-benches --bench ilqr -- --measurement-time 3 --warm-up-time 1 # a shorter run
 //! ```
 //!
 //! - `ilqr/linearize/{generated,finite_difference}`: the linearisation along the whole

@@ -22,7 +22,7 @@ VENV=${PIN_VENV:-target/pin-venv}
 OUT=target/peer-bench
 
 # ---------------------------------------------------------------------------------------------
-# The models: cogdyn name (a model of examples/bench_timing.rs) and the Pinocchio model spec
+# The models: cogdyn name (a model of benches/bench_timing.rs) and the Pinocchio model spec
 # (a planar model built in code in scripts/pinocchio_bench.cpp, or NAME=urdf:PATH[:LOCKED,...]
 # with the listed joints locked at their neutral position by buildReducedModel, or
 # NAME=urdf-floating:PATH[:LOCKED,...], the same on a free-flyer root joint).
@@ -123,10 +123,10 @@ fi
 if grep -rqs 'target-cpu' .cargo/config.toml .cargo/config ~/.cargo/config.toml 2>/dev/null; then
   say "warning: a cargo config sets target-cpu; the two sides may not use the same CPU flags"
 fi
-say "building examples/bench_timing.rs (release, opt-level $OPT)"
+say "building benches/bench_timing.rs (release, opt-level $OPT)"
 env -u RUSTFLAGS -u CARGO_ENCODED_RUSTFLAGS CARGO_PROFILE_RELEASE_OPT_LEVEL="$OPT" \
-  cargo build --quiet --release --example bench_timing
-RUST=${CARGO_TARGET_DIR:-target}/release/examples/bench_timing
+  cargo build --quiet --release -p cogdyn-benches --bin bench_timing
+RUST=${CARGO_TARGET_DIR:-target}/release/bench_timing
 
 # 4. The same states for both sides, and the check: Pinocchio must return the same torques,
 #    mass matrices, biases and accelerations as cogdyn for every state before any timing, and

@@ -2,10 +2,10 @@
 //
 // Builds the benchmark models in code (planar mechanisms: revolute-Z joints; closed loops as the
 // same cut tree plus one CONTACT_3D point constraint per loop joint), reads the states and the
-// reference results written by `cargo run --release --example bench_timing -- states DIR`,
+// reference results written by `cargo run --release -p cogdyn-benches --bin bench_timing -- states DIR`,
 // checks that Pinocchio returns the same torques, mass matrices, biases and accelerations (and,
 // for open chains with derivatives, the same derivatives and Coriolis matrices), and times each
-// algorithm with the loop structure of examples/bench_timing.rs.
+// algorithm with the loop structure of benches/bench_timing.rs.
 //
 //   pinocchio_bench check DIR MODEL...                 exit 1 on any mismatch
 //   pinocchio_bench time DIR SAMPLES OUT.csv MODEL...  appends `model,function,algorithm,ns`
@@ -160,7 +160,7 @@ static Bench build(const std::string & spec, std::string & name) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// States: DIR/MODEL.csv, written by examples/bench_timing.rs.
+// States: DIR/MODEL.csv, written by benches/bench_timing.rs.
 //
 //   # nv=N nact=A closed=0|1 derivatives=0|1 gravity=gx,gy,gz actuated=i,j,...[ joints=NAME,...]
 //     [ nq=NQ base=floating]

@@ -3,7 +3,7 @@
 //! θ̇…]`): Solo-12 (`models/solo12.urdf`, 12 joints, `NQ = 19`, `NV = 18`) and the Panda with
 //! its fingers locked on a free-flyer (`models/panda.urdf`, `NQ = 14`, `NV = 13`). The C++ side
 //! builds the same files with `pinocchio::urdf::buildModel(path, JointModelFreeFlyer(), model)`.
-//! Gravity 9.81 m/s² along −z. Release builds only (see `examples/bench_timing.rs`).
+//! Gravity 9.81 m/s² along −z. Release builds only (see `benches/bench_timing.rs`).
 
 use cogdyn::FloatingMechanism;
 use cogdyn::cog_mechanism;

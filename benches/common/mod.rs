@@ -1,5 +1,5 @@
 //! The benchmark models and their seeded random states, shared by `benches/dynamics.rs`
-//! (criterion) and `examples/bench_timing.rs` (the Rust side of
+//! (criterion) and `benches/bench_timing.rs` (the Rust side of
 //! `scripts/bench_vs_pinocchio.sh`, which writes the same states for the C++ side).
 //!
 //! two_link, four_bar and five_bar are the examples' models, number for number and with the

@@ -1,12 +1,12 @@
 //! The Rust side of `scripts/bench_vs_pinocchio.sh` (see `docs/performance.md`).
 //!
 //! ```text
-//! cargo run --release --example bench_timing -- states DIR
+//! cargo run --release -p cogdyn-benches --bin bench_timing -- states DIR
 //!     writes DIR/<model>.csv: the seeded benchmark states and cogdyn's results for them
 //!     (the C++ side reads them, checks Pinocchio against them and times the same calls), and
 //!     for the open chains that have derivative methods DIR/<model>.derivatives.csv: cogdyn's
 //!     derivatives at the same states
-//! cargo run --release --example bench_timing -- time SAMPLES OUT.csv [MODEL...]
+//! cargo run --release -p cogdyn-benches --bin bench_timing -- time SAMPLES OUT.csv [MODEL...]
 //!     appends `model,function,algorithm,ns` rows: SAMPLES samples of ns per call
 //! ```
 //!
@@ -26,16 +26,15 @@
 //! row in the script's `MODELS` table; its states file names the coordinates (`joints=`), which
 //! the C++ side checks against its model, and says whether it has derivatives (`derivatives=`).
 
-#[path = "../benches/common/mod.rs"]
 mod common;
 // The scaling models are large (tree31, chain32: 12 s and 34 s of release build alone): only the
 // optimised build that the benchmark script runs compiles them, not `cargo test`'s debug one.
 #[cfg(not(debug_assertions))]
-#[path = "../benches/common/synthetic.rs"]
+#[path = "common/synthetic.rs"]
 mod synthetic;
 // The floating-base robots likewise (Solo-12: 12 joints on a free-flyer).
 #[cfg(not(debug_assertions))]
-#[path = "../benches/common/floating.rs"]
+#[path = "common/floating.rs"]
 mod floating;
 
 use std::fmt::Write as _;
