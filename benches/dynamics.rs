@@ -1,5 +1,6 @@
 //! Criterion benchmarks of the generated dynamics: inverse dynamics, mass matrix, bias, forward
-//! dynamics and, for the closed loops, the configuration solve (warm-started and cold), over
+//! dynamics and, for the closed loops, the configuration solve (warm-started, cold, and the
+//! stateless `solve` that walks from `assembly_mode` by continuation), over
 //! the seeded random states of `benches/common/mod.rs` (the models are defined there with
 //! `cog_mechanism!`: two_link, four_bar and five_bar number for number as in the examples, and
 //! the 7-DOF Panda from `models/panda.urdf` with its fingers locked).
@@ -84,6 +85,10 @@ macro_rules! closed_loop {
         });
         cycle(c, concat!($name, "/solve_cold"), &st, |s| {
             m.assemble(&s.qa, &nominal)
+        });
+        // The stateless solve: continuation from `assembly_mode`'s own configuration.
+        cycle(c, concat!($name, "/solve_stateless"), &st, |s| {
+            m.solve(&s.qa)
         });
         cycle(c, concat!($name, "/tree_inverse_dynamics"), &st, |s| {
             m.tree_inverse_dynamics(&s.q, &s.qd, &s.qdd)

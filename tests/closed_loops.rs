@@ -1202,6 +1202,50 @@ fn spring_loaded_passive_four_bar_matches_absolute_coordinates() {
     }
 }
 
+/// Joint friction on every joint of the passive four-bar, the passive ones included, through
+/// `tracking(…).with_forces(…)`: the power balance `dE/dt = Q·θ̇ = −Σ τ_f(θ̇_j) θ̇_j` over the
+/// tree joints' assembled rates (`dE/dt` by central differences of the closed-loop energy along
+/// the motion that forward dynamics gives), and the friction slows a free swing down.
+#[test]
+fn friction_on_passive_loop_joints_dissipates_its_power() {
+    use cogdyn::forces::{Friction, JointFriction};
+    let m = SpringFourBar::new();
+    let law = JointFriction::new(0.01, 0.02, 0.05);
+    let elements = [0, 1, 2].map(|j| Friction::at(j, law));
+    let mut warm = SVector::from([deg(-60.0), deg(60.0), deg(-60.0)]);
+    let mut worst = 0.0f64;
+    for k in 0..10 {
+        let th = deg(-80.0 + 4.0 * k as f64);
+        let qa = Vector1::new(th);
+        let qda = Vector1::new(2.0 - 0.45 * k as f64);
+        let q0 = m.solve_from(&qa, &mut warm).unwrap().q;
+        let sim = m.tracking(q0).with_forces(elements);
+        let qdda = sim.forward_dynamics(&qa, &qda, &Vector1::zeros()).unwrap();
+        let h = 1e-5;
+        let de_dt = (sim.energy(&(qa + qda * h), &(qda + qdda * h))
+            - sim.energy(&(qa - qda * h), &(qda - qdda * h)))
+            / (2.0 * h);
+        let (_, qd_tree) = sim.joint_state(&qa, &qda).unwrap();
+        let lost: f64 = qd_tree.iter().map(|&w| law.torque(w) * w).sum();
+        assert!(lost > 0.0);
+        worst = worst.max((de_dt + lost).abs() / lost);
+        // Inverse dynamics with the same elements: the free motion needs no generalized force.
+        let with = sim.inverse_dynamics_checked(&qa, &qda, &qdda).unwrap();
+        assert_eq!(
+            sim.bias(&qa, &qda),
+            sim.inverse_dynamics(&qa, &qda, &Vector1::zeros())
+        );
+        assert!(
+            with.amax() <= 1e-9,
+            "the free motion needs no force: {with}"
+        );
+    }
+    println!(
+        "friction on the passive four-bar's joints: worst |dE/dt + τ_f·θ̇| / τ_f·θ̇ = {worst:.1e}"
+    );
+    assert!(worst <= 1e-6, "{worst:e}");
+}
+
 /// A named point of a closed mechanism in the independent coordinate: `J E` against central
 /// differences of its position along the loop manifold, and `J̇θ̇` with the loops' term
 /// (`J γ + J̇θ̇`) against the second difference of its position along a motion; the

@@ -626,6 +626,44 @@ fn prismatic_and_fixed_spatial_closures() {
     assert!(worst <= 1e-9 * peak, "{worst} vs {peak}");
 }
 
+/// A weld also "closes" with the stub turned by half a turn about the joint axis: the gap rows
+/// and the one twist row (`e_x·c_y = sin(A + B + C + D)`) vanish there too. That root is
+/// rejected as `LoopFlipped` (naming a row of the weld), while the true assembly, a warm start
+/// from it and the stateless `solve` are accepted with the alignment checks at +1.
+#[test]
+fn a_weld_closed_turned_over_is_rejected() {
+    use cogdyn::DynamicsError;
+    let mut welded = WeldedFourBar::new();
+    let start = 60f64.to_radians();
+    let pi = std::f64::consts::PI;
+    let mut warm = Vector4::new(start, -start, start + pi, -(start + pi));
+    welded.assembly_mode = warm;
+    let qa = Vector1::new(start + 0.3);
+    let q = welded.solve_from(&qa, &mut warm).unwrap().q;
+    let a = welded.loop_alignment(&q);
+    assert!((a.add_scalar(-1.0)).amax() <= 1e-12, "{a}");
+    assert!((welded.solve(&qa).unwrap().q - q).amax() <= 1e-12);
+    assert_eq!(welded.assemble(&qa, &q).unwrap().q, q);
+    let mut turned = q;
+    turned[3] += pi;
+    // A root of every kept row ...
+    assert!(welded.loop_residual(&turned).amax() <= 1e-12);
+    // ... that is not an assembly.
+    assert!((welded.loop_alignment(&turned).add_scalar(1.0)).amax() <= 1e-12);
+    match welded.assemble(&qa, &turned) {
+        Err(DynamicsError::LoopFlipped { row }) => {
+            assert!(WeldedFourBar::<f64>::LOOP_ROWS[row].starts_with("W: "));
+        }
+        other => panic!("{other:?}"),
+    }
+    // Near the turned-over root Newton converges to it: still rejected.
+    turned[3] += 0.05;
+    assert!(matches!(
+        welded.assemble(&qa, &turned),
+        Err(DynamicsError::LoopFlipped { .. })
+    ));
+}
+
 #[test]
 fn spatial_revolute_closure() {
     assert_eq!(SpatialLoop::<f64>::DOF, 1);

@@ -455,6 +455,9 @@ pub struct ClosedSpec<'a> {
     /// Named points and frames: their tree kernels, to be offered in `θa` as `<jacobian>_at`
     /// and `<bias>_at`.
     pub kinematics: Vec<ClosedKinematics>,
+    /// Per entry of the generated `loop_alignment` kernel (none: no such kernel), the
+    /// `LOOP_ROWS` row reported when that entry is not positive (`LoopKernels::loop_flipped`).
+    pub flip_rows: Vec<usize>,
 }
 
 /// A point's or frame's tree kernels (names without the `tree_` prefix).
@@ -535,6 +538,8 @@ fn planar_spec<'a>(g: &Gen<'a>) -> ClosedSpec<'a> {
                 what: format!("point `{}`", p.name),
             })
             .collect(),
+        // Planar loop joints turn about parallel axes: they cannot close turned over.
+        flip_rows: Vec::new(),
     }
 }
 
@@ -634,6 +639,21 @@ pub fn closed_mechanism_impl(spec: &ClosedSpec) -> TokenStream {
     let err = quote!(::cogdyn::DynamicsError);
     let closed = quote!(::cogdyn::closed);
     let solve = quote!(#closed::ClosedMechanism::solve(self, q));
+    let flipped = if spec.flip_rows.is_empty() {
+        TokenStream::new()
+    } else {
+        let (k, rows): (Vec<usize>, Vec<usize>) =
+            spec.flip_rows.iter().copied().enumerate().unzip();
+        quote! {
+            #[inline]
+            fn loop_flipped(&self, q: &#vn) -> ::core::option::Option<usize> {
+                let a = #name::loop_alignment(self, q);
+                // `!(a > 0)`: a NaN is not an assembly either.
+                #( if !(a[#k] > T::zero()) { return ::core::option::Option::Some(#rows); } )*
+                ::core::option::Option::None
+            }
+        }
+    };
     quote! {
         impl<T: ::cogdyn::Real> #closed::LoopKernels<T, #n, #l> for #name<T> {
             #[inline]
@@ -648,6 +668,7 @@ pub fn closed_mechanism_impl(spec: &ClosedSpec) -> TokenStream {
             fn loop_bias(&self, q: &#vn, qd: &#vn) -> #vl {
                 #name::loop_bias(self, q, qd)
             }
+            #flipped
         }
 
         impl<T: ::cogdyn::Real> #closed::TreeKernels<T, #n> for #name<T> {

@@ -36,6 +36,19 @@ pub trait LoopKernels<T: Real, const N: usize, const L: usize> {
     fn loop_jacobian(&self, q: &SVector<T, N>) -> SMatrix<T, L, N>;
     /// `(d/dt Φ_θ) θ̇`, the velocity-product term of `Φ̈ = Φ_θ θ̈ + (d/dt Φ_θ) θ̇`.
     fn loop_bias(&self, q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, L>;
+    /// At a root `q` of `Φ`: `Some(row)` when a loop joint is closed turned over, `row` being a
+    /// row of that loop (`LOOP_ROWS[row]` names it); `None` at a correct assembly.
+    ///
+    /// A spatial loop's orientation rows (a revolute joint's axis tilts, a slide's or weld's
+    /// twists) also vanish with the child's joint frame turned over: the revolute axis
+    /// reversed, the slide or weld rotated by half a turn about an axis across it. Newton's
+    /// method started far from the assembly can land there; [`assemble`] rejects such a root
+    /// with [`DynamicsError::LoopFlipped`]. The default, for mechanisms whose loops cannot
+    /// close turned over (planar loops, spherical closures), is `None`.
+    fn loop_flipped(&self, q: &SVector<T, N>) -> Option<usize> {
+        let _ = q;
+        None
+    }
 }
 
 /// Which tree coordinates are independent (`D`) and which are dependent (`L = N − D`).
@@ -193,7 +206,9 @@ fn columns<T: Real, const N: usize, const L: usize, const K: usize>(
 /// # Errors
 /// [`DynamicsError::NonFinite`] for a non-finite input, [`DynamicsError::SingularConstraint`] when
 /// `Φp` is singular at an iterate, [`DynamicsError::LoopNotClosed`] when no closed configuration
-/// is reached within `max_iterations` (e.g. `qa` outside the workspace).
+/// is reached within `max_iterations` (e.g. `qa` outside the workspace),
+/// [`DynamicsError::LoopFlipped`] when the root reached closes a loop joint turned over
+/// ([`LoopKernels::loop_flipped`]).
 pub fn assemble<T, K, const N: usize, const D: usize, const L: usize>(
     kernels: &K,
     part: &Partition<D, L>,
@@ -213,12 +228,13 @@ where
     }
     let mut r = kernels.loop_residual(&q);
     let mut err = max_abs(&r);
-    let done = |q: SVector<T, N>, iterations: usize, residual: T| {
-        Ok(Assembly {
+    let done = |q: SVector<T, N>, iterations: usize, residual: T| match kernels.loop_flipped(&q) {
+        Some(row) => Err(DynamicsError::LoopFlipped { row }),
+        None => Ok(Assembly {
             q,
             iterations,
             residual,
-        })
+        }),
     };
     let failed = |iterations: usize, residual: T, r: &SVector<T, L>| {
         Err(DynamicsError::LoopNotClosed {
@@ -494,6 +510,35 @@ mod tests {
             &LoopOptions::default(),
         );
         assert!(matches!(nan, Err(DynamicsError::NonFinite { .. })));
+    }
+
+    /// The circle "closed" in its lower half counts as turned over (a stand-in for a loop joint
+    /// closed turned over): the root there is `LoopFlipped`, the upper one an assembly.
+    #[test]
+    fn a_root_turned_over_is_a_typed_error() {
+        struct UpperCircle;
+        impl LoopKernels<f64, 2, 1> for UpperCircle {
+            fn loop_residual(&self, q: &SVector<f64, 2>) -> SVector<f64, 1> {
+                Circle.loop_residual(q)
+            }
+            fn loop_jacobian(&self, q: &SVector<f64, 2>) -> SMatrix<f64, 1, 2> {
+                Circle.loop_jacobian(q)
+            }
+            fn loop_bias(&self, q: &SVector<f64, 2>, qd: &SVector<f64, 2>) -> SVector<f64, 1> {
+                Circle.loop_bias(q, qd)
+            }
+            fn loop_flipped(&self, q: &SVector<f64, 2>) -> Option<usize> {
+                (q[1] <= 0.0).then_some(0)
+            }
+        }
+        let opts = LoopOptions::default();
+        let qa = Vector1::new(0.6);
+        let up = assemble(&UpperCircle, &PART, &qa, &Vector2::new(0.0, 0.5), &opts).unwrap();
+        assert!((up.q[1] - 0.8).abs() < 1e-12);
+        let down = assemble(&UpperCircle, &PART, &qa, &Vector2::new(0.0, -0.5), &opts);
+        assert_eq!(down, Err(DynamicsError::LoopFlipped { row: 0 }));
+        // The default: no loop is ever turned over.
+        assert!(assemble(&Circle, &PART, &qa, &Vector2::new(0.0, -0.5), &opts).is_ok());
     }
 
     /// A tolerance below rounding (1e-20) still converges, to the default-tolerance solution

@@ -51,6 +51,17 @@ pub enum DynamicsError {
         /// loop joint and the direction.
         row: usize,
     },
+    /// The loop solve reached a root of `Φ` at which a loop joint is closed turned over: a
+    /// revolute joint's axes antiparallel, or a slide or weld rotated by half a turn (see
+    /// `LoopKernels::loop_flipped`). Not an assembly of the mechanism as defined; start the
+    /// solve closer to the intended assembly (e.g. [`ClosedMechanism::solve`]'s continuation
+    /// from `assembly_mode`, or the previous solution).
+    ///
+    /// [`ClosedMechanism::solve`]: crate::closed::ClosedMechanism::solve
+    LoopFlipped {
+        /// A row of the flipped loop: `LOOP_ROWS[row]` of the generated type names the loop.
+        row: usize,
+    },
     /// The constraint Jacobian of the dependent joints `Φ_p` is singular here (a dead-centre or
     /// change-point configuration): the dependent velocities are not determined. Also the
     /// error of [`contact_dynamics`](crate::floating::contact_dynamics) when the contact rows `J`
@@ -94,6 +105,11 @@ impl fmt::Display for DynamicsError {
                 f,
                 "the loops could not be closed (no assembly found in {iterations} Newton \
                  iterations; max |Φ| = {residual:e}, in loop row {row})"
+            ),
+            Self::LoopFlipped { row } => write!(
+                f,
+                "the loop solve reached a configuration with the loop joint of loop row {row} \
+                 closed turned over (axes reversed or half a turn); start closer to the assembly"
             ),
             Self::SingularConstraint => f.write_str(
                 "the constraints are singular (loop constraints at a dead centre for the dependent \

@@ -16,7 +16,8 @@
 //!   `f_e` that the end effector exerts *on the environment*, i.e. `f = −f_e`.
 //! - **Resistive** torques `τ_f` ([`JointFriction`], and the friction inside [`WithDrives`])
 //!   have the sign of `θ̇` and sit beside `B`: the actuators must supply them, and the power
-//!   they dissipate is `τ_f · θ̇ ≥ 0`.
+//!   they dissipate is `τ_f · θ̇ ≥ 0`. As an [`Element`] ([`Friction`]) the same law enters on
+//!   the applied side, `Q_j = −τ_f(θ̇_j)`.
 
 use nalgebra::{SMatrix, SVector, Vector2, Vector3, Vector6};
 
@@ -534,6 +535,17 @@ where
     }
 }
 
+/// The error of a one-coordinate element whose `joint` is not a coordinate (`≥ N`).
+fn coordinate_in_range<const N: usize>(joint: usize) -> Result<(), DynamicsError> {
+    if joint >= N {
+        return Err(DynamicsError::NonFinite {
+            argument: "applied",
+            index: joint,
+        });
+    }
+    Ok(())
+}
+
 /// A spring–damper on one coordinate `θ_j`: `Q_j = −k (θ_j − θ₀) − c θ̇_j`, potential
 /// `½ k (θ_j − θ₀)²` (a torsional spring on a revolute joint, a linear one on a prismatic
 /// joint).
@@ -567,12 +579,7 @@ impl<T: Real, const N: usize> Element<T, N> for JointSpring<T> {
         q: &SVector<T, N>,
         qd: &SVector<T, N>,
     ) -> Result<SVector<T, N>, DynamicsError> {
-        if self.joint >= N {
-            return Err(DynamicsError::NonFinite {
-                argument: "applied",
-                index: self.joint,
-            });
-        }
+        coordinate_in_range::<N>(self.joint)?;
         Ok(self.force(q, qd))
     }
     fn potential(&self, q: &SVector<T, N>) -> T {
@@ -581,6 +588,48 @@ impl<T: Real, const N: usize> Element<T, N> for JointSpring<T> {
         }
         let x = q[self.joint] - self.rest;
         T::lit(0.5) * self.stiffness * x * x
+    }
+}
+
+/// [`JointFriction`] on one coordinate `θ_j` as an applied-force element:
+/// `Q_j = −τ_f(θ̇_j)`, no potential; it dissipates the power `τ_f(θ̇_j) θ̇_j ≥ 0`.
+///
+/// For a closed loop the index is a tree coordinate's (`JOINT_NAMES` order), so friction can sit
+/// on passive joints as well as on the independent ones:
+/// `m.tracking(q0).with_forces([Friction::at(1, JointFriction::new(0.02, 0.1, 0.05))])`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Friction<T> {
+    /// Index of the coordinate.
+    pub joint: usize,
+    /// Its friction law.
+    pub friction: JointFriction<T>,
+}
+
+impl<T> Friction<T> {
+    /// `friction` on coordinate `joint`.
+    pub const fn at(joint: usize, friction: JointFriction<T>) -> Self {
+        Self { joint, friction }
+    }
+}
+
+/// As for [`JointSpring`], a `joint` index out of range is an error (`try_force`) or NaN
+/// (`force`), never a friction that silently does nothing.
+impl<T: Real, const N: usize> Element<T, N> for Friction<T> {
+    fn force(&self, _q: &SVector<T, N>, qd: &SVector<T, N>) -> SVector<T, N> {
+        if self.joint >= N {
+            return SVector::repeat(T::lit(f64::NAN));
+        }
+        let mut f = SVector::zeros();
+        f[self.joint] = -self.friction.torque(qd[self.joint]);
+        f
+    }
+    fn try_force(
+        &self,
+        q: &SVector<T, N>,
+        qd: &SVector<T, N>,
+    ) -> Result<SVector<T, N>, DynamicsError> {
+        coordinate_in_range::<N>(self.joint)?;
+        Ok(self.force(q, qd))
     }
 }
 

@@ -150,6 +150,8 @@ struct Closed {
     /// `loop_residual`, `loop_jacobian`, `loop_bias`.
     kernels: TokenStream,
     labels: Vec<String>,
+    /// The `LOOP_ROWS` row of each entry of `loop_alignment`.
+    flip_rows: Vec<usize>,
     dof: usize,
     independent: Vec<usize>,
     actuated: Vec<usize>,
@@ -270,8 +272,43 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
         #[allow(unused_variables)]
         pub fn loop_bias(&self, q: &#vec_n, qd: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #l> { #body #outs }
     });
+    if !ls.alignment.is_empty() {
+        let values: Vec<NodeId> = ls.alignment.iter().map(|a| a.1).collect();
+        let k = g.kernel("loop_alignment", &values);
+        let mut lines = vec![
+            "Orientation checks of the loop joints, each positive at a correct assembly:"
+                .to_string(),
+            String::new(),
+        ];
+        for (i, (row, _)) in ls.alignment.iter().enumerate() {
+            lines.push(format!(
+                "- `a{}`: loop of `{}`: the alignment `(R_P e)·(R_C u)` of a joint axis or frame axis",
+                i + 1,
+                ls.rows[*row].0
+            ));
+        }
+        lines.extend([
+            String::new(),
+            "The orientation rows of `loop_residual` also vanish with a joint turned over (a \
+             revolute axis reversed, a slide or weld rotated by half a turn), where these are −1; \
+             the loop solve rejects such a root (`DynamicsError::LoopFlipped`)."
+                .to_string(),
+            String::new(),
+            cost_line(&k.ops),
+        ]);
+        let doc = doc_lines(&lines);
+        let na = values.len();
+        let (body, outs) = (&k.body, vector(&k.outputs));
+        kernels.extend(quote! {
+            #doc
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn loop_alignment(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #na> { #body #outs }
+        });
+    }
     Ok(Closed {
         kernels,
+        flip_rows: ls.alignment.iter().map(|a| a.0).collect(),
         labels: ls.rows.into_iter().map(|r| r.0).collect(),
         dof,
         independent,
@@ -988,6 +1025,7 @@ fn assemble(
                         ]
                     })
                     .collect(),
+                flip_rows: c.flip_rows.clone(),
             };
             let api = crate::codegen::closed_api(&spec);
             let imp = crate::codegen::closed_mechanism_impl(&spec);

@@ -1176,6 +1176,12 @@ pub struct LoopSym {
     /// `Φ_θ`, row-major.
     pub jac: Vec<Vec<NodeId>>,
     pub bias: Vec<NodeId>,
+    /// Orientation checks `(row, a)`: `a > 0` at a correct assembly of the loop whose first kept
+    /// row is `rows[row]`. The orientation rows also vanish with the joint frames turned over
+    /// (a revolute axis reversed, a weld or slide rotated by half a turn): `a` is the axis
+    /// alignment `(R_P e)·(R_C u)` (revolute) or each `e_k·c_k` of the two joint frames
+    /// (prismatic, fixed), which is −1 there. Checks that are constant in `θ` are dropped.
+    pub alignment: Vec<(usize, NodeId)>,
 }
 
 /// Two unit vectors perpendicular to the unit vector `a` (and to each other).
@@ -1226,6 +1232,8 @@ impl Symbolic {
         let mo = self.motion(true, false, false);
         // (label, Φ_r, Φ_θ row, (d/dt Φ_θ) θ̇).
         let mut rows: Vec<(String, NodeId, Vec<NodeId>, NodeId)> = Vec::new();
+        // (loop name, alignment) of the orientation checks.
+        let mut alignment: Vec<(String, NodeId)> = Vec::new();
         for lp in loops {
             let child_pl = Placement {
                 rot: Placement::IDENTITY.rot,
@@ -1328,6 +1336,20 @@ impl Symbolic {
                     ]
                 }
             };
+            let checks: Vec<([f64; 3], [f64; 3])> = match lp.kind {
+                LoopKind::Spherical => Vec::new(),
+                LoopKind::Revolute => vec![(lp.axis, lp.child_axis)],
+                LoopKind::Prismatic | LoopKind::Fixed => (0..3)
+                    .map(|k| (AXES[k], [0, 1, 2].map(|i| lp.child_rot[i][k])))
+                    .collect(),
+            };
+            for (e, u) in checks {
+                let e_local = self.const_vec(&e);
+                let u_local = self.const_vec(&u);
+                let ew = self.mat_vec(&rp, &e_local);
+                let uw = self.mat_vec(&rc, &u_local);
+                alignment.push((lp.name.clone(), self.dot(&ew, &uw)));
+            }
             if !pairs.is_empty() {
                 // `rp` is the joint frame's world rotation. With `ė = ω_P × e`, `u̇ = ω_C × u`:
                 //   d/dt (e·u) = (u × e)·(ω_C − ω_P)
@@ -1389,6 +1411,7 @@ impl Symbolic {
             rows: Vec::new(),
             jac: Vec::new(),
             bias: Vec::new(),
+            alignment: Vec::new(),
         };
         // Relative to the mechanism's scale: the largest row value or Jacobian entry at each
         // sample (rounding in an identically vanishing row grows with the lengths involved).
@@ -1414,6 +1437,16 @@ impl Symbolic {
             out.rows.push((label, r));
             out.jac.push(jac);
             out.bias.push(bias);
+        }
+        for (name, a) in alignment {
+            let values: Vec<f64> = samples.iter().map(|v| self.g.eval(a, v)).collect();
+            if values.iter().all(|x| (x - values[0]).abs() < 1e-12) {
+                continue;
+            }
+            let prefix = format!("{name}: ");
+            if let Some(row) = out.rows.iter().position(|(l, _)| l.starts_with(&prefix)) {
+                out.alignment.push((row, a));
+            }
         }
         out
     }

@@ -717,15 +717,11 @@ where
 
     /// `B − Eᵀ Q`.
     fn bias(&self, q: &SVector<T, D>, qd: &SVector<T, D>) -> SVector<T, D> {
-        let asm = self.solve(q);
-        let applied = asm
-            .as_ref()
-            .map_err(|e| *e)
-            .and_then(|a| self.applied(&a.q, qd));
-        match applied {
-            Ok(f) => self.mechanism.via_bias(asm, qd) - f,
-            Err(_) => nan(),
+        if E::NONE {
+            return self.mechanism.via_bias(self.solve(q), qd);
         }
+        self.inverse_dynamics_checked(q, qd, &SVector::zeros())
+            .unwrap_or_else(|_| nan())
     }
 
     /// `g − Eᵀ Q(θ, 0)`.
@@ -790,8 +786,19 @@ where
         check_finite("qd", qd)?;
         check_finite("qdd", qdd)?;
         let a = self.solve(q)?;
-        let f = self.applied(&a.q, qd)?;
-        Ok(self.mechanism.via_inverse_dynamics(Ok(a), qd, qdd)? - f)
+        if E::NONE {
+            return self.mechanism.via_inverse_dynamics(Ok(a), qd, qdd);
+        }
+        // One velocity map for the elements and the dynamics.
+        let e = self.mechanism.velocity_map(&a.q)?;
+        let f = self.applied_with(&e, &a.q, qd)?;
+        let (qd_tree, qdd_tree) = motion_with(self.mechanism, &e, &a.q, qd, qdd)?;
+        let tau = e.tr_mul(
+            &self
+                .mechanism
+                .tree_inverse_dynamics(&a.q, &qd_tree, &qdd_tree),
+        );
+        Ok(tau - f)
     }
 
     fn forward_dynamics_checked(

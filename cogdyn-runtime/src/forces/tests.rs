@@ -431,3 +431,47 @@ fn a_failing_force_callback_ends_the_integration() {
         })
     ));
 }
+
+/// Joint friction as an element on a free two-link arm: `dE/dt = Q · θ̇ = −Σ τ_f,j θ̇_j ≤ 0`
+/// (central differences of the energy along the motion that forward dynamics gives), the same
+/// forward dynamics as the friction handed in as a torque, and an out-of-range index is an
+/// error.
+#[test]
+fn friction_element_dissipates_its_power() {
+    let arm = TwoLinkArm::new();
+    let law = JointFriction::new(0.05, 0.3, 0.02);
+    let rubbing = WithForces::new(arm, (Friction::at(0, law), Friction::at(1, law)));
+    let mut rng = Lcg(17);
+    let mut worst = 0.0f64;
+    for _ in 0..50 {
+        let q = rng.vector::<2>(3.0);
+        let qd = rng.vector::<2>(3.0);
+        let qdd = rubbing
+            .forward_dynamics(&q, &qd, &Vector2::zeros())
+            .unwrap();
+        let h = 1e-5;
+        let de_dt = (rubbing.energy(&(q + qd * h), &(qd + qdd * h))
+            - rubbing.energy(&(q - qd * h), &(qd - qdd * h)))
+            / (2.0 * h);
+        let lost = law.torque(qd[0]) * qd[0] + law.torque(qd[1]) * qd[1];
+        assert!(lost >= 0.0);
+        worst = worst.max((de_dt + lost).abs() / lost.max(1.0));
+        let friction = Vector2::new(law.torque(qd[0]), law.torque(qd[1]));
+        let as_torque = arm.forward_dynamics(&q, &qd, &(-friction)).unwrap();
+        assert!((qdd - as_torque).amax() <= 1e-12 * (1.0 + qdd.amax()));
+    }
+    println!("friction element: worst |dE/dt + τ_f·θ̇| {worst:.2e}");
+    assert!(worst < 1e-6, "{worst}");
+    let stray = WithForces::new(arm, Friction::at(2, law));
+    assert_eq!(
+        stray.forward_dynamics(
+            &Vector2::zeros(),
+            &Vector2::new(1.0, 0.0),
+            &Vector2::zeros()
+        ),
+        Err(DynamicsError::NonFinite {
+            argument: "applied",
+            index: 2
+        })
+    );
+}

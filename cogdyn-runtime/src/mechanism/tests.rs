@@ -252,6 +252,11 @@ fn error_messages() {
         "the loops could not be closed (no assembly found in 4 Newton iterations; \
          max |Φ| = 6.25e-2, in loop row 1)"
     );
+    assert_eq!(
+        show(DynamicsError::LoopFlipped { row: 2 }),
+        "the loop solve reached a configuration with the loop joint of loop row 2 closed turned \
+         over (axes reversed or half a turn); start closer to the assembly"
+    );
     assert!(show(DynamicsError::StepSizeUnderflow).contains("minimum step"));
     assert!(show(DynamicsError::MaxStepsExceeded { steps: 7 }).contains("7 steps"));
     let boxed: std::boxed::Box<dyn core::error::Error> =
