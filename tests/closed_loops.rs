@@ -1246,6 +1246,64 @@ fn friction_on_passive_loop_joints_dissipates_its_power() {
     assert!(worst <= 1e-6, "{worst:e}");
 }
 
+cog_mechanism! {
+    /// The four-bar driven at D, cut at C, with the coupler's inertial data as parameters.
+    pub struct ParamFourBar;
+    param g = 9.81;
+    param m2 = 0.628;
+    param i2 = 2.11e-3;
+    param c2 = 0.10;
+    gravity: [0.0, -g];
+    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link coupler { mass: m2, inertia: i2, cog: [c2, 0.02] }
+    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
+    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
+    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], active }
+    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
+/// The closed-loop regressor `Y_a = Eᵀ Y_tree(θ, E θ̇a, E θ̈a + γ)`: for two sets of the
+/// coupler's inertial data, `Y_a` is the same (it does not depend on `π`) and `Y_a π` is each
+/// set's generalized force on `θa` and actuator torque (the closed-loop inverse dynamics,
+/// checked against absolute coordinates in `four_bar_matches_absolute_coordinates`).
+#[test]
+fn closed_loop_regressor_is_linear_in_the_inertial_parameters() {
+    let start = deg(60.0);
+    let mut a = ParamFourBar::new();
+    a.assembly_mode = SVector::from([start, -start, start]);
+    let mut b = a;
+    (b.m2, b.i2, b.c2) = (1.1, 4.0e-3, 0.07);
+    assert_eq!(
+        ParamFourBar::<f64>::LINK_NAMES.len() * 4,
+        a.inertial_parameters().len()
+    );
+    assert!((a.inertial_parameters() - b.inertial_parameters()).amax() > 0.1);
+    let mut worst = 0.0f64;
+    for k in 0..12 {
+        let qa = Vector1::new(start + 0.05 * k as f64);
+        let (qda, qdda) = (
+            Vector1::new(1.5 - 0.3 * k as f64),
+            Vector1::new(2.0 - 0.4 * k as f64),
+        );
+        let q = a.solve(&qa).unwrap().q;
+        let (ya, yb) = (
+            a.regressor_at(&q, &qda, &qdda).unwrap(),
+            b.regressor_at(&q, &qda, &qdda).unwrap(),
+        );
+        assert!((ya - yb).amax() <= 1e-12 * (1.0 + ya.amax()));
+        for m in [&a, &b] {
+            let tau = m.generalized_forces_at(&q, &qda, &qdda).unwrap();
+            let act = m.inverse_dynamics_at(&q, &qda, &qdda).unwrap();
+            let y_pi = ya * m.inertial_parameters();
+            worst = worst.max((y_pi - tau).amax() / (1.0 + tau.amax()));
+            assert!((act - tau).amax() <= 1e-12 * (1.0 + tau.amax()));
+        }
+    }
+    println!("closed-loop regressor: |Y_a π − τ_a| ≤ {worst:.1e} (relative)");
+    assert!(worst <= 1e-12, "{worst:e}");
+}
+
 /// A named point of a closed mechanism in the independent coordinate: `J E` against central
 /// differences of its position along the loop manifold, and `J̇θ̇` with the loops' term
 /// (`J γ + J̇θ̇`) against the second difference of its position along a motion; the

@@ -68,6 +68,8 @@ const FOUR_BAR: &[Pinned] = &[
     ("tree_loop_bias", 8, 17, 0, 3, 0),
     ("tree_mass_matrix_and_bias", 18, 41, 0, 4, 0),
     ("tree_solve_mass_matrix", 3, 7, 3, 0, 0),
+    ("tree_regressor", 15, 29, 0, 3, 0),
+    ("tree_inertial_parameters", 0, 0, 0, 0, 0),
 ];
 
 /// `FiveBar::OPERATION_COUNTS`: (function, add, mul, div, trig, sqrt).
@@ -96,6 +98,8 @@ const FIVE_BAR: &[Pinned] = &[
     ("tree_loop_bias", 14, 30, 0, 4, 0),
     ("tree_mass_matrix_and_bias", 32, 65, 0, 6, 0),
     ("tree_solve_mass_matrix", 6, 12, 4, 0, 0),
+    ("tree_regressor", 30, 54, 0, 4, 0),
+    ("tree_inertial_parameters", 0, 0, 0, 0, 0),
 ];
 
 /// `Panda::OPERATION_COUNTS` (fingers locked): (function, add, mul, div, trig, sqrt).

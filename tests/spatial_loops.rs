@@ -656,6 +656,12 @@ fn a_weld_closed_turned_over_is_rejected() {
         }
         other => panic!("{other:?}"),
     }
+    // The closed-loop regressor of the spatial weld: `Y_a π` is the generalized force on θa.
+    let (qda, qdda) = (Vector1::new(0.8), Vector1::new(-1.3));
+    let y = welded.regressor_at(&q, &qda, &qdda).unwrap();
+    let tau = welded.generalized_forces_at(&q, &qda, &qdda).unwrap();
+    assert_eq!(y.ncols(), 10 * WeldedFourBar::<f64>::LINK_NAMES.len());
+    assert!((y * welded.inertial_parameters() - tau).amax() <= 1e-12 * (1.0 + tau.amax()));
     // Near the turned-over root Newton converges to it: still rejected.
     turned[3] += 0.05;
     assert!(matches!(

@@ -97,6 +97,8 @@ struct Gen<'a> {
     /// Methods that compare or branch (solves, forward dynamics): `impl<T: Real>` only; the
     /// straight-line kernels are `impl<T: SimdReal>`.
     real_methods: TokenStream,
+    /// The number of inertial parameters, once the regressor kernels are emitted.
+    regressor_params: Option<usize>,
 }
 
 impl Gen<'_> {
@@ -244,6 +246,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         costs: Vec::new(),
         prefix: if implicit { "tree_" } else { "" },
         real_methods: TokenStream::new(),
+        regressor_params: None,
     };
     let mut methods = methods(&mut gen_);
     methods.extend(loop_kernels(&mut gen_));
@@ -458,6 +461,9 @@ pub struct ClosedSpec<'a> {
     /// Per entry of the generated `loop_alignment` kernel (none: no such kernel), the
     /// `LOOP_ROWS` row reported when that entry is not positive (`LoopKernels::loop_flipped`).
     pub flip_rows: Vec<usize>,
+    /// Inertial parameters `P` of the cut tree's `tree_regressor` and
+    /// `tree_inertial_parameters`, when they are generated (`derivatives`, the default).
+    pub regressor_params: Option<usize>,
 }
 
 /// A point's or frame's tree kernels (names without the `tree_` prefix).
@@ -540,6 +546,7 @@ fn planar_spec<'a>(g: &Gen<'a>) -> ClosedSpec<'a> {
             .collect(),
         // Planar loop joints turn about parallel axes: they cannot close turned over.
         flip_rows: Vec::new(),
+        regressor_params: g.regressor_params,
     }
 }
 
@@ -561,6 +568,31 @@ pub fn closed_api(spec: &ClosedSpec) -> TokenStream {
     let res = quote!(::core::result::Result);
     let err = quote!(::cogdyn::DynamicsError);
     let mut kinematics = TokenStream::new();
+    if let Some(p) = spec.regressor_params {
+        let mat = quote!(::cogdyn::nalgebra::SMatrix<T, #d, #p>);
+        kinematics.extend(quote! {
+            /// The inertial parameters `π` (the cut tree's: every link's, in `LINK_NAMES` order,
+            /// laid out as in `tree_inertial_parameters`).
+            #[inline]
+            pub fn inertial_parameters(&self) -> ::cogdyn::nalgebra::SVector<T, #p> {
+                self.tree_inertial_parameters()
+            }
+
+            /// The regressor in the independent coordinates at a closed `q`:
+            /// `Y_a = Eᵀ Y_tree(θ, E θ̇a, E θ̈a + γ)`, so that
+            /// `regressor_at(q, qda, qdda) · inertial_parameters()` is
+            /// `generalized_forces_at(q, qda, qdda)` (the generalized forces on `θa`; the
+            /// actuator torques are `inverse_dynamics_at`'s distribution of them).
+            ///
+            /// # Errors
+            /// `SingularConstraint` when `Φp` is singular at `q`; `NonFinite` for a NaN/∞ rate.
+            pub fn regressor_at(&self, q: &#vn, qda: &#vd, qdda: &#vd) -> #res<#mat, #err> {
+                let (e, qd, qdd) =
+                    ::cogdyn::closed::ClosedMechanism::joint_motion_and_map(self, q, qda, qdda)?;
+                ::core::result::Result::Ok(e.transpose() * self.tree_regressor(q, &qd, &qdd))
+            }
+        });
+    }
     for k in &spec.kinematics {
         let r = k.rows;
         let tree_jac = ident(&format!("tree_{}", k.jacobian));
@@ -982,12 +1014,16 @@ fn methods(g: &mut Gen) -> TokenStream {
         let (kernels, real) = crate::derivatives::emit(g, |g| &mut g.sym.g, &inputs);
         out.extend(kernels);
         g.real_methods.extend(real);
+    }
+    // The regressor of a cut tree too (`tree_regressor`): the closed mechanism's is `Eᵀ Y_tree`.
+    if g.m.derivatives {
         let columns = g.sym.regressor();
         let y = (0..n)
             .flat_map(|r| columns.iter().map(move |c| c[r]))
             .collect();
         let params = g.sym.inertial_parameters(g.m);
         let layout = "`[m, m·cx, m·cy, Izz]`: mass, first moment `m·c` and the inertia about the link frame's origin (the joint that carries it; `Izz = inertia + m |cog|²`), in the link frame";
+        g.regressor_params = Some(params.len());
         for k in crate::derivatives::regressor_kernels(y, params, n, layout) {
             out.extend(emit::method(g, k));
         }

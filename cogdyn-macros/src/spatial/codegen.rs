@@ -44,6 +44,8 @@ struct Gen<'a> {
     costs: Vec<(String, OpCount)>,
     /// Wrench symbols per frame (6 each), created on demand.
     wrench_vars: Vec<[NodeId; 6]>,
+    /// The number of inertial parameters, once the regressor kernels are emitted.
+    regressor_params: Option<usize>,
 }
 
 impl Gen<'_> {
@@ -515,6 +517,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         helpers: Vec::new(),
         costs: Vec::new(),
         wrench_vars: Vec::new(),
+        regressor_params: None,
     };
     let n = m.nv();
     let nb = m.bodies.len();
@@ -566,12 +569,16 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         let (kernels, real) = crate::derivatives::emit(&mut g, |g| &mut g.s.g, &inputs);
         methods.extend(kernels);
         real_methods.extend(real);
+    }
+    // The regressor of a cut tree too (`tree_regressor`): the closed mechanism's is `Eᵀ Y_tree`.
+    if m.derivatives {
         let columns = g.s.regressor_local();
         let columns: Vec<Vec<NodeId>> = columns.iter().map(|c| g.s.contract(c)).collect();
         let y = (0..n)
             .flat_map(|r| columns.iter().map(move |c| c[r]))
             .collect();
-        let params = g.s.local.iter().flat_map(|b| b.params).collect();
+        let params: Vec<NodeId> = g.s.local.iter().flat_map(|b| b.params).collect();
+        g.regressor_params = Some(params.len());
         let layout = "`[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]` (Pinocchio's `Inertia::toDynamicParameters`): mass, first moment `m·c` and the inertia about the link frame's origin, in the link frame";
         for k in crate::derivatives::regressor_kernels(y, params, n, layout) {
             methods.extend(emit::method(&mut g, k));
@@ -1026,6 +1033,7 @@ fn assemble(
                     })
                     .collect(),
                 flip_rows: c.flip_rows.clone(),
+                regressor_params: g.regressor_params,
             };
             let api = crate::codegen::closed_api(&spec);
             let imp = crate::codegen::closed_mechanism_impl(&spec);

@@ -207,6 +207,23 @@ pub trait ClosedMechanism<T: Real, const N: usize, const D: usize, const L: usiz
         motion_with(self, &e, q, qda, qdda)
     }
 
+    /// [`joint_motion`](Self::joint_motion) and the velocity map `E` it was computed with
+    /// (one factorisation of `Φp` for both): `(E, θ̇, θ̈)`.
+    ///
+    /// # Errors
+    /// As [`joint_motion`](Self::joint_motion).
+    #[allow(clippy::type_complexity)]
+    fn joint_motion_and_map(
+        &self,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+        qdda: &SVector<T, D>,
+    ) -> Result<(SMatrix<T, N, D>, SVector<T, N>, SVector<T, N>), DynamicsError> {
+        let e = self.velocity_map(q)?;
+        let (qd, qdd) = motion_with(self, &e, q, qda, qdda)?;
+        Ok((e, qd, qdd))
+    }
+
     /// `S = ∂θ_act/∂θa` (`ACTUATED` rows of `E`): actuator torques `τ` act on the independent
     /// coordinates as `Sᵀ τ`.
     ///
