@@ -104,7 +104,7 @@ impl fmt::Display for DynamicsError {
             }
             Self::NotUnitQuaternion { norm } => write!(
                 f,
-                "the base orientation is not a unit quaternion (norm {norm})"
+                "a quaternion of the configuration (the base orientation or a spherical joint) is not of unit norm (norm {norm})"
             ),
         }
     }

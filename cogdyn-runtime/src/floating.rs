@@ -32,6 +32,19 @@
 //!
 //! with `H` the `NV × NV` mass matrix in the velocity coordinates above.
 //!
+//! # Spherical joints: configuration layouts
+//!
+//! A spherical joint (Pinocchio's `JointModelSpherical`) adds a unit quaternion `[qx, qy, qz,
+//! qw]` (4 entries) to `q` and the child's angular velocity relative to its parent, in the child
+//! frame (3 entries), to `v` and `τ`, wherever it is in the tree, with or without a floating
+//! base. Where the quaternions are is a layout, a list of [`QuaternionJoint`]s (the generated
+//! `CONFIGURATION`, [`FloatingMechanism::CONFIGURATION`]); [`integrate_with`],
+//! [`difference_with`], [`normalize_with`], [`check_configuration_with`] and [`neutral_with`]
+//! take one (a spherical joint integrates as `quat ⊗ exp3(ω)`), the trait's methods and the
+//! integrators below use the mechanism's. The free functions without `_with` ([`integrate`],
+//! [`difference`], [`normalize`], [`check_configuration`], [`neutral`], [`base_rotation`]) are
+//! the free-flyer layout `q = [p, quat, θ]` ([`FREE_FLYER_LAYOUT`]).
+//!
 //! # Sizes
 //!
 //! Every function that takes both a configuration and a velocity checks at compile time that
@@ -378,9 +391,319 @@ pub fn difference<T: Real, const NQ: usize, const NV: usize>(
     out
 }
 
-/// Closed-form rigid-body dynamics of a floating-base mechanism: a free-flying base with
-/// `NV − 6` one-degree-of-freedom joints, configuration `q ∈ R^NQ`, velocity `v ∈ R^NV`
-/// (conventions in the [module documentation](self)).
+/// What a quaternion of the configuration belongs to ([`QuaternionJoint`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QuaternionKind {
+    /// A free-flyer (Pinocchio's `JointModelFreeFlyer`): `[x, y, z, qx, qy, qz, qw]` in `q`,
+    /// the body twist `[v_lin, ω]` (6) in `v`, integrated on `SE(3)`.
+    FreeFlyer,
+    /// A spherical joint (Pinocchio's `JointModelSpherical`): `[qx, qy, qz, qw]` in `q`, the
+    /// child's angular velocity relative to its parent in the child frame (3) in `v`,
+    /// integrated on `SO(3)` (`quat ⊗ exp3(ω)`).
+    Spherical,
+}
+
+/// One joint of a configuration with quaternions: where its entries start in `q` and in `v`.
+///
+/// A configuration layout is a list of them in increasing order (a generated type's
+/// `CONFIGURATION`, [`FloatingMechanism::CONFIGURATION`]); every entry of `q` and `v` outside
+/// them is a scalar coordinate, the same one in both (`θ` in `q`, `θ̇` in `v`), so the scalar
+/// runs between two joints have the same length in `q` and in `v`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct QuaternionJoint {
+    /// Free-flyer or spherical joint.
+    pub kind: QuaternionKind,
+    /// Index of its first entry in `q` (a free-flyer's `x`, a spherical joint's `qx`).
+    pub q: usize,
+    /// Index of its first entry in `v`.
+    pub v: usize,
+}
+
+impl QuaternionJoint {
+    /// A free-flyer at the start of `q` and `v`: the layout of every floating base.
+    pub const FREE_FLYER: QuaternionJoint = QuaternionJoint {
+        kind: QuaternionKind::FreeFlyer,
+        q: 0,
+        v: 0,
+    };
+
+    /// Entries in `q` and in `v`: `(7, 6)` or `(4, 3)`.
+    pub const fn sizes(&self) -> (usize, usize) {
+        match self.kind {
+            QuaternionKind::FreeFlyer => (7, 6),
+            QuaternionKind::Spherical => (4, 3),
+        }
+    }
+
+    /// Index of the quaternion's `qx` in `q`.
+    pub const fn quaternion(&self) -> usize {
+        match self.kind {
+            QuaternionKind::FreeFlyer => self.q + 3,
+            QuaternionKind::Spherical => self.q,
+        }
+    }
+
+    /// Index of the angular velocity's first entry in `v`.
+    pub const fn angular(&self) -> usize {
+        match self.kind {
+            QuaternionKind::FreeFlyer => self.v + 3,
+            QuaternionKind::Spherical => self.v,
+        }
+    }
+}
+
+/// The layout of a free-flyer followed by scalar joints (`q = [p, quat, θ]`).
+pub const FREE_FLYER_LAYOUT: &[QuaternionJoint] = &[QuaternionJoint::FREE_FLYER];
+
+/// Whether `layout` describes vectors of sizes `nq` and `nv`: joints in increasing order,
+/// within the vectors, and scalar runs of equal length in `q` and `v` between and after them.
+pub const fn layout_fits(layout: &[QuaternionJoint], nq: usize, nv: usize) -> bool {
+    let (mut iq, mut iv, mut k) = (0, 0, 0);
+    while k < layout.len() {
+        let j = layout[k];
+        if j.q < iq || j.v < iv || j.q - iq != j.v - iv {
+            return false;
+        }
+        let (a, b) = j.sizes();
+        iq = j.q + a;
+        iv = j.v + b;
+        k += 1;
+    }
+    iq <= nq && iv <= nv && nq - iq == nv - iv
+}
+
+/// One entry of a layout walk ([`walk`]).
+enum Step<'a> {
+    /// A scalar coordinate at `q[iq]`, `v[iv]`.
+    Scalar(usize, usize),
+    Joint(&'a QuaternionJoint),
+}
+
+/// Walks a layout: every scalar coordinate and every quaternion joint, in order. Stops at the
+/// first joint that does not fit (never indexes outside `nq`, `nv`).
+fn walk(layout: &[QuaternionJoint], nq: usize, nv: usize, mut f: impl FnMut(Step)) {
+    let (mut iq, mut iv) = (0, 0);
+    for j in layout {
+        let (a, b) = j.sizes();
+        if j.q < iq || j.v < iv || j.q - iq != j.v - iv || j.q + a > nq || j.v + b > nv {
+            return;
+        }
+        while iq < j.q {
+            f(Step::Scalar(iq, iv));
+            iq += 1;
+            iv += 1;
+        }
+        f(Step::Joint(j));
+        iq += a;
+        iv += b;
+    }
+    while iq < nq && iv < nv {
+        f(Step::Scalar(iq, iv));
+        iq += 1;
+        iv += 1;
+    }
+}
+
+/// The quaternion at `q[k..k + 4]`.
+#[inline]
+fn quaternion_at<T: Real, const NQ: usize>(q: &SVector<T, NQ>, k: usize) -> Vector4<T> {
+    Vector4::new(q[k], q[k + 1], q[k + 2], q[k + 3])
+}
+
+/// `SO(3)` exponential as a quaternion, `exp3(ω) = (sin(θ/2)/θ · ω, cos(θ/2))`, `θ = ‖ω‖`
+/// (series below [`SERIES_THETA2`], as in [`exp6`]).
+fn exp3<T: Real>(w: &Vector3<T>) -> Vector4<T> {
+    let (dq, _) = exp6(&Vector3::zeros(), w);
+    dq
+}
+
+/// `SO(3)` logarithm of a quaternion (any sign): `ω = θ n`, `θ ∈ [0, π]` ([`log6`]).
+fn log3<T: Real>(dq: &Vector4<T>) -> Vector3<T> {
+    let (_, w) = log6(dq, &Vector3::zeros());
+    w
+}
+
+/// `quat ⊗ dq`, with Pinocchio's sign (`quat⁺ · quat ≥ 0`) and divided by its norm.
+fn rotate_quaternion<T: Real>(quat: &Vector4<T>, dq: &Vector4<T>) -> Vector4<T> {
+    let mut quat1 = quat_mul(quat, dq);
+    if quat1.dot(quat) < T::zero() {
+        quat1 = -quat1;
+    }
+    let n = quat1.norm();
+    quat1 / n
+}
+
+/// The neutral configuration of a layout: identity quaternions `(0, 0, 0, 1)`, everything else
+/// zero (Pinocchio's `neutral`).
+pub fn neutral_with<T: Real, const NQ: usize>(layout: &[QuaternionJoint]) -> SVector<T, NQ> {
+    let mut q = SVector::<T, NQ>::zeros();
+    walk(layout, NQ, NQ, |step| {
+        if let Step::Joint(j) = step {
+            q[j.quaternion() + 3] = T::one();
+        }
+    });
+    q
+}
+
+/// `q ⊕ v` for a configuration layout (Pinocchio's `integrate`): each free-flyer by
+/// [`integrate`]'s `SE(3)` exponential, each spherical joint by
+/// `quat⁺ = ± quat ⊗ exp3(ω)` (normalised, Pinocchio's sign: `quat⁺ · quat ≥ 0`), every
+/// scalar coordinate `θ⁺ = θ + θ̇`. `layout` must fit ([`layout_fits`]; the trait's methods
+/// check it at compile time); entries past a joint that does not fit are left as in `q`.
+pub fn integrate_with<T: Real, const NQ: usize, const NV: usize>(
+    layout: &[QuaternionJoint],
+    q: &SVector<T, NQ>,
+    v: &SVector<T, NV>,
+) -> SVector<T, NQ> {
+    let mut out = *q;
+    walk(layout, NQ, NV, |step| match step {
+        Step::Scalar(iq, iv) => out[iq] = q[iq] + v[iv],
+        Step::Joint(j) => {
+            let k = j.quaternion();
+            let quat = quaternion_at(q, k);
+            let w = Vector3::new(v[j.angular()], v[j.angular() + 1], v[j.angular() + 2]);
+            let quat1 = match j.kind {
+                QuaternionKind::FreeFlyer => {
+                    let u = Vector3::new(v[j.v], v[j.v + 1], v[j.v + 2]);
+                    let (dq, t) = exp6(&u, &w);
+                    let p =
+                        Vector3::new(q[j.q], q[j.q + 1], q[j.q + 2]) + quat_to_matrix(&quat) * t;
+                    for m in 0..3 {
+                        out[j.q + m] = p[m];
+                    }
+                    rotate_quaternion(&quat, &dq)
+                }
+                QuaternionKind::Spherical => rotate_quaternion(&quat, &exp3(&w)),
+            };
+            for m in 0..4 {
+                out[k + m] = quat1[m];
+            }
+        }
+    });
+    out
+}
+
+/// `q₁ ⊖ q₀` for a configuration layout (Pinocchio's `difference(q₀, q₁)`), the inverse of
+/// [`integrate_with`]: each free-flyer by [`difference`]'s `SE(3)` logarithm, each spherical
+/// joint `ω = log3(quat₀⁻¹ ⊗ quat₁)` (`θ ∈ [0, π]`), scalars `θ̇ = θ₁ − θ₀`.
+pub fn difference_with<T: Real, const NQ: usize, const NV: usize>(
+    layout: &[QuaternionJoint],
+    q0: &SVector<T, NQ>,
+    q1: &SVector<T, NQ>,
+) -> SVector<T, NV> {
+    let mut out = SVector::<T, NV>::zeros();
+    walk(layout, NQ, NV, |step| match step {
+        Step::Scalar(iq, iv) => out[iv] = q1[iq] - q0[iq],
+        Step::Joint(j) => {
+            let k = j.quaternion();
+            let a = quaternion_at(q0, k);
+            let conj = Vector4::new(-a[0], -a[1], -a[2], a[3]);
+            let dq = quat_mul(&conj, &quaternion_at(q1, k));
+            let w = match j.kind {
+                QuaternionKind::FreeFlyer => {
+                    let dp = Vector3::new(
+                        q1[j.q] - q0[j.q],
+                        q1[j.q + 1] - q0[j.q + 1],
+                        q1[j.q + 2] - q0[j.q + 2],
+                    );
+                    let t = quat_to_matrix(&a).transpose() * dp;
+                    let (u, w) = log6(&dq, &t);
+                    for m in 0..3 {
+                        out[j.v + m] = u[m];
+                    }
+                    w
+                }
+                QuaternionKind::Spherical => log3(&dq),
+            };
+            for m in 0..3 {
+                out[j.angular() + m] = w[m];
+            }
+        }
+    });
+    out
+}
+
+/// `q` with every quaternion of the layout divided by its norm (other entries unchanged).
+///
+/// # Errors
+/// [`DynamicsError::NonFinite`] with `argument: "q"` and the index of the first non-finite
+/// quaternion entry, or of the quaternion's first entry when it is zero or its norm overflows.
+pub fn normalize_with<T: Real, const NQ: usize>(
+    layout: &[QuaternionJoint],
+    q: &SVector<T, NQ>,
+) -> Result<SVector<T, NQ>, DynamicsError> {
+    let mut out = *q;
+    let mut err = None;
+    walk(layout, NQ, NQ, |step| {
+        let Step::Joint(j) = step else { return };
+        let k = j.quaternion();
+        if err.is_some() {
+            return;
+        }
+        if let Some(i) = (k..k + 4).find(|&i| !q[i].is_finite()) {
+            err = Some(i);
+            return;
+        }
+        let n = quaternion_at(q, k).norm();
+        if !(n > T::zero() && n.is_finite()) {
+            err = Some(k);
+            return;
+        }
+        for i in k..k + 4 {
+            out[i] /= n;
+        }
+    });
+    match err {
+        Some(index) => Err(DynamicsError::NonFinite {
+            argument: "q",
+            index,
+        }),
+        None => Ok(out),
+    }
+}
+
+/// `Ok` when every entry of `q` is finite and every quaternion of the layout has unit norm
+/// within [`quaternion_norm_tolerance`].
+///
+/// # Errors
+/// [`DynamicsError::NonFinite`] (`"q"`, first bad index); [`DynamicsError::NotUnitQuaternion`]
+/// with the norm of the first quaternion that is not of unit norm.
+pub fn check_configuration_with<T: Real, const NQ: usize>(
+    layout: &[QuaternionJoint],
+    q: &SVector<T, NQ>,
+) -> Result<(), DynamicsError> {
+    check_finite("q", q)?;
+    let mut bad = None;
+    walk(layout, NQ, NQ, |step| {
+        let Step::Joint(j) = step else { return };
+        let k = j.quaternion();
+        if bad.is_some() {
+            return;
+        }
+        let n = quaternion_at(q, k).norm();
+        if (n - T::one()).abs() > quaternion_norm_tolerance::<T>() {
+            bad = Some(n);
+        }
+    });
+    match bad {
+        None => Ok(()),
+        Some(n) => Err(DynamicsError::NotUnitQuaternion {
+            // Every `Real` embeds f64 (`SupersetOf<f64>`); NaN if a scalar type cannot say.
+            norm: nalgebra::try_convert::<T, f64>(n).unwrap_or(f64::NAN),
+        }),
+    }
+}
+
+/// Closed-form rigid-body dynamics of a mechanism whose configuration has quaternions: a
+/// free-flying base and/or spherical joints next to one-degree-of-freedom joints,
+/// configuration `q ∈ R^NQ`, velocity `v ∈ R^NV`, `NQ ≠ NV` (conventions in the
+/// [module documentation](self); [`CONFIGURATION`](Self::CONFIGURATION) says where the
+/// quaternions are).
+///
+/// A fixed-base tree with spherical joints implements this trait too, not
+/// [`Mechanism`](crate::Mechanism): its `q` and `v` differ in size, and its configurations
+/// must be integrated, compared and normalised on the manifold exactly like a floating
+/// base's, which is what this trait's provided methods and the integrators of this module do.
 ///
 /// The equation of motion is
 ///
@@ -398,8 +721,13 @@ pub fn difference<T: Real, const NQ: usize, const NV: usize>(
 /// Implementations must not panic and must not allocate for finite inputs; they may assume
 /// a unit quaternion (the `*_checked` methods check it). `T` is any [`Real`] scalar.
 pub trait FloatingMechanism<T: Real, const NQ: usize, const NV: usize> {
-    /// Velocity-coordinate names in order (the first six are the base's).
+    /// Velocity-coordinate names in order (with a floating base, the first six are the base's).
     const VELOCITY_NAMES: [&'static str; NV];
+
+    /// The quaternions of `q` ([`QuaternionJoint`]), by default one free-flyer at the start
+    /// ([`FREE_FLYER_LAYOUT`]: `q = [p, quat, θ]`). It must fit `NQ` and `NV`
+    /// ([`layout_fits`]): the provided methods check it at compile time.
+    const CONFIGURATION: &'static [QuaternionJoint] = FREE_FLYER_LAYOUT;
 
     /// Mass matrix `H(q)` (`NV × NV`): symmetric, positive definite for a valid model;
     /// `½ vᵀ H v` is the kinetic energy.
@@ -444,16 +772,67 @@ pub trait FloatingMechanism<T: Real, const NQ: usize, const NV: usize> {
         self.kinetic_energy(q, v) + self.potential_energy(q)
     }
 
-    /// `q ⊕ v`, by default the free-flyer [`integrate`] (base exponential, joints `θ + θ̇`).
-    /// A type with other joint kinds overrides it.
+    /// `q ⊕ v` on the manifold of [`CONFIGURATION`](Self::CONFIGURATION)
+    /// ([`integrate_with`]; for the default layout, the free-flyer [`integrate`]).
     fn integrate(&self, q: &SVector<T, NQ>, v: &SVector<T, NV>) -> SVector<T, NQ> {
-        integrate(q, v)
+        const {
+            assert!(
+                layout_fits(Self::CONFIGURATION, NQ, NV),
+                "CONFIGURATION does not fit NQ and NV"
+            )
+        }
+        integrate_with(Self::CONFIGURATION, q, v)
     }
 
-    /// `q₁ ⊖ q₀`, by default the free-flyer [`difference`]; the inverse of
-    /// [`integrate`](Self::integrate).
+    /// `q₁ ⊖ q₀` ([`difference_with`]), the inverse of [`integrate`](Self::integrate).
     fn difference(&self, q0: &SVector<T, NQ>, q1: &SVector<T, NQ>) -> SVector<T, NV> {
-        difference(q0, q1)
+        const {
+            assert!(
+                layout_fits(Self::CONFIGURATION, NQ, NV),
+                "CONFIGURATION does not fit NQ and NV"
+            )
+        }
+        difference_with(Self::CONFIGURATION, q0, q1)
+    }
+
+    /// The neutral configuration: identity quaternions, zero elsewhere ([`neutral_with`]).
+    fn neutral(&self) -> SVector<T, NQ> {
+        const {
+            assert!(
+                layout_fits(Self::CONFIGURATION, NQ, NV),
+                "CONFIGURATION does not fit NQ and NV"
+            )
+        }
+        neutral_with(Self::CONFIGURATION)
+    }
+
+    /// `q` with every quaternion divided by its norm ([`normalize_with`]).
+    ///
+    /// # Errors
+    /// [`DynamicsError::NonFinite`] (`"q"`) for a quaternion that cannot be normalised.
+    fn normalize(&self, q: &SVector<T, NQ>) -> Result<SVector<T, NQ>, DynamicsError> {
+        const {
+            assert!(
+                layout_fits(Self::CONFIGURATION, NQ, NV),
+                "CONFIGURATION does not fit NQ and NV"
+            )
+        }
+        normalize_with(Self::CONFIGURATION, q)
+    }
+
+    /// `Ok` when `q` is finite and every quaternion has unit norm
+    /// ([`check_configuration_with`]).
+    ///
+    /// # Errors
+    /// [`DynamicsError::NonFinite`] or [`DynamicsError::NotUnitQuaternion`].
+    fn check_configuration(&self, q: &SVector<T, NQ>) -> Result<(), DynamicsError> {
+        const {
+            assert!(
+                layout_fits(Self::CONFIGURATION, NQ, NV),
+                "CONFIGURATION does not fit NQ and NV"
+            )
+        }
+        check_configuration_with(Self::CONFIGURATION, q)
     }
 
     /// [`inverse_dynamics`](Self::inverse_dynamics) after checking the inputs.
@@ -468,8 +847,7 @@ pub trait FloatingMechanism<T: Real, const NQ: usize, const NV: usize> {
         v: &SVector<T, NV>,
         a: &SVector<T, NV>,
     ) -> Result<SVector<T, NV>, DynamicsError> {
-        check_sizes::<NQ, NV>();
-        check_configuration(q)?;
+        self.check_configuration(q)?;
         check_finite("qd", v)?;
         check_finite("qdd", a)?;
         Ok(self.inverse_dynamics(q, v, a))
@@ -488,8 +866,7 @@ pub trait FloatingMechanism<T: Real, const NQ: usize, const NV: usize> {
         v: &SVector<T, NV>,
         tau: &SVector<T, NV>,
     ) -> Result<SVector<T, NV>, DynamicsError> {
-        check_sizes::<NQ, NV>();
-        check_configuration(q)?;
+        self.check_configuration(q)?;
         check_finite("qd", v)?;
         check_finite("tau", tau)?;
         let a = self.forward_dynamics(q, v, tau)?;
@@ -537,7 +914,15 @@ fn advance<T: Real, const NQ: usize, const NV: usize>(
     q: &SVector<T, NQ>,
     dq: &SVector<T, NV>,
 ) -> Result<SVector<T, NQ>, DynamicsError> {
-    normalize(&mech.integrate(q, dq))
+    mech.normalize(&mech.integrate(q, dq))
+}
+
+/// The mechanism's [`FloatingMechanism::CONFIGURATION`].
+#[inline]
+fn configuration_of<T: Real, const NQ: usize, const NV: usize, M: FloatingMechanism<T, NQ, NV>>(
+    _: &M,
+) -> &'static [QuaternionJoint] {
+    M::CONFIGURATION
 }
 
 /// Time after `k` steps of `dt` from `t0`, as `t0 + k·dt` (no accumulated rounding).
@@ -592,25 +977,33 @@ pub fn semi_implicit_euler<T: Real, const NQ: usize, const NV: usize>(
     Ok(s)
 }
 
-/// `[ξ, η]` of `se(3)` on the first six rows (base twists `(v, ω)`, `(u, φ)`):
-/// `(ω × u − φ × v, ω × φ)`; the joint rows commute and give zero.
+/// `[ξ, η]` of the layout's Lie algebra: on a free-flyer's six rows (twists `(v, ω)`,
+/// `(u, φ)`) the `se(3)` bracket `(ω × u − φ × v, ω × φ)`, on a spherical joint's three the
+/// `so(3)` one `ω × φ`; the scalar rows commute and give zero.
 #[inline]
-fn bracket<T: Real, const NV: usize>(xi: &SVector<T, NV>, eta: &SVector<T, NV>) -> SVector<T, NV> {
-    let (v, w) = (
-        Vector3::new(xi[0], xi[1], xi[2]),
-        Vector3::new(xi[3], xi[4], xi[5]),
-    );
-    let (u, p) = (
-        Vector3::new(eta[0], eta[1], eta[2]),
-        Vector3::new(eta[3], eta[4], eta[5]),
-    );
-    let lin = w.cross(&u) - p.cross(&v);
-    let ang = w.cross(&p);
+fn bracket<T: Real, const NV: usize>(
+    layout: &[QuaternionJoint],
+    xi: &SVector<T, NV>,
+    eta: &SVector<T, NV>,
+) -> SVector<T, NV> {
     let mut out = SVector::<T, NV>::zeros();
-    for k in 0..3 {
-        out[k] = lin[k];
-        out[3 + k] = ang[k];
-    }
+    let v3 = |x: &SVector<T, NV>, k: usize| Vector3::new(x[k], x[k + 1], x[k + 2]);
+    walk(layout, usize::MAX, NV, |step| {
+        let Step::Joint(j) = step else { return };
+        let a = j.angular();
+        let (w, p) = (v3(xi, a), v3(eta, a));
+        let ang = w.cross(&p);
+        if j.kind == QuaternionKind::FreeFlyer {
+            let (v, u) = (v3(xi, j.v), v3(eta, j.v));
+            let lin = w.cross(&u) - p.cross(&v);
+            for k in 0..3 {
+                out[j.v + k] = lin[k];
+            }
+        }
+        for k in 0..3 {
+            out[a + k] = ang[k];
+        }
+    });
     out
 }
 
@@ -618,9 +1011,13 @@ fn bracket<T: Real, const NV: usize>(xi: &SVector<T, NV>, eta: &SVector<T, NV>) 
 /// fourth-order Runge–Kutta needs: `ξ̇ = dexp⁻¹_{−ξ}(v) ≈ v + ½ [ξ, v] + 1/12 [ξ, [ξ, v]]`
 /// (exact on the joint rows, which commute).
 #[inline]
-fn dexp_inv<T: Real, const NV: usize>(xi: &SVector<T, NV>, v: &SVector<T, NV>) -> SVector<T, NV> {
-    let b1 = bracket(xi, v);
-    let b2 = bracket(xi, &b1);
+fn dexp_inv<T: Real, const NV: usize>(
+    layout: &[QuaternionJoint],
+    xi: &SVector<T, NV>,
+    v: &SVector<T, NV>,
+) -> SVector<T, NV> {
+    let b1 = bracket(layout, xi, v);
+    let b2 = bracket(layout, xi, &b1);
     v + b1 * T::lit(0.5) + b2 / T::lit(12.0)
 }
 
@@ -635,7 +1032,8 @@ fn dexp_inv<T: Real, const NV: usize>(xi: &SVector<T, NV>, v: &SVector<T, NV>) -
 /// ξ₃ = h/2 k₂,  q₃ = q ⊕ ξ₃,  v₃ = v + h/2 v̇₂,  k₃ = dexp⁻¹(ξ₃, v₃),  v̇₃ = f(t + h/2, q₃, v₃)
 /// ξ₄ = h k₃,    q₄ = q ⊕ ξ₄,  v₄ = v + h v̇₃,    k₄ = dexp⁻¹(ξ₄, v₄),  v̇₄ = f(t + h, q₄, v₄)
 /// q⁺ = q ⊕ h/6 (k₁ + 2k₂ + 2k₃ + k₄),   v⁺ = v + h/6 (v̇₁ + 2v̇₂ + 2v̇₃ + v̇₄)
-/// dexp⁻¹(ξ, v) = v + ½ [ξ, v] + 1/12 [ξ, [ξ, v]]   ([·,·] the se(3) bracket of the base rows)
+/// dexp⁻¹(ξ, v) = v + ½ [ξ, v] + 1/12 [ξ, [ξ, v]]   ([·,·] the se(3) bracket of the base rows,
+///                                                  so(3) of a spherical joint's)
 /// ```
 ///
 /// with `f = H⁻¹ (τ − B)` and the quaternion renormalised after every `⊕`.
@@ -645,8 +1043,8 @@ fn dexp_inv<T: Real, const NV: usize>(xi: &SVector<T, NV>, v: &SVector<T, NV>) -
 /// Crocoddyl's scheme as written) the step misses the `h³/12 [v, v̇]` term of `ξ(h)` and the
 /// configuration is only second-order accurate whenever `[v, v̇] ≠ 0` (a tumbling body); with
 /// it the method is of order four. The joint rows commute, so for them it is exactly the flat
-/// method. A type that overrides [`integrate`](FloatingMechanism::integrate) for other
-/// non-commutative joints (spherical joints) gets the correction on the base only.
+/// method. The correction follows [`FloatingMechanism::CONFIGURATION`]: every free-flyer and
+/// spherical joint gets it (`so(3)` for the latter).
 ///
 /// # Errors
 /// Any error of [`FloatingMechanism::forward_dynamics_checked`], or
@@ -657,6 +1055,7 @@ pub fn rk4_step<T: Real, const NQ: usize, const NV: usize>(
     state: &FloatingState<T, NQ, NV>,
     dt: T,
 ) -> Result<FloatingState<T, NQ, NV>, DynamicsError> {
+    let layout = configuration_of(mech);
     let half = dt * T::lit(0.5);
     let (t, q, v) = (state.t, state.q, state.v);
     let a1 = accel(mech, &mut control, t, &q, &v)?;
@@ -664,15 +1063,15 @@ pub fn rk4_step<T: Real, const NQ: usize, const NV: usize>(
     let xi2 = k1 * half;
     let (q2, v2) = (advance(mech, &q, &xi2)?, v + a1 * half);
     let a2 = accel(mech, &mut control, t + half, &q2, &v2)?;
-    let k2 = dexp_inv(&xi2, &v2);
+    let k2 = dexp_inv(layout, &xi2, &v2);
     let xi3 = k2 * half;
     let (q3, v3) = (advance(mech, &q, &xi3)?, v + a2 * half);
     let a3 = accel(mech, &mut control, t + half, &q3, &v3)?;
-    let k3 = dexp_inv(&xi3, &v3);
+    let k3 = dexp_inv(layout, &xi3, &v3);
     let xi4 = k3 * dt;
     let (q4, v4) = (advance(mech, &q, &xi4)?, v + a3 * dt);
     let a4 = accel(mech, &mut control, t + dt, &q4, &v4)?;
-    let k4 = dexp_inv(&xi4, &v4);
+    let k4 = dexp_inv(layout, &xi4, &v4);
     let sixth = dt / T::lit(6.0);
     let two = T::lit(2.0);
     let q_new = advance(mech, &q, &((k1 + (k2 + k3) * two + k4) * sixth))?;

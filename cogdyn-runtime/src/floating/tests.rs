@@ -1253,3 +1253,86 @@ fn maps_and_models_match_pinocchio() {
     check("free body", &FreeBody::new(9.81), &FREE_BODY);
     check("jointed", &Jointed::new(9.81), &JOINTED);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Configuration layouts with spherical joints.
+
+/// `[θ, quat (spherical), θ, p, quat…]` is not a layout (a free-flyer after a joint is fine for
+/// the functions, the generated code puts it first); the sizes must match.
+#[test]
+fn layouts_fit_their_vectors() {
+    let sph = |q, v| QuaternionJoint {
+        kind: QuaternionKind::Spherical,
+        q,
+        v,
+    };
+    assert!(layout_fits(FREE_FLYER_LAYOUT, 7, 6));
+    assert!(layout_fits(FREE_FLYER_LAYOUT, 9, 8));
+    assert!(!layout_fits(FREE_FLYER_LAYOUT, 8, 8));
+    assert!(layout_fits(&[sph(1, 1)], 6, 5));
+    assert!(layout_fits(
+        &[QuaternionJoint::FREE_FLYER, sph(7, 6), sph(12, 10)],
+        17,
+        14
+    ));
+    assert!(!layout_fits(&[sph(1, 2)], 6, 5), "scalar runs differ");
+    assert!(!layout_fits(&[sph(2, 2), sph(4, 4)], 10, 8), "overlap");
+    assert!(!layout_fits(&[sph(0, 0)], 3, 2), "too short");
+}
+
+/// A spherical joint between two scalar joints: `integrate_with` is `quat ⊗ exp3(ω)` (checked
+/// against Rodrigues' formula on the rotation matrices) and the scalars add, `difference_with`
+/// inverts it, and the free-flyer layout gives exactly the free functions.
+#[test]
+fn spherical_layout_integrates_on_so3() {
+    let layout = [QuaternionJoint {
+        kind: QuaternionKind::Spherical,
+        q: 1,
+        v: 1,
+    }];
+    let mut rng = Lcg(31);
+    for _ in 0..16 {
+        let quat = random_unit_quaternion(&mut rng);
+        let q = SVector::<f64, 6>::from_column_slice(&[
+            rng.next(),
+            quat[0],
+            quat[1],
+            quat[2],
+            quat[3],
+            rng.next(),
+        ]);
+        let v = SVector::<f64, 5>::from_fn(|_, _| 2.0 * rng.next());
+        let q1 = integrate_with(&layout, &q, &v);
+        let w = Vector3::new(v[1], v[2], v[3]);
+        let expect = quat_to_matrix(&quaternion_at(&q, 1)) * rodrigues(&w);
+        assert!((quat_to_matrix(&quaternion_at(&q1, 1)) - expect).amax() < 1e-14);
+        assert!((q1[0] - q[0] - v[0]).abs() < 1e-15 && (q1[5] - q[5] - v[4]).abs() < 1e-15);
+        assert!((quaternion_at(&q1, 1).norm() - 1.0).abs() < 1e-15);
+        if w.norm() < 3.0 {
+            assert!((difference_with(&layout, &q, &q1) - v).amax() < 1e-13);
+        }
+        let mut bad = q1;
+        bad[2] *= 3.0;
+        assert!(matches!(
+            check_configuration_with(&layout, &bad),
+            Err(DynamicsError::NotUnitQuaternion { .. })
+        ));
+        let fixed = normalize_with(&layout, &bad).expect("finite");
+        assert!(check_configuration_with(&layout, &fixed).is_ok());
+        let qf: SVector<f64, 9> = random_q(&mut rng);
+        let vf = SVector::<f64, 8>::from_fn(|_, _| rng.next());
+        assert_eq!(
+            integrate_with(FREE_FLYER_LAYOUT, &qf, &vf),
+            integrate(&qf, &vf)
+        );
+        let qf1 = integrate(&qf, &vf);
+        assert_eq!(
+            difference_with::<f64, 9, 8>(FREE_FLYER_LAYOUT, &qf, &qf1),
+            difference::<f64, 9, 8>(&qf, &qf1)
+        );
+    }
+    assert_eq!(
+        neutral_with::<f64, 6>(&layout).as_slice(),
+        [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+    );
+}
