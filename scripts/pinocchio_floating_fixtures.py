@@ -58,6 +58,20 @@ integrates on SE(3), i.e. exp6 of the base twist, not R3 x SO(3)), diff = differ
 (computeABADerivatives(q, v, tau_in)), all nv x nv; the q derivatives are with respect to the
 tangent perturbation dq in q' = integrate(q, dq) (checked here by finite differences).
 
+Spherical joints (JointModelSpherical): two models built joint by joint in Python (no URDF: a
+URDF has no ball joint), with the numbers of SPHERICAL_MODELS below, which are the same as the
+DSL definitions in tests/spherical.rs (the `dsl` row holds the definition this script prints;
+the test checks its own against it):
+- spherical_chain: fixed base, revolute j1 (z) - spherical j2 - revolute j3 (y), frame `tip`;
+- spherical_floating: a free-flyer `base` with two branches, spherical `shoulder` - revolute
+  `elbow` (x) and spherical `hip` - revolute `knee` (y), frames `hand`, `foot`.
+Joints are added in definition (body) order, which is depth-first, so crba is right. Rows as
+above (q has 4 entries per spherical joint, unit quaternion [qx, qy, qz, qw], normalised Gaussian;
+v 3, the child's angular velocity relative to the parent in the child frame), without the
+derivative rows' finite-difference checks against the tangent (they are checked likewise), and
+with `joints` listing every joint after the universe (the free-flyer included) and `joint_nq`,
+`joint_nv` their sizes. File: tests/fixtures/pinocchio/<model>.csv.
+
 solo12 only, per state: contact_q (nq), contact_v (nv), contact_tau (nv, zero on the base),
 contact_ddq (nv), contact_lambda (12) from constraintDynamics with the four feet as 3-D point
 contacts (RigidConstraintModel CONTACT_3D on the foot's parent joint at the foot frame's
@@ -422,8 +436,228 @@ def write(name, model, frames, source, root_link, contact_frames=None,
           f"mass = {mass:.6f}, frames = {frames}")
 
 
+# Spherical models: links (mass, cog, inertia [ixx, ixy, ixz, iyy, iyz, izz] about the cog,
+# link frame) and joints (kind, parent, child, xyz, rpy, axis) in definition order; frames
+# (name, link, xyz, rpy). Placements follow URDF: T(xyz) Rz(yaw) Ry(pitch) Rx(roll).
+SPHERICAL_MODELS = {
+    "spherical_chain": {
+        "floating": False,
+        "links": [
+            ("l1", 1.2, [0.02, -0.01, 0.15], [0.011, 0.0012, -0.0008, 0.013, 0.0005, 0.009]),
+            ("l2", 0.8, [0.1, 0.02, -0.03], [0.004, -0.0003, 0.0002, 0.006, 0.0004, 0.005]),
+            ("l3", 0.5, [0.0, 0.03, -0.12], [0.003, 0.0001, -0.0002, 0.0025, 0.0003, 0.002]),
+        ],
+        "joints": [
+            ("j1", "revolute", None, "l1", [0.0, 0.0, 0.1], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+            ("j2", "spherical", "l1", "l2", [0.05, 0.02, 0.3], [0.2, -0.1, 0.3], None),
+            ("j3", "revolute", "l2", "l3", [0.25, 0.0, -0.05], [0.0, 0.3, 0.0], [0.0, 1.0, 0.0]),
+        ],
+        "frames": [("tip", "l3", [0.0, 0.05, -0.2], [0.1, 0.2, -0.3])],
+    },
+    "spherical_floating": {
+        "floating": True,
+        "links": [
+            ("base", 3.0, [0.01, 0.0, 0.02], [0.05, 0.001, 0.0, 0.06, -0.002, 0.04]),
+            ("upper", 1.0, [0.0, 0.0, -0.15], [0.01, 0.0, 0.0005, 0.012, 0.0, 0.003]),
+            ("lower", 0.6, [0.0, 0.01, -0.12], [0.005, 0.0002, 0.0, 0.005, 0.0001, 0.001]),
+            ("leg", 0.9, [0.0, 0.0, -0.1], [0.008, 0.0, 0.0, 0.008, 0.0, 0.002]),
+            ("shin", 0.4, [0.0, 0.0, -0.1], [0.003, 0.0, 0.0, 0.003, 0.0, 0.0005]),
+        ],
+        "joints": [
+            ("root", "free", None, "base", None, None, None),
+            ("shoulder", "spherical", "base", "upper", [0.1, 0.15, 0.05], [0.3, 0.0, -0.2], None),
+            ("elbow", "revolute", "upper", "lower", [0.0, 0.0, -0.3], [0.0, 0.0, 0.0],
+             [1.0, 0.0, 0.0]),
+            ("hip", "spherical", "base", "leg", [0.0, -0.1, -0.1], [0.0, 0.0, 0.5], None),
+            ("knee", "revolute", "leg", "shin", [0.0, 0.0, -0.25], [0.0, 0.0, 0.0],
+             [0.0, 1.0, 0.0]),
+        ],
+        "frames": [("hand", "lower", [0.0, 0.0, -0.25], [0.0, 0.0, 0.0]),
+                   ("foot", "shin", [0.02, 0.0, -0.22], [0.0, 0.1, 0.0])],
+    },
+}
+
+
+def placement(xyz, rpy):
+    import numpy as np
+    import pinocchio as pin
+
+    return pin.SE3(pin.rpy.rpyToMatrix(np.array(rpy)), np.array(xyz))
+
+
+def spherical_model(spec):
+    """The Pinocchio model of a SPHERICAL_MODELS entry, and its DSL text."""
+    import numpy as np
+    import pinocchio as pin
+
+    model = pin.Model()
+    model.gravity.linear = np.array([0.0, 0.0, -9.81])
+    links = {l[0]: l for l in spec["links"]}
+    joint_of = {}
+    fmt = lambda v: "[" + ", ".join(repr(float(x)) for x in v) + "]"
+    dsl = ["spatial;", "gravity: [0.0, 0.0, -9.81];"]
+    for name, mass, cog, i in spec["links"]:
+        dsl.append(f"link {name} {{ mass: {mass!r}, cog: {fmt(cog)}, inertia: {fmt(i)} }}")
+    for name, kind, parent, child, xyz, rpy, axis in spec["joints"]:
+        pid = 0 if parent is None else joint_of[parent]
+        if kind == "free":
+            jm, pl = pin.JointModelFreeFlyer(), pin.SE3.Identity()
+            dsl.append(f"joint {name}: free {{ child: {child} }}")
+        else:
+            pl = placement(xyz, rpy)
+            where = f"parent: {parent or 'ground'}, child: {child}, xyz: {fmt(xyz)}, rpy: {fmt(rpy)}"
+            if kind == "spherical":
+                jm = pin.JointModelSpherical()
+                dsl.append(f"joint {name}: spherical {{ {where} }}")
+            else:
+                jm = pin.JointModelRevoluteUnaligned(np.array(axis, float))
+                dsl.append(f"joint {name}: revolute {{ {where}, axis: {fmt(axis)} }}")
+        jid = model.addJoint(pid, jm, pl, name)
+        _, mass, cog, i = links[child]
+        tensor = np.array([[i[0], i[1], i[2]], [i[1], i[3], i[4]], [i[2], i[4], i[5]]])
+        model.appendBodyToJoint(jid, pin.Inertia(mass, np.array(cog), tensor), pin.SE3.Identity())
+        model.addFrame(pin.Frame(child, jid, 0, pin.SE3.Identity(), pin.FrameType.BODY))
+        joint_of[child] = jid
+    for name, link, xyz, rpy in spec["frames"]:
+        jid = joint_of[link]
+        model.addFrame(pin.Frame(name, jid, model.getFrameId(link), placement(xyz, rpy),
+                                 pin.FrameType.OP_FRAME))
+        dsl.append(f"frame {name} {{ link: {link}, xyz: {fmt(xyz)}, rpy: {fmt(rpy)} }}")
+    return model, dsl
+
+
+def random_q_any(rng, model):
+    """Uniform joints in +-pi, positions in [-1, 1]^3, normalised Gaussian quaternions."""
+    import numpy as np
+
+    q = np.empty(model.nq)
+    for j in model.joints[1:]:
+        k = j.idx_q
+        if j.shortname() == "JointModelFreeFlyer":
+            q[k:k + 3] = rng.uniform(-1.0, 1.0, 3)
+            quat = rng.normal(size=4)
+            q[k + 3:k + 7] = quat / np.linalg.norm(quat)
+        elif j.shortname() == "JointModelSpherical":
+            quat = rng.normal(size=4)
+            q[k:k + 4] = quat / np.linalg.norm(quat)
+        else:
+            q[k] = rng.uniform(-np.pi, np.pi)
+    return q
+
+
+def write_spherical(name, spec):
+    import numpy as np
+    import pinocchio as pin
+
+    model, dsl = spherical_model(spec)
+    data = model.createData()
+    rng = np.random.default_rng(SEED)
+    frames = [f[0] for f in spec["frames"]]
+    fids = [model.getFrameId(f) for f in frames]
+    mass = pin.computeTotalMass(model)
+    nv = model.nv
+    print("  DSL:\n    " + "\n    ".join(dsl))
+    rows = [
+        ["-1", "model", name],
+        ["-1", "source", "built in scripts/pinocchio_floating_fixtures.py (SPHERICAL_MODELS)"],
+        ["-1", "pinocchio", pin.__version__],
+        ["-1", "seed", str(SEED)],
+        ["-1", "states", str(STATES)],
+        ["-1", "nq", str(model.nq)],
+        ["-1", "nv", str(nv)],
+        ["-1", "joints"] + [model.names[i] for i in range(1, model.njoints)],
+        ["-1", "joint_nq"] + [str(model.joints[i].nq) for i in range(1, model.njoints)],
+        ["-1", "joint_nv"] + [str(model.joints[i].nv) for i in range(1, model.njoints)],
+        ["-1", "frames"] + frames,
+        ["-1", "mass", num(mass)],
+        ["-1", "params"]
+        + [num(x) for i in range(1, model.njoints)
+           for x in model.inertias[i].toDynamicParameters()],
+    ]
+    zero = np.zeros(nv)
+    for s in range(STATES):
+        q = random_q_any(rng, model)
+        v = rng.uniform(-2.0, 2.0, nv)
+        a = rng.uniform(-4.0, 4.0, nv)
+        tau_in = rng.uniform(-5.0, 5.0, nv)
+        tau = np.array(pin.rnea(model, data, q, v, a))
+        m = np.array(pin.crba(model, data, q))
+        m = np.triu(m) + np.triu(m, 1).T
+        g0 = np.array(pin.rnea(model, data, q, zero, zero))
+        cols = np.array([pin.rnea(model, data, q, zero, e) - g0 for e in np.eye(nv)]).T
+        close(m, cols, 1e-10, f"{name}: crba vs rnea columns")
+        nle = np.array(pin.nonLinearEffects(model, data, q, v))
+        g = np.array(pin.computeGeneralizedGravity(model, data, q))
+        close(g, g0, 1e-12, "gravity vs rnea(q, 0, 0)")
+        qdd = np.array(pin.aba(model, data, q, v, tau_in))
+        close(m @ qdd + nle, tau_in, 1e-10, "aba")
+        ke = pin.computeKineticEnergy(model, data, q, v)
+        close(ke, 0.5 * v @ m @ v, 1e-12, "kinetic energy")
+        pe = pin.computePotentialEnergy(model, data, q)
+        com = np.array(pin.centerOfMass(model, data, q))
+        close(pe, -mass * model.gravity.linear @ com, 1e-12, "potential energy")
+        jcom = np.array(pin.jacobianCenterOfMass(model, data, q))
+        ag = np.array(pin.ccrba(model, data, q, v))
+        hg_f = pin.computeCentroidalMomentum(model, data, q, v)
+        hg = np.concatenate([hg_f.linear, hg_f.angular])
+        close(ag @ v, hg, 1e-12, "Ag v vs hg")
+        out = [("q", q), ("v", v), ("a", a), ("tau", tau), ("M", m), ("nle", nle), ("g", g),
+               ("tau_in", tau_in), ("qdd", qdd), ("kinetic", [ke]), ("potential", [pe]),
+               ("com", com), ("Jcom", jcom), ("hg", hg), ("Ag", ag)]
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        per_frame = {}
+        for f, fid in zip(frames, fids):
+            oMf = data.oMf[fid]
+            per_frame[f] = [
+                ("pos_" + f, np.array(oMf.translation)),
+                ("rot_" + f, np.array(oMf.rotation)),
+                ("Jwa_" + f, np.array(pin.getFrameJacobian(model, data, fid,
+                                                           pin.LOCAL_WORLD_ALIGNED))),
+                ("Jl_" + f, np.array(pin.getFrameJacobian(model, data, fid, pin.LOCAL))),
+            ]
+        pin.forwardKinematics(model, data, q, v, zero)
+        for f, fid in zip(frames, fids):
+            acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            per_frame[f].append(("acc_" + f, np.concatenate([acc.linear, acc.angular])))
+            out += per_frame[f]
+        integ = np.array(pin.integrate(model, q, 0.1 * v))
+        diff = np.array(pin.difference(model, q, integ))
+        close(diff, 0.1 * v, 1e-12, "difference(q, integrate(q, 0.1 v))")
+        out += [("integ", integ), ("diff", diff)]
+        dtau_dq, dtau_dv, _ = [np.array(x) for x in
+                               pin.computeRNEADerivatives(model, data, q, v, a)]
+        ddq_dq, ddq_dv, minv = [np.array(x) for x in
+                                pin.computeABADerivatives(model, data, q, v, tau_in)]
+        minv = np.triu(minv) + np.triu(minv, 1).T
+        close(minv @ m, np.eye(nv), 1e-8, "Minv")
+        fd = tangent_jacobian(
+            model, lambda qq: pin.rnea(model, model.createData(), qq, v, a), q)
+        close(dtau_dq, fd, 1e-6, f"{name} dtau_dq vs finite differences")
+        fd = tangent_jacobian(
+            model, lambda qq: pin.aba(model, model.createData(), qq, v, tau_in), q)
+        close(ddq_dq, fd, 1e-6, f"{name} ddq_dq vs finite differences")
+        out += [("dtau_dq", dtau_dq), ("dtau_dv", dtau_dv), ("ddq_dq", ddq_dq),
+                ("ddq_dv", ddq_dv), ("Minv", minv)]
+        for key, val in out:
+            rows.append([str(s), key] + [num(x) for x in np.asarray(val).reshape(-1)])
+    path = os.path.join(ROOT, "tests", "fixtures", "pinocchio", name + ".csv")
+    with open(path, "w") as f:
+        f.write("# Generated by scripts/pinocchio_floating_fixtures.py; do not edit.\n")
+        f.write("state,quantity,values...\n")
+        for r in rows:
+            f.write(",".join(r) + "\n")
+    print(f"wrote {os.path.relpath(path, ROOT)}: nq = {model.nq}, nv = {nv}, mass = {mass:.6f}")
+
+
 def main():
     import pinocchio as pin
+
+    for name, spec in SPHERICAL_MODELS.items():
+        print(name + ":")
+        write_spherical(name, spec)
+    if "--spherical-only" in sys.argv:
+        return
 
     models = os.path.join(ROOT, "models")
     # The URDF file the Rust tests read is a copy of the very file Pinocchio loads.

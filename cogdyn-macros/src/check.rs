@@ -1200,6 +1200,15 @@ fn check_joint_common<'a>(
     let prismatic = match kind_name.as_str() {
         REVOLUTE => Some(false),
         PRISMATIC => Some(true),
+        "spherical" | "free" => {
+            cx.error_spanned_by(
+                &joint.kind,
+                format!(
+                    "a {kind_name} joint is a 3D joint, but this is a planar mechanism: write `spatial;` to use the spatial language (a planar joint is `revolute` or `prismatic`)"
+                ),
+            );
+            None
+        }
         _ => {
             let what = if is_loop { "loop joint" } else { "joint" };
             cx.error_spanned_by(

@@ -4,7 +4,7 @@ cog_mechanism! {
     pub struct Arm;
     spatial;
     link upper { mass: 1.0, inertia: [0.1, 0.1, 0.1] }
-    joint shoulder: spherical { parent: ground, child: upper }
+    joint shoulder: ball { parent: ground, child: upper }
 }
 
 fn main() {}

@@ -544,6 +544,18 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
             "loops on a floating base are not supported yet: close the loop on a fixed-base mechanism",
         ));
     }
+    if let (Some(raw), Some(j)) = (
+        raw_loops.first(),
+        joints.iter().find(|j| j.kind == JointKind::Spherical),
+    ) {
+        return Err(syn::Error::new(
+            raw.origin.span,
+            format!(
+                "loops in a tree with spherical joints are not supported yet (joint `{}` is spherical): close the loop with a `loop NAME: spherical` joint instead, or use revolute joints in the tree",
+                j.name
+            ),
+        ));
+    }
     let mut loops = Vec::new();
     for raw in &raw_loops {
         let Some(lp) = model::Loop::resolve(raw, &places) else {
@@ -1298,11 +1310,12 @@ fn dsl_joints(
             "prismatic" => RawKind::Moving(JointKind::Prismatic),
             "fixed" => RawKind::Fixed,
             "free" => RawKind::Moving(JointKind::Free),
+            "spherical" => RawKind::Moving(JointKind::Spherical),
             other => {
                 cx.error(
                     kind.span(),
                     format!(
-                        "unknown joint kind `{other}` (expected revolute, prismatic, fixed or free)"
+                        "unknown joint kind `{other}` (expected revolute, prismatic, fixed, spherical or free)"
                     ),
                 );
                 continue;
@@ -1326,7 +1339,29 @@ fn dsl_joints(
             ],
             "a joint",
         );
-        if let Some(e) = f.get("active") {
+        let spherical = k == RawKind::Moving(JointKind::Spherical);
+        if spherical {
+            // A ball joint's coordinates are a quaternion: none of the scalar-joint fields.
+            for (key, why) in [
+                (
+                    "axis",
+                    "a spherical joint has no axis: it turns about every axis of its joint frame",
+                ),
+                (
+                    "independent",
+                    "a spherical joint cannot be `independent`: closed loops take scalar coordinates only",
+                ),
+                (
+                    "active",
+                    "a spherical joint cannot be `active`: closed loops take scalar coordinates only",
+                ),
+            ] {
+                if let Some(e) = f.get(key) {
+                    cx.error(e.key.span(), why);
+                }
+            }
+        }
+        if let Some(e) = f.get("active").filter(|_| !spherical) {
             match (&e.value, k) {
                 (_, RawKind::Fixed) => cx.error(e.key.span(), "a fixed joint cannot be active"),
                 (
@@ -1342,7 +1377,7 @@ fn dsl_joints(
                 _ => cx.error_on(&e.value, "expected `active` or `active: true`/`false`"),
             }
         }
-        if let Some(e) = f.get("independent") {
+        if let Some(e) = f.get("independent").filter(|_| !spherical) {
             match (&e.value, k) {
                 (_, RawKind::Fixed) => cx.error(
                     e.key.span(),
@@ -1377,6 +1412,8 @@ fn dsl_joints(
         let xyz = f.get("xyz").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
         let rpy = f.get("rpy").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
         let axis = match (k, f.get("axis")) {
+            // Reported above; the joint frame's z stands in (never used).
+            (RawKind::Moving(JointKind::Spherical), _) => Some([0.0, 0.0, 1.0]),
             (RawKind::Fixed, Some(e)) => {
                 cx.error(e.key.span(), "a fixed joint has no axis");
                 None

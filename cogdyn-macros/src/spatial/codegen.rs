@@ -60,8 +60,8 @@ impl Gen<'_> {
             used.extend(self.s.g.free_vars(o));
         }
         let mut prologue = Vec::new();
-        // With a floating base, `q` starts with its 7 entries and `qd`, `qdd` with its 6.
-        let (oq, ov) = if self.m.floating() { (7, 6) } else { (0, 0) };
+        // With a floating base, `q` starts with its 7 entries and `qd`, `qdd` with its 6; the
+        // other entries follow `Mechanism::layout`.
         if let Some(b) = &self.s.base {
             let q = b.pos.iter().chain(&b.quat).zip(kin::BASE_Q);
             let v = b.lin.iter().chain(&b.ang).zip(kin::BASE_V);
@@ -79,15 +79,30 @@ impl Gen<'_> {
                 }
             }
         }
+        for &(dof, oq, ov) in &self.s.layout {
+            let super::model::Dof::Spherical(b) = dof else {
+                continue;
+            };
+            let sp = self.s.sph[b].as_ref().expect("a spherical joint's symbols");
+            let nodes = sp.quat.iter().chain(&sp.w).chain(&sp.w_dot);
+            for (m, (node, name)) in nodes.zip(&sp.names).enumerate() {
+                let (arg, at) = match m {
+                    0..4 => ("q", oq + m),
+                    4..7 => ("qd", ov + m - 4),
+                    _ => ("qdd", ov + m - 7),
+                };
+                if used.contains(node) {
+                    let (local, arg) = (ident(name), ident(arg));
+                    prologue.push(quote!(let #local = #arg[#at];));
+                }
+            }
+        }
         for (k, c) in self.s.coords.iter().enumerate() {
             let names = kin::coord_names(k);
-            for ((node, arg, at), name) in [
-                (c.q, "q", oq + k),
-                (c.qd, "qd", ov + k),
-                (c.qdd, "qdd", ov + k),
-            ]
-            .into_iter()
-            .zip(&names)
+            let (oq, ov) = (self.s.coord_q[k], self.s.coord_v[k]);
+            for ((node, arg, at), name) in [(c.q, "q", oq), (c.qd, "qd", ov), (c.qdd, "qdd", ov)]
+                .into_iter()
+                .zip(&names)
             {
                 if used.contains(&node) {
                     let (local, arg) = (ident(name), ident(arg));
@@ -524,7 +539,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             grav: &grav,
             q: &q,
             qd: &qd,
-            coriolis: !m.floating(),
+            coriolis: !m.manifold(),
         };
         let (kernels, real) = crate::derivatives::emit(&mut g, |g| &mut g.s.g, &inputs);
         methods.extend(kernels);
@@ -727,10 +742,25 @@ fn struct_docs(g: &Gen) -> Vec<String> {
     if !m.attrs.is_empty() {
         lines.push(String::new());
     }
-    let coordinates = if m.floating() {
+    let n_sph = m
+        .joints
+        .iter()
+        .filter(|j| j.kind == JointKind::Spherical)
+        .count();
+    let coordinates = if m.manifold() {
         format!(
-            "a floating base and {} joint coordinates (`NV = {}` velocities, `NQ = {}` configuration entries)",
+            "{}{} joint coordinates{} (`NV = {}` velocities, `NQ = {}` configuration entries)",
+            if m.floating() {
+                "a floating base and "
+            } else {
+                ""
+            },
             m.coordinates.len(),
+            match n_sph {
+                0 => String::new(),
+                1 => " and a spherical joint".to_string(),
+                k => format!(" and {k} spherical joints"),
+            },
             m.nv(),
             m.nq()
         )
@@ -751,6 +781,26 @@ fn struct_docs(g: &Gen) -> Vec<String> {
                 m.bodies[0].name,
                 m.nq(),
                 m.nv()
+            ),
+        ]);
+    }
+    if n_sph > 0 {
+        let entries: Vec<String> = (m.layout().iter())
+            .filter_map(|&(d, q, v)| match d {
+                super::model::Dof::Spherical(b) => Some(format!(
+                    "`{}`: `q[{q}..{}]`, `v[{v}..{}]`",
+                    m.joints[b].name,
+                    q + 4,
+                    v + 3
+                )),
+                _ => None,
+            })
+            .collect();
+        lines.extend([
+            String::new(),
+            format!(
+                "Spherical joints (Pinocchio's `JointModelSpherical`): each has a unit quaternion `[qx, qy, qz, qw]` (scalar last) in `q`, the child frame's rotation in the joint frame, and in `v` (and `τ`) the child's angular velocity relative to the parent (the moment transmitted by the joint) in the child frame: {}. `CONFIGURATION` lists every quaternion of `q`; `FloatingMechanism::integrate`, `difference`, `normalize` and the integrators of `cogdyn::floating` follow it. The rotation is read from the quaternion without normalising it: keep it unit (the `*_checked` methods reject one that is not).",
+                entries.join("; ")
             ),
         ]);
     }
@@ -775,17 +825,28 @@ fn struct_docs(g: &Gen) -> Vec<String> {
             JointKind::Revolute => "revolute",
             JointKind::Prismatic => "prismatic",
             JointKind::Free => "free (floating base)",
+            JointKind::Spherical => "spherical",
         };
         let coordinate = format!("θ{}", j.coordinate + 1);
         let value = if j.kind == JointKind::Free {
             "`q[0..7]` = position, quaternion `[qx, qy, qz, qw]`; `v[0..6]` = `[v; ω]`, base frame"
                 .to_string()
+        } else if j.kind == JointKind::Spherical {
+            let (q, v) = (g.s.layout.iter())
+                .find(|(d, _, _)| *d == super::model::Dof::Spherical(k))
+                .map(|&(_, q, v)| (q, v))
+                .expect("in the layout");
+            format!(
+                "`q[{q}..{}]` = quaternion `[qx, qy, qz, qw]`; `v[{v}..{}]` = `ω`, child frame",
+                q + 4,
+                v + 3
+            )
         } else if j.multiplier == 1.0 && j.offset == 0.0 {
             coordinate
         } else {
             format!("{}·{coordinate} + {} (mimic)", j.multiplier, j.offset)
         };
-        let axis = if j.kind == JointKind::Free {
+        let axis = if matches!(j.kind, JointKind::Free | JointKind::Spherical) {
             "—".to_string()
         } else {
             format!("{:?}", j.axis)
@@ -813,13 +874,14 @@ fn struct_docs(g: &Gen) -> Vec<String> {
     lines
 }
 
-/// `impl FloatingMechanism` of a floating-base tree: the kernels themselves.
+/// `impl FloatingMechanism` of a tree whose `q` has quaternions: the kernels themselves.
 fn floating_mechanism_impl(name: &Ident, nq: usize, nv: usize) -> TokenStream {
     let q = quote!(::cogdyn::nalgebra::SVector<T, #nq>);
     let v = quote!(::cogdyn::nalgebra::SVector<T, #nv>);
     quote! {
         impl<T: ::cogdyn::Real> ::cogdyn::FloatingMechanism<T, #nq, #nv> for #name<T> {
             const VELOCITY_NAMES: [&'static str; #nv] = Self::VELOCITY_NAMES;
+            const CONFIGURATION: &'static [::cogdyn::floating::QuaternionJoint] = &Self::CONFIGURATION;
             #[inline]
             fn mass_matrix(&self, q: &#q) -> ::cogdyn::nalgebra::SMatrix<T, #nv, #nv> {
                 #name::mass_matrix(self, q)
@@ -915,26 +977,58 @@ fn assemble(
         }
     });
     let (methods, real_methods, dof_items, mechanism_impl) = match closed {
-        None if m.floating() => {
+        None if m.manifold() => {
             let nq = m.nq();
-            let names = kin::BASE_VELOCITY_NAMES
-                .iter()
-                .copied()
-                .chain(m.coordinates.iter().map(String::as_str));
+            let mut names: Vec<String> = Vec::new();
+            let mut config = Vec::new();
+            for &(dof, q, v) in &m.layout() {
+                use super::model::Dof;
+                match dof {
+                    Dof::Free => {
+                        names.extend(kin::BASE_VELOCITY_NAMES.iter().map(|s| s.to_string()));
+                        config.push(quote!(::cogdyn::floating::QuaternionJoint {
+                            kind: ::cogdyn::floating::QuaternionKind::FreeFlyer, q: #q, v: #v,
+                        }));
+                    }
+                    Dof::Scalar(c) => names.push(m.coordinates[c].clone()),
+                    Dof::Spherical(b) => {
+                        let j = &m.joints[b].name;
+                        names.extend(["wx", "wy", "wz"].map(|a| format!("{j}_{a}")));
+                        config.push(quote!(::cogdyn::floating::QuaternionJoint {
+                            kind: ::cogdyn::floating::QuaternionKind::Spherical, q: #q, v: #v,
+                        }));
+                    }
+                }
+            }
+            let nc = config.len();
+            let (dof_doc, nq_doc) = if m.floating() {
+                (
+                    "Velocity coordinates `v`: the floating base's six (`[v; ω]`, base frame), then one per coordinate joint (`JOINT_NAMES`) and three per spherical joint (`VELOCITY_NAMES`). The length of `qd`, `qdd`, `tau`.",
+                    "Configuration entries (Pinocchio's `nq`): `[x, y, z, qx, qy, qz, qw]` of the base (position, unit quaternion with the scalar last), then one per coordinate joint and four per spherical joint (`CONFIGURATION`).",
+                )
+            } else {
+                (
+                    "Velocity coordinates `v`: one per coordinate joint (`JOINT_NAMES`) and three per spherical joint (`VELOCITY_NAMES`). The length of `qd`, `qdd`, `tau`.",
+                    "Configuration entries (Pinocchio's `nq`): one per coordinate joint and four per spherical joint (a unit quaternion, scalar last; `CONFIGURATION`).",
+                )
+            };
             (
                 methods,
                 real_methods,
                 quote! {
-                    /// Velocity coordinates `v`: the floating base's six (`[v; ω]`, base frame), then
-                    /// one per coordinate joint (`JOINT_NAMES`). The length of `qd`, `qdd`, `tau`.
+                    #[doc = #dof_doc]
                     pub const DOF: usize = #nv;
                     /// Velocity coordinates (Pinocchio's `nv`), the same as `DOF`.
                     pub const NV: usize = #nv;
-                    /// Configuration entries (Pinocchio's `nq`): `[x, y, z, qx, qy, qz, qw]` of the
-                    /// base (position, unit quaternion with the scalar last), then `JOINT_NAMES`.
+                    #[doc = #nq_doc]
                     pub const NQ: usize = #nq;
                     /// Names of the velocity coordinates, in the order of `qd`, `qdd` and `tau`.
                     pub const VELOCITY_NAMES: [&'static str; #nv] = [#(#names),*];
+                    /// The quaternions of `q`, in order: each joint's first entry in `q` and in `v`
+                    /// (a free-flyer: position then quaternion, 7 in `q` and 6 in `v`; a spherical
+                    /// joint: its quaternion, 4 and 3). The other entries are one scalar
+                    /// coordinate each, in `q` and `v` alike.
+                    pub const CONFIGURATION: [::cogdyn::floating::QuaternionJoint; #nc] = [#(#config),*];
                 },
                 floating_mechanism_impl(&name, nq, nv),
             )

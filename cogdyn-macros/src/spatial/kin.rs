@@ -34,7 +34,7 @@
 //! half the operations of `τ` and a quarter of those of `H` on the Panda). `G_i`, `Ġ_i θ̇`,
 //! poses, frames and loop rows are built here.
 
-use super::model::{JointKind, Mechanism, Placement, Value};
+use super::model::{Dof, JointKind, Mechanism, Placement, Value};
 use crate::sym::{Graph, NodeId};
 
 pub type V3 = [NodeId; 3];
@@ -102,24 +102,7 @@ impl BaseSym {
         let disp_a = ["v̇_x", "v̇_y", "v̇_z", "ω̇_x", "ω̇_y", "ω̇_z"];
         let a: Vec<NodeId> = (0..6).map(|k| var(g, BASE_A[k], disp_a[k])).collect();
         let [x, y, z, w] = [q[3], q[4], q[5], q[6]];
-        // R = 1 + 2 w [u]× + 2 [u]×² for the unit quaternion (u, w), u = (x, y, z).
-        let two = |g: &mut Graph, a: NodeId, b: NodeId| {
-            let p = g.mul(a, b);
-            g.scale(2.0, p)
-        };
-        let (xx, yy, zz) = (two(g, x, x), two(g, y, y), two(g, z, z));
-        let (xy, xz, yz) = (two(g, x, y), two(g, x, z), two(g, y, z));
-        let (xw, yw, zw) = (two(g, x, w), two(g, y, w), two(g, z, w));
-        let one = g.one();
-        let diag = |g: &mut Graph, a: NodeId, b: NodeId| {
-            let s = g.add(a, b);
-            g.sub(one, s)
-        };
-        let rot = [
-            [diag(g, yy, zz), g.sub(xy, zw), g.add(xz, yw)],
-            [g.add(xy, zw), diag(g, xx, zz), g.sub(yz, xw)],
-            [g.sub(xz, yw), g.add(yz, xw), diag(g, xx, yy)],
-        ];
+        let rot = quaternion_rotation(g, [x, y, z, w]);
         BaseSym {
             pos: [q[0], q[1], q[2]],
             quat: [x, y, z, w],
@@ -128,6 +111,94 @@ impl BaseSym {
             ang: [v[3], v[4], v[5]],
             lin_dot: [a[0], a[1], a[2]],
             ang_dot: [a[3], a[4], a[5]],
+        }
+    }
+}
+
+/// `R = 1 + 2 w [u]× + 2 [u]×²` of the unit quaternion `(u, w)`, `u = (x, y, z)` (Eigen's
+/// formula: no trigonometry, no normalisation).
+fn quaternion_rotation(g: &mut Graph, [x, y, z, w]: [NodeId; 4]) -> M3 {
+    let two = |g: &mut Graph, a: NodeId, b: NodeId| {
+        let p = g.mul(a, b);
+        g.scale(2.0, p)
+    };
+    let (xx, yy, zz) = (two(g, x, x), two(g, y, y), two(g, z, z));
+    let (xy, xz, yz) = (two(g, x, y), two(g, x, z), two(g, y, z));
+    let (xw, yw, zw) = (two(g, x, w), two(g, y, w), two(g, z, w));
+    let one = g.one();
+    let diag = |g: &mut Graph, a: NodeId, b: NodeId| {
+        let s = g.add(a, b);
+        g.sub(one, s)
+    };
+    [
+        [diag(g, yy, zz), g.sub(xy, zw), g.add(xz, yw)],
+        [g.add(xy, zw), diag(g, xx, zz), g.sub(yz, xw)],
+        [g.sub(xz, yw), g.add(yz, xw), diag(g, xx, yy)],
+    ]
+}
+
+/// Tangent directions of a unit quaternion `u = (x, y, z, w)` perturbed on the right,
+/// `u ⊗ exp(δθ)`: `∂u/∂δθ_k = ½ u ⊗ (e_k, 0) = ½ (w e_k + (x, y, z) × e_k, −(x, y, z)·e_k)`.
+fn quaternion_directions(g: &mut Graph, quat: [NodeId; 4]) -> Vec<crate::derivatives::Direction> {
+    let [x, y, z, w] = quat;
+    // e_x: (w, z, −y, −x)/2; e_y: (−z, w, x, −y)/2; e_z: (y, −x, w, −z)/2.
+    let cols = [[w, z, y, x], [z, w, x, y], [y, x, w, z]];
+    let signs = [
+        [1.0, 1.0, -1.0, -1.0],
+        [-1.0, 1.0, 1.0, -1.0],
+        [1.0, -1.0, 1.0, -1.0],
+    ];
+    cols.iter()
+        .zip(signs)
+        .map(|(col, sign)| {
+            (0..4)
+                .map(|m| {
+                    let c = g.scale(sign[m], col[m]);
+                    (quat[m], g.scale(0.5, c))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Symbols of a spherical joint (Pinocchio's `JointModelSpherical`): the unit quaternion
+/// `[qx, qy, qz, qw]` of the child frame in the joint frame, and the child's angular velocity
+/// relative to the parent and its rate, child frame.
+#[derive(Clone)]
+pub struct SphericalSym {
+    pub quat: [NodeId; 4],
+    /// `R(quat)`: the child frame in the joint frame.
+    pub rot: M3,
+    pub w: V3,
+    pub w_dot: V3,
+    /// Rust names of the locals of `quat`, `w`, `w_dot`, in that order (4 + 3 + 3).
+    pub names: Vec<String>,
+}
+
+impl SphericalSym {
+    /// The symbols of the `n`-th spherical joint (from 1), named `s<n>_qx … s<n>_qw`,
+    /// `s<n>_wx …`, `s<n>_dwx …`.
+    fn new(g: &mut Graph, n: usize) -> SphericalSym {
+        let mut names = Vec::new();
+        let mut vars = Vec::new();
+        for (prefix, disp, axes) in [
+            ("q", "q", &["x", "y", "z", "w"][..]),
+            ("w", "ω", &["x", "y", "z"][..]),
+            ("dw", "ω̇", &["x", "y", "z"][..]),
+        ] {
+            for a in axes {
+                let name = format!("s{n}_{prefix}{a}");
+                vars.push(g.var(&name, &format!("{disp}{n}_{a}"), None));
+                names.push(name);
+            }
+        }
+        let quat = [vars[0], vars[1], vars[2], vars[3]];
+        SphericalSym {
+            quat,
+            rot: quaternion_rotation(g, quat),
+            w: [vars[4], vars[5], vars[6]],
+            w_dot: [vars[7], vars[8], vars[9]],
+            names,
         }
     }
 }
@@ -154,6 +225,7 @@ pub struct Symbolic {
     /// For each body, the bodies on its path from the ground, root first, ending with itself.
     pub path: Vec<Vec<usize>>,
     /// Per body: the coordinate driving its joint and the factor `∂θ_joint/∂θ_coordinate`.
+    #[allow(dead_code)] // read by the unit tests
     pub coord_of: Vec<usize>,
     pub mult: Vec<f64>,
     /// Per body: joint value, rate and acceleration (`k θ_c + o`, `k θ̇_c`, `k θ̈_c`).
@@ -165,6 +237,20 @@ pub struct Symbolic {
     pub local: Vec<super::link_frame::LocalBody>,
     /// The floating base (body 0's free-flyer), if any.
     pub base: Option<BaseSym>,
+    /// Per body: its spherical joint's symbols, if it is one.
+    pub sph: Vec<Option<SphericalSym>>,
+    /// The entries of `q` and `v` ([`Mechanism::layout`]).
+    pub layout: Vec<(Dof, usize, usize)>,
+    /// Per coordinate: its index in `q` and in `v`.
+    pub coord_q: Vec<usize>,
+    pub coord_v: Vec<usize>,
+    /// Per body: the first velocity coordinate its joint moves, and how many (6 for the
+    /// free-flyer, 3 spherical, 1 otherwise; a mimic joint's are its master's).
+    pub vstart: Vec<usize>,
+    pub vcount: Vec<usize>,
+    /// Per body: its first slot ([`Self::slot`]); per slot: its velocity coordinate and factor.
+    pub slot_start: Vec<usize>,
+    pub slot_map: Vec<(usize, f64)>,
 }
 
 /// Rust name of the local variable of coordinate `k` (`q1`, `qd1`, `qdd1`).
@@ -217,13 +303,52 @@ impl Symbolic {
             joint_qdd: Vec::new(),
             local: Vec::new(),
             base: None,
+            sph: Vec::new(),
+            layout: m.layout(),
+            coord_q: vec![0; m.coordinates.len()],
+            coord_v: vec![0; m.coordinates.len()],
+            vstart: Vec::new(),
+            vcount: Vec::new(),
+            slot_start: Vec::new(),
+            slot_map: Vec::new(),
         };
         if m.floating() {
             s.base = Some(BaseSym::new(&mut s.g));
         }
+        let mut n_sph = 0;
         for j in &m.joints {
-            if j.kind == JointKind::Free {
-                // The base's motion is `BaseSym`'s; it has no joint value.
+            let sym = (j.kind == JointKind::Spherical).then(|| {
+                n_sph += 1;
+                SphericalSym::new(&mut s.g, n_sph)
+            });
+            s.sph.push(sym);
+        }
+        let mut sph_v = vec![0; m.joints.len()];
+        for &(dof, q, v) in &s.layout {
+            match dof {
+                Dof::Scalar(c) => (s.coord_q[c], s.coord_v[c]) = (q, v),
+                Dof::Spherical(b) => sph_v[b] = v,
+                Dof::Free => {}
+            }
+        }
+        for (k, j) in m.joints.iter().enumerate() {
+            let (start, count) = match j.kind {
+                JointKind::Free => (0, 6),
+                JointKind::Spherical => (sph_v[k], 3),
+                _ => (s.coord_v[j.coordinate], 1),
+            };
+            s.vstart.push(start);
+            s.vcount.push(count);
+            s.slot_start.push(s.slot_map.len());
+            for r in 0..count {
+                let factor = if count == 1 { j.multiplier } else { 1.0 };
+                s.slot_map.push((start + r, factor));
+            }
+        }
+        for j in &m.joints {
+            if matches!(j.kind, JointKind::Free | JointKind::Spherical) {
+                // The base's (a ball joint's) motion is `BaseSym`'s (`SphericalSym`'s); it has no
+                // joint value.
                 s.joint_q.push(zero);
                 s.joint_qd.push(zero);
                 s.joint_qdd.push(zero);
@@ -272,6 +397,12 @@ impl Symbolic {
                     offset = b.pos;
                     axis = [zero; 3];
                     b.rot
+                }
+                JointKind::Spherical => {
+                    // R_i = R_p R_fixed R(quat): the quaternion turns the child in the joint frame.
+                    let r = s.sph[k].as_ref().expect("a spherical joint's symbols").rot;
+                    axis = [zero; 3];
+                    s.mat_mul(&rj, &r)
                 }
             };
             let pos = s.vadd(&ppos, &offset);
@@ -490,8 +621,9 @@ impl Symbolic {
                 [v[0], v[1], v[2], z[0], z[1], z[2]]
             }
             JointKind::Prismatic => [z[0], z[1], z[2], zero, zero, zero],
-            // Six columns, not one: [`Self::point_jacobian`] writes the base's.
-            JointKind::Free => [zero; 6],
+            // Six (three) columns, not one: [`Self::point_jacobian`] writes the base's (the
+            // ball joint's).
+            JointKind::Free | JointKind::Spherical => [zero; 6],
         }
     }
 
@@ -513,8 +645,19 @@ impl Symbolic {
                 }
                 continue;
             }
+            if self.kind[b] == JointKind::Spherical {
+                // Child-frame angular velocity: [R e_k × (p − p_b); R e_k], R the child's rotation.
+                let rot = self.bodies[b].rot;
+                let d = self.point_from(i, b, local);
+                for k in 0..3 {
+                    let e = [rot[0][k], rot[1][k], rot[2][k]];
+                    let v = self.cross(&e, &d);
+                    cols[self.vstart[b] + k] = [v[0], v[1], v[2], e[0], e[1], e[2]];
+                }
+                continue;
+            }
             let col = self.column(i, b, local);
-            let c = self.coord_offset() + self.coord_of[b];
+            let c = self.vstart[b];
             let k = self.mult[b];
             for r in 0..6 {
                 let t = self.g.scale(k, col[r]);
@@ -536,48 +679,32 @@ impl Symbolic {
         out
     }
 
-    /// Number of velocity coordinates: the base's 6 (floating), then one per coordinate.
+    /// Number of velocity coordinates ([`Mechanism::nv`]).
     pub fn nv(&self) -> usize {
-        self.coords.len() + self.coord_offset()
-    }
-
-    /// Index of coordinate 0's velocity: 6 with a floating base, else 0.
-    pub fn coord_offset(&self) -> usize {
-        if self.base.is_some() { 6 } else { 0 }
+        self.layout.iter().map(|(d, _, _)| d.sizes().1).sum()
     }
 
     /// Body-level results are indexed by slots: one per body, six for a free-flyer (body 0,
-    /// force then moment). The first slot of body `i`.
+    /// force then moment), three for a spherical joint (moment, child frame). The first slot
+    /// of body `i`.
     pub fn slot(&self, i: usize) -> usize {
-        if self.base.is_some() && i > 0 {
-            i + 5
-        } else {
-            i
-        }
+        self.slot_start[i]
     }
 
     /// Number of slots.
     pub fn slots(&self) -> usize {
-        self.bodies.len() + if self.base.is_some() { 5 } else { 0 }
+        self.slot_map.len()
     }
 
     /// The velocity coordinate of slot `s` and its factor (a mimic multiplier, or 1).
     pub fn slot_coordinate(&self, s: usize) -> (usize, f64) {
-        match self.base {
-            Some(_) if s < 6 => (s, 1.0),
-            Some(_) => (6 + self.coord_of[s - 5], self.mult[s - 5]),
-            None => (self.coord_of[s], self.mult[s]),
-        }
+        self.slot_map[s]
     }
 
     /// Whether velocity coordinate `c` moves body `i`.
     pub fn moves(&self, i: usize, c: usize) -> bool {
-        let off = self.coord_offset();
-        if c < off {
-            return true;
-        }
         (self.path[i].iter())
-            .any(|&b| self.kind[b] != JointKind::Free && off + self.coord_of[b] == c)
+            .any(|&b| (self.vstart[b]..self.vstart[b] + self.vcount[b]).contains(&c))
     }
 
     /// `G_i`, one 6-row column per coordinate.
@@ -655,6 +782,18 @@ impl Symbolic {
                     let wd = self.vadd(&wd_p, &zqdd);
                     (w, self.vadd(&wd, &c))
                 }
+                JointKind::Spherical => {
+                    // ω = ω_p + R w_rel, ω̇ = ω̇_p + R ẇ_rel + ω_p × R w_rel (child-frame rates).
+                    let sp = self.sph[i].clone().expect("a spherical joint's symbols");
+                    let w_rel = if with_qd { sp.w } else { [zero; 3] };
+                    let wd_rel = if with_qdd { sp.w_dot } else { [zero; 3] };
+                    let rw = self.mat_vec(&b.rot, &w_rel);
+                    let rwd = self.mat_vec(&b.rot, &wd_rel);
+                    let w = self.vadd(&w_p, &rw);
+                    let c = self.cross(&w_p, &rw);
+                    let wd = self.vadd(&wd_p, &rwd);
+                    (w, self.vadd(&wd, &c))
+                }
                 JointKind::Prismatic => {
                     let c = self.cross(&w_p, &zqd);
                     let two = self.g.constant(2.0);
@@ -724,6 +863,12 @@ impl Symbolic {
             match self.kind[i] {
                 JointKind::Revolute => tau[s] = self.dot(&z, &moment[i]),
                 JointKind::Prismatic => tau[s] = self.dot(&z, &force[i]),
+                // The moment about the joint point, child frame.
+                JointKind::Spherical => {
+                    let rot = self.bodies[i].rot;
+                    let nm = self.mat_tr_vec(&rot, &moment[i]);
+                    tau[s..s + 3].copy_from_slice(&nm);
+                }
                 // Force and moment about the base origin, turned into the base frame.
                 JointKind::Free => {
                     let rot = self.bodies[i].rot;
@@ -867,6 +1012,15 @@ impl Symbolic {
             motion.push(match self.kind[k] {
                 JointKind::Revolute => vec![(s, (self.cross(&p, &z), z))],
                 JointKind::Prismatic => vec![(s, (z, [zero; 3]))],
+                JointKind::Spherical => {
+                    let rot = self.bodies[k].rot;
+                    (0..3)
+                        .map(|c| {
+                            let e = [rot[0][c], rot[1][c], rot[2][c]];
+                            (s + c, (self.cross(&p, &e), e))
+                        })
+                        .collect()
+                }
                 JointKind::Free => {
                     let rot = self.bodies[k].rot;
                     let axes: Vec<V3> = (0..3).map(|c| [rot[0][c], rot[1][c], rot[2][c]]).collect();
@@ -974,6 +1128,11 @@ impl Symbolic {
                     self.mat_vec(&base.rot, &base.ang)
                 }
                 JointKind::Revolute => self.vadd(&w_p, &zqd),
+                JointKind::Spherical => {
+                    let sp = self.sph[i].clone().expect("a spherical joint's symbols");
+                    let rw = self.mat_vec(&b.rot, &sp.w);
+                    self.vadd(&w_p, &rw)
+                }
                 JointKind::Prismatic => {
                     v = self.vadd(&v, &zqd);
                     w_p
@@ -1009,13 +1168,20 @@ impl Symbolic {
         [lin[0], lin[1], lin[2], ang[0], ang[1], ang[2]]
     }
 
-    /// The velocity symbols in `v` order: the base's `[v; ω]` (floating), then `θ̇`.
+    /// The velocity symbols in `v` order: the base's `[v; ω]` (floating), `θ̇` and the
+    /// spherical joints' `ω` ([`Mechanism::layout`]).
     pub fn velocity_symbols(&self) -> Vec<NodeId> {
-        let mut v: Vec<NodeId> = match &self.base {
-            Some(b) => b.lin.iter().chain(&b.ang).copied().collect(),
-            None => Vec::new(),
-        };
-        v.extend(self.coords.iter().map(|c| c.qd));
+        let mut v: Vec<NodeId> = Vec::new();
+        for &(dof, _, _) in &self.layout {
+            match dof {
+                Dof::Free => {
+                    let b = self.base.as_ref().expect("a free joint makes a base");
+                    v.extend(b.lin.iter().chain(&b.ang));
+                }
+                Dof::Scalar(c) => v.push(self.coords[c].qd),
+                Dof::Spherical(b) => v.extend(self.sph[b].as_ref().expect("symbols").w),
+            }
+        }
         v
     }
 
@@ -1023,34 +1189,26 @@ impl Symbolic {
     /// derivative along `q ⊕ δ e_k`): a floating base's translation `δp_k` (base frame) moves
     /// the position by `R e_k`; its rotation `δθ_k` (base frame) moves the quaternion
     /// `u = (x, y, z, w)` by `½ u ⊗ (e_k, 0) = ½ (w e_k + (x, y, z) × e_k, −(x, y, z)·e_k)`;
-    /// a joint is its own coordinate.
+    /// a spherical joint's quaternion moves the same way; a joint is its own coordinate.
     pub fn tangent_directions(&mut self) -> Vec<crate::derivatives::Direction> {
         let mut dirs = Vec::new();
-        if let Some(b) = self.base.clone() {
-            for k in 0..3 {
-                dirs.push((0..3).map(|m| (b.pos[m], b.rot[m][k])).collect());
-            }
-            let [x, y, z, w] = b.quat;
-            let half = |g: &mut Graph, e: NodeId| g.scale(0.5, e);
-            // e_x: (w, z, −y, −x)/2; e_y: (−z, w, x, −y)/2; e_z: (y, −x, w, −z)/2.
-            let cols = [[w, z, y, x], [z, w, x, y], [y, x, w, z]];
-            let signs = [
-                [1.0, 1.0, -1.0, -1.0],
-                [-1.0, 1.0, 1.0, -1.0],
-                [1.0, -1.0, 1.0, -1.0],
-            ];
-            for (col, sign) in cols.iter().zip(signs) {
-                let dir = (0..4)
-                    .map(|m| {
-                        let c = self.g.scale(sign[m], col[m]);
-                        (b.quat[m], half(&mut self.g, c))
-                    })
-                    .collect();
-                dirs.push(dir);
+        let one = self.g.one();
+        for (dof, _, _) in self.layout.clone() {
+            match dof {
+                Dof::Free => {
+                    let b = self.base.clone().expect("a free joint makes a base");
+                    for k in 0..3 {
+                        dirs.push((0..3).map(|m| (b.pos[m], b.rot[m][k])).collect());
+                    }
+                    dirs.extend(quaternion_directions(&mut self.g, b.quat));
+                }
+                Dof::Scalar(c) => dirs.push(vec![(self.coords[c].q, one)]),
+                Dof::Spherical(b) => {
+                    let quat = self.sph[b].as_ref().expect("symbols").quat;
+                    dirs.extend(quaternion_directions(&mut self.g, quat));
+                }
             }
         }
-        let one = self.g.one();
-        dirs.extend(self.coords.iter().map(|c| vec![(c.q, one)]));
         dirs
     }
 

@@ -108,8 +108,8 @@ impl Symbolic {
         axis: [f64; 3],
         (mass, com, inertia): (NodeId, V3, M3),
     ) -> LocalBody {
-        // The floating base keeps its own frame: `v`, `τ` rows 0–5 are in it.
-        let align = if self.kind[k] == JointKind::Free {
+        // The floating base (a ball joint's child) keeps its own frame: `v` and `τ` are in it.
+        let align = if matches!(self.kind[k], JointKind::Free | JointKind::Spherical) {
             Placement::IDENTITY.rot
         } else {
             align_z(axis)
@@ -121,7 +121,9 @@ impl Symbolic {
         let q = self.joint_q[k];
         let (sin, cos) = match self.kind[k] {
             JointKind::Revolute => (self.g.sin(q), self.g.cos(q)),
-            JointKind::Prismatic | JointKind::Free => (self.g.zero(), self.g.one()),
+            JointKind::Prismatic | JointKind::Free | JointKind::Spherical => {
+                (self.g.zero(), self.g.one())
+            }
         };
         let at = self.const_mat(&tr(&align));
         let a = self.const_mat(&align);
@@ -155,6 +157,11 @@ impl Symbolic {
     fn turn_down(&mut self, i: usize, v: &V3) -> V3 {
         let e = self.const_mat(&self.local[i].rot.clone());
         let u = self.mat_tr_vec(&e, v);
+        if let Some(sp) = &self.sph[i] {
+            // ᵖR_i = E_i R(quat).
+            let r = sp.rot;
+            return self.mat_tr_vec(&r, &u);
+        }
         if self.kind[i] != JointKind::Revolute {
             return u;
         }
@@ -171,7 +178,10 @@ impl Symbolic {
 
     /// `ᵖR_i v`: a vector of body `i`'s aligned frame in its parent's.
     fn turn_up(&mut self, i: usize, v: &V3) -> V3 {
-        let u = if self.kind[i] != JointKind::Revolute {
+        let u = if let Some(sp) = &self.sph[i] {
+            let r = sp.rot;
+            self.mat_vec(&r, v)
+        } else if self.kind[i] != JointKind::Revolute {
             *v
         } else {
             let (s, c) = (self.local[i].sin, self.local[i].cos);
@@ -261,6 +271,16 @@ impl Symbolic {
                         self.g.add(wd_in[2], accel),
                     ];
                     (w, wd, a_j)
+                }
+                JointKind::Spherical => {
+                    // ω = ᵖRᵀ ω_p + w_rel, ω̇ = ᵖRᵀ ω̇_p + ẇ_rel + (ᵖRᵀ ω_p) × w_rel (child frame).
+                    let sp = self.sph[i].clone().expect("a spherical joint's symbols");
+                    let w_rel = if qd { sp.w } else { z3 };
+                    let wd_rel = if qdd { sp.w_dot } else { z3 };
+                    let w = self.vadd(&w_in, &w_rel);
+                    let c = self.cross(&w_in, &w_rel);
+                    let wd = self.vadd(&wd_in, &wd_rel);
+                    (w, self.vadd(&wd, &c), a_j)
                 }
                 JointKind::Prismatic => {
                     let d = self.slide(i);
@@ -361,6 +381,8 @@ impl Symbolic {
             match self.kind[i] {
                 JointKind::Revolute => tau[s] = nm[2],
                 JointKind::Prismatic => tau[s] = f[2],
+                // The moment about the joint point, child frame (`S = [0; 1]`).
+                JointKind::Spherical => tau[s..s + 3].copy_from_slice(&nm),
                 // The wrench on the base, base frame: force, then moment about its origin.
                 JointKind::Free => {
                     tau[s..s + 3].copy_from_slice(&f);
@@ -422,6 +444,7 @@ impl Symbolic {
                     match self.kind[i] {
                         JointKind::Revolute => tau[s] = wr.1[2],
                         JointKind::Prismatic => tau[s] = wr.0[2],
+                        JointKind::Spherical => tau[s..s + 3].copy_from_slice(&wr.1),
                         JointKind::Free => {
                             tau[s..s + 3].copy_from_slice(&wr.0);
                             tau[s + 3..s + 6].copy_from_slice(&wr.1);
@@ -490,37 +513,54 @@ impl Symbolic {
                 continue;
             }
             let sl = self.slot(l);
-            // F = I^c S: revolute S = [e_z; 0] (angular first), prismatic [0; e_z].
-            let mut w: Wrench = match self.kind[l] {
+            // F = I^c S: revolute S = [e_z; 0] (angular first), prismatic [0; e_z], spherical
+            // the three angular columns `[e_k; 0]` (f = e_k × h, n = Ī e_k).
+            let columns: Vec<(usize, Wrench)> = match self.kind[l] {
                 JointKind::Revolute => {
                     let f = [self.g.neg(h[1]), h[0], zero];
-                    (f, [io[0][2], io[1][2], io[2][2]])
+                    vec![(sl, (f, [io[0][2], io[1][2], io[2][2]]))]
                 }
                 JointKind::Prismatic => {
                     let nm = [h[1], self.g.neg(h[0]), zero];
-                    ([zero, zero, mass[l]], nm)
+                    vec![(sl, ([zero, zero, mass[l]], nm))]
                 }
+                JointKind::Spherical => (0..3)
+                    .map(|k| {
+                        let mut e = [zero; 3];
+                        e[k] = self.g.one();
+                        (sl + k, (self.cross(&e, &h), [io[0][k], io[1][k], io[2][k]]))
+                    })
+                    .collect(),
                 JointKind::Free => unreachable!("handled above"),
             };
-            let mut j = l;
-            loop {
-                let sj = self.slot(j);
-                let e = match self.kind[j] {
-                    JointKind::Revolute => w.1[2],
-                    JointKind::Prismatic => w.0[2],
-                    // The base's rows of column l: the whole wrench, base frame.
-                    JointKind::Free => {
-                        for r in 0..6 {
-                            let x = if r < 3 { w.0[r] } else { w.1[r - 3] };
-                            entries.push(((sj + r, sl), x));
+            for (sc, mut w) in columns {
+                let mut j = l;
+                loop {
+                    let sj = self.slot(j);
+                    match self.kind[j] {
+                        JointKind::Revolute => entries.push(((sj, sc), w.1[2])),
+                        JointKind::Prismatic => entries.push(((sj, sc), w.0[2])),
+                        // A ball joint's three rows (its own block: the upper triangle).
+                        JointKind::Spherical => {
+                            for r in 0..3 {
+                                if sj + r <= sc {
+                                    entries.push(((sj + r, sc), w.1[r]));
+                                }
+                            }
                         }
-                        break;
+                        // The base's rows of column l: the whole wrench, base frame.
+                        JointKind::Free => {
+                            for r in 0..6 {
+                                let x = if r < 3 { w.0[r] } else { w.1[r - 3] };
+                                entries.push(((sj + r, sc), x));
+                            }
+                            break;
+                        }
                     }
-                };
-                entries.push(((sj, sl), e));
-                let Some(p) = self.parent[j] else { break };
-                w = self.wrench_to_parent(j, &w);
-                j = p;
+                    let Some(p) = self.parent[j] else { break };
+                    w = self.wrench_to_parent(j, &w);
+                    j = p;
+                }
             }
         }
         entries

@@ -47,6 +47,32 @@ pub enum JointKind {
     /// A free-flyer: the floating base's six degrees of freedom (position and unit quaternion
     /// in `q`, body-frame twist in `v`). Only between the ground and the one root body.
     Free,
+    /// A ball joint (Pinocchio's `JointModelSpherical`): a unit quaternion `[qx, qy, qz, qw]`
+    /// in `q` (child frame in the joint frame), the child's angular velocity relative to the
+    /// parent, in the child frame, in `v`. Not lockable, never a mimic joint.
+    Spherical,
+}
+
+/// What one joint contributes to `q` and `v`, in order ([`Mechanism::layout`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dof {
+    /// The free-flyer of body 0: 7 entries of `q`, 6 of `v`.
+    Free,
+    /// Scalar coordinate `c` (`Mechanism::coordinates[c]`): 1 and 1.
+    Scalar(usize),
+    /// The spherical joint of body `b`: 4 and 3.
+    Spherical(usize),
+}
+
+impl Dof {
+    /// Entries in `q` and in `v`.
+    pub fn sizes(self) -> (usize, usize) {
+        match self {
+            Dof::Free => (7, 6),
+            Dof::Scalar(_) => (1, 1),
+            Dof::Spherical(_) => (4, 3),
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -160,7 +186,7 @@ impl Placement {
                 xyz: axis.map(|a| a * value),
             },
             // Never locked (the front ends give it no name to lock); its neutral pose.
-            JointKind::Free => Placement::IDENTITY,
+            JointKind::Free | JointKind::Spherical => Placement::IDENTITY,
             JointKind::Revolute => {
                 let (s, c) = sin_cos_exact(value);
                 let [x, y, z] = axis;
@@ -261,15 +287,51 @@ impl Mechanism {
             .is_some_and(|j| j.kind == JointKind::Free)
     }
 
-    /// Velocity coordinates: the free-flyer's 6 (if any), then one per coordinate joint.
-    pub fn nv(&self) -> usize {
-        self.coordinates.len() + if self.floating() { 6 } else { 0 }
+    /// Whether some joint is spherical.
+    pub fn has_spherical(&self) -> bool {
+        self.joints.iter().any(|j| j.kind == JointKind::Spherical)
     }
 
-    /// Configuration entries: the free-flyer's 7 (position, unit quaternion), then one per
+    /// Whether `q` differs from `v` in size (a free-flyer or a spherical joint): the type then
+    /// implements `FloatingMechanism` instead of `Mechanism`.
+    pub fn manifold(&self) -> bool {
+        self.floating() || self.has_spherical()
+    }
+
+    /// The joints' entries of `q` and `v` in order, with their offsets `(dof, q, v)`: the
+    /// free-flyer first, then, body by body, every coordinate joint (its coordinate, at the
+    /// body of the joint that owns it; mimic joints add nothing) and every spherical joint.
+    /// This is Pinocchio's order for a model whose joints are added in body order.
+    pub fn layout(&self) -> Vec<(Dof, usize, usize)> {
+        let mut out = Vec::new();
+        let (mut q, mut v) = (0, 0);
+        for (k, j) in self.joints.iter().enumerate() {
+            let dof = match j.kind {
+                JointKind::Free => Dof::Free,
+                JointKind::Spherical => Dof::Spherical(k),
+                _ if self.coordinates.get(j.coordinate) == Some(&j.name) => {
+                    Dof::Scalar(j.coordinate)
+                }
+                _ => continue,
+            };
+            out.push((dof, q, v));
+            let (nq, nv) = dof.sizes();
+            q += nq;
+            v += nv;
+        }
+        out
+    }
+
+    /// Velocity coordinates: the free-flyer's 6 (if any), 3 per spherical joint, one per
     /// coordinate joint.
+    pub fn nv(&self) -> usize {
+        self.layout().iter().map(|(d, _, _)| d.sizes().1).sum()
+    }
+
+    /// Configuration entries: the free-flyer's 7 (position, unit quaternion), 4 per spherical
+    /// joint (unit quaternion), one per coordinate joint.
     pub fn nq(&self) -> usize {
-        self.coordinates.len() + if self.floating() { 7 } else { 0 }
+        self.layout().iter().map(|(d, _, _)| d.sizes().0).sum()
     }
 }
 
@@ -544,7 +606,9 @@ pub fn resolve_with_links(
     let mut coordinate_of: Vec<Option<usize>> = vec![None; tree.joints.len()];
     for (k, &(j, u)) in source.iter().enumerate() {
         // The free-flyer's six velocity coordinates come before the others (`Mechanism::nv`).
-        if u == Use::Coordinate && joints[k].kind == JointKind::Free {
+        // Spherical joints have their own entries too ([`Mechanism::layout`]).
+        if u == Use::Coordinate && matches!(joints[k].kind, JointKind::Free | JointKind::Spherical)
+        {
             joints[k].coordinate = 0;
         } else if u == Use::Coordinate {
             coordinate_of[j] = Some(coordinates.len());

@@ -516,6 +516,77 @@ fn floating_base_recursions_equal_the_world_forms() {
     }
 }
 
+#[test]
+fn spherical_recursions_equal_the_world_forms() {
+    // Spherical joints below a free-flyer and below a revolute joint (a fixed-base branch is
+    // checked through the same recursions), a prismatic child under a ball joint, external
+    // wrenches on every body.
+    for floating in [true, false] {
+        let root = if floating {
+            quote!(joint root: free { child: torso })
+        } else {
+            quote!(joint root: revolute { parent: ground, child: torso, xyz: [0.0, 0.0, 0.5], axis: [0.0, 0.6, 0.8] })
+        };
+        let input = quote! {
+            pub struct T;
+            spatial;
+            gravity: [0.3, -1.2, -9.81];
+            link torso { mass: 3.0, inertia: [0.05, 0.002, -0.003, 0.06, 0.001, 0.04], cog: [0.02, -0.01, 0.05] }
+            link arm { mass: 0.8, inertia: [0.004, 0.0003, 0.0001, 0.005, -0.0002, 0.002], cog: [0.0, 0.1, 0.02] }
+            link slide { mass: 0.4, inertia: [0.001, 0.0002, 0.0, 0.0012, 0.0, 0.0009], cog: [0.03, 0.0, 0.01] }
+            link leg { mass: 1.1, inertia: [0.006, 0.007, 0.003], cog: [0.0, 0.0, -0.15] }
+            #root
+            joint shoulder: spherical { parent: torso, child: arm, xyz: [0.1, 0.2, 0.3], rpy: [0.2, -0.1, 0.4] }
+            joint extend: prismatic { parent: arm, child: slide, xyz: [0.0, 0.2, 0.0], axis: [0.36, 0.48, 0.8] }
+            joint hip: spherical { parent: torso, child: leg, xyz: [0.0, -0.1, -0.2], rpy: [0.0, PI / 2.0, 0.0] }
+        };
+        let parsed: super::parse::Input = syn::parse2(input).unwrap();
+        let m = super::build::build(&parsed).unwrap_or_else(|e| panic!("{e}"));
+        let (nq, nv) = if floating { (16, 13) } else { (10, 8) };
+        assert_eq!((m.nq(), m.nv()), (nq, nv));
+        let mut s = super::kin::Symbolic::build(&m);
+        let ext = wrench_symbols(&mut s);
+        let mut values = Vec::new();
+        let unit = |v: [f64; 4]| {
+            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            v.map(|x| x / norm)
+        };
+        if let Some(b) = s.base.clone() {
+            for k in 0..3 {
+                values.push((b.pos[k], 0.4 - 0.3 * k as f64));
+                values.push((b.lin[k], 0.7 - 0.5 * k as f64));
+                values.push((b.ang[k], -0.4 + 0.45 * k as f64));
+                values.push((b.lin_dot[k], 1.1 - 0.8 * k as f64));
+                values.push((b.ang_dot[k], -0.9 + 0.6 * k as f64));
+            }
+            values.extend(b.quat.iter().copied().zip(unit([0.3, -0.5, 0.2, 0.79])));
+        }
+        for (n, sp) in s.sph.iter().flatten().enumerate() {
+            let f = n as f64;
+            values.extend(
+                sp.quat
+                    .iter()
+                    .copied()
+                    .zip(unit([-0.2 + f, 0.6, 0.1 - f, 0.7])),
+            );
+            for k in 0..3 {
+                values.push((sp.w[k], 0.5 - 0.4 * k as f64 + f));
+                values.push((sp.w_dot[k], -0.7 + 0.5 * k as f64 - f));
+            }
+        }
+        push_test_values(&s, &ext, &mut values);
+        let cases = [
+            (true, true, true, true),
+            (true, false, true, false),
+            (false, false, true, false),
+            (true, false, false, false),
+            (false, true, false, true),
+        ];
+        assert_link_frame_equals_world(&mut s, &values, &ext, &cases);
+        assert_eq!(s.rnea(true, true, true, &[]).len(), nv);
+    }
+}
+
 type Wrenches = Vec<(super::kin::V3, super::kin::V3)>;
 
 /// External wrenches as symbols: force and moment (world frame, about each body origin).
