@@ -59,17 +59,16 @@ integrates on SE(3), i.e. exp6 of the base twist, not R3 x SO(3)), diff = differ
 tangent perturbation dq in q' = integrate(q, dq) (checked here by finite differences).
 
 Spherical joints (JointModelSpherical): two models built joint by joint in Python (no URDF: a
-URDF has no ball joint), with the numbers of SPHERICAL_MODELS below, which are the same as the
-DSL definitions in tests/spherical.rs (the `dsl` row holds the definition this script prints;
-the test checks its own against it):
+URDF has no ball joint), with the numbers of SPHERICAL_MODELS below; the script prints the
+equivalent DSL definition, which tests/spherical.rs holds verbatim:
 - spherical_chain: fixed base, revolute j1 (z) - spherical j2 - revolute j3 (y), frame `tip`;
 - spherical_floating: a free-flyer `base` with two branches, spherical `shoulder` - revolute
   `elbow` (x) and spherical `hip` - revolute `knee` (y), frames `hand`, `foot`.
 Joints are added in definition (body) order, which is depth-first, so crba is right. Rows as
 above (q has 4 entries per spherical joint, unit quaternion [qx, qy, qz, qw], normalised Gaussian;
-v 3, the child's angular velocity relative to the parent in the child frame), without the
-derivative rows' finite-difference checks against the tangent (they are checked likewise), and
-with `joints` listing every joint after the universe (the free-flyer included) and `joint_nq`,
+v 3, the child's angular velocity relative to the parent in the child frame; tau_in in +-5),
+dtau_dq and ddq_dq checked against central differences along integrate(q, dq), no contact rows,
+and `joints` listing every joint after the universe (the free-flyer included) and `joint_nq`,
 `joint_nv` their sizes. File: tests/fixtures/pinocchio/<model>.csv.
 
 solo12 only, per state: contact_q (nq), contact_v (nv), contact_tau (nv, zero on the base),
