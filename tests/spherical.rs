@@ -436,6 +436,48 @@ fn spherical_in_f32() {
     assert!((q1.fixed_rows::<4>(1).norm() - 1.0).abs() < 1e-6);
 }
 
+cog_mechanism! {
+    /// A rod on a ball joint: nothing but a quaternion in `q`.
+    pub struct BallPendulum;
+    spatial;
+    gravity: [0.0, 0.0, -9.81];
+    link rod { mass: 1.0, inertia: [0.01, 0.01, 0.001], cog: [0.0, 0.0, -0.5] }
+    joint ball: spherical { parent: ground, child: rod, xyz: [0.0, 0.0, 1.0] }
+    frame tip { link: rod, xyz: [0.0, 0.0, -1.0] }
+}
+
+/// The ball joint's rotation comes from its quaternion: no kernel calls a trigonometric
+/// function or a square root (nor normalises it).
+#[test]
+fn no_trigonometry_for_a_ball_joint() {
+    for op in BallPendulum::<f64>::OPERATION_COUNTS {
+        assert_eq!((op.trig, op.sqrt), (0, 0), "{}", op.function);
+    }
+    let m = BallPendulum::new();
+    let q = m.integrate(&m.neutral(), &SVector::<f64, 3>::new(0.3, 0.0, 0.0));
+    // Tilted by 0.3 rad about x: holding it takes m g l sin 0.3 about x.
+    let tau = m.gravity_torques(&q);
+    assert!((tau[0] - 9.81 * 0.5 * 0.3f64.sin()).abs() < 1e-12 && tau[1].abs() < 1e-15);
+    for op in SphericalChain::<f64>::OPERATION_COUNTS
+        .iter()
+        .chain(&SphericalFloating::<f64>::OPERATION_COUNTS)
+    {
+        if [
+            "inverse_dynamics",
+            "mass_matrix",
+            "forward_dynamics",
+            "solve_mass_matrix",
+        ]
+        .contains(&op.function)
+        {
+            eprintln!(
+                "{}: {} add, {} mul, {} div, {} trig",
+                op.function, op.add, op.mul, op.div, op.trig
+            );
+        }
+    }
+}
+
 #[test]
 fn layout() {
     assert_eq!(
@@ -446,8 +488,27 @@ fn layout() {
         SphericalChain::<f64>::VELOCITY_NAMES,
         ["j1", "j2_wx", "j2_wy", "j2_wz", "j3"]
     );
-    println!("{:?}", SphericalChain::<f64>::CONFIGURATION);
-    println!("{:?}", SphericalFloating::<f64>::CONFIGURATION);
+    use floating::{QuaternionJoint, QuaternionKind::*};
+    let j = |kind, q, v| QuaternionJoint { kind, q, v };
+    assert_eq!(SphericalChain::<f64>::CONFIGURATION, [j(Spherical, 1, 1)]);
+    assert_eq!(
+        SphericalFloating::<f64>::CONFIGURATION,
+        [j(FreeFlyer, 0, 0), j(Spherical, 7, 6), j(Spherical, 12, 10)]
+    );
+    assert_eq!(SphericalFloating::<f64>::JOINT_NAMES, ["elbow", "knee"]);
+    assert_eq!(
+        SphericalFloating::<f64>::VELOCITY_NAMES[6..],
+        [
+            "shoulder_wx",
+            "shoulder_wy",
+            "shoulder_wz",
+            "elbow",
+            "hip_wx",
+            "hip_wy",
+            "hip_wz",
+            "knee"
+        ]
+    );
 }
 
 /// The system allocator, counting this thread's allocations while `COUNTING` is set.

@@ -1133,7 +1133,8 @@ fn assemble(
             pub const BODY_JOINTS: [&'static str; #nb] = [#(#body_joints),*];
             /// Parent body of each body (`None`: the ground).
             pub const PARENTS: [::core::option::Option<usize>; #nb] = [#(#parents),*];
-            /// Which bodies' joints are prismatic (the others are revolute).
+            /// Which bodies' joints are prismatic (the others are revolute, spherical or a floating
+            /// base's free-flyer).
             pub const PRISMATIC: [bool; #nb] = [#(#prismatic),*];
             /// `COG_JACOBIAN_STRUCTURE[i][k]`: whether column `k` of `G_i` can be nonzero
             /// (coordinate `k` is on body `i`'s path from the ground; a floating base's six move

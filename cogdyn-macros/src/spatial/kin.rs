@@ -18,6 +18,10 @@
 //!
 //!   with `a_ground = −g`, so that `m_i a_ci` already is `m_i (c̈_i − g)`. With `θ̈ = 0` and no
 //!   gravity this is exactly `Ġ_i θ̇` (the velocity-product terms).
+//!   A spherical joint turns the child by `R(quat)` after its placement (`R_i = R_p·R_fixed·
+//!   R(quat)`, no trigonometry) and moves it with the child-frame rate `w`: `ω_i = ω_p + R_i w`,
+//!   `ω̇_i = ω̇_p + R_i ẇ + ω_p × R_i w`; its three Jacobian columns are `[R_i e_k × (p − p_i);
+//!   R_i e_k]`.
 //! - World inertia applied as `R (I (Rᵀ x))`, both terms of the moment with one rotation back:
 //!   `F_i = [m_i (c̈_i − g); I_w ω̇_i + ω_i × I_w ω_i]`, `I_w ω̇ + ω × I_w ω = R (I α + w × I w)`,
 //!   `w = Rᵀ ω`, `α = Rᵀ ω̇`.

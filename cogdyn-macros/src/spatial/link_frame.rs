@@ -25,6 +25,9 @@
 //!
 //!   (prismatic: `ω`, `ω̇` only turn; `a_i` gains `ω̇_i × d + ω_i × (ω_i × d) + 2 ω_i × e_z θ̇_i
 //!   + e_z θ̈_i` with `d = θ_i e_z`).
+//!   A spherical joint's child keeps its own frame (`A_i = 1`, `ᵖR_i = E_i R(quat)`):
+//!   `ω_i = ᵖR_iᵀ ω_p + w`, `ω̇_i = ᵖR_iᵀ ω̇_p + ẇ + (ᵖR_iᵀ ω_p) × w`, `τ_i = n_i` (three rows), and
+//!   in `H` three columns `S = [e_k; 0]`.
 //! - **Backward pass**: `τ_i = e_z · n_i` (revolute) or `e_z · f_i` (prismatic), then the
 //!   parent receives `ᵖR_i f_i` and `ᵖR_i n_i + r_i × ᵖR_i f_i`.
 //! - **Mass matrix** by composite inertias carried the same way, `H_kl = S_kᵀ (ᵏX_l* I_l^c S_l)`,

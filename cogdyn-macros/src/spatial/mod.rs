@@ -15,6 +15,9 @@
 //! link NAME { mass: S, inertia: [ixx, iyy, izz] | [ixx, ixy, ixz, iyy, iyz, izz], cog: [x, y, z] }
 //! joint NAME: revolute | prismatic | fixed {
 //!     parent: LINK | ground, child: LINK, xyz: [..], rpy: [..], axis: [..] }
+//! joint NAME: spherical { parent: LINK | ground, child: LINK, xyz: [..], rpy: [..] }
+//!                                       a ball joint: a unit quaternion in q, ω (child frame) in v
+//! joint NAME: free { child: LINK }       a floating base: position and quaternion in q
 //! frame NAME { link: LINK, xyz: [..], rpy: [..] }
 //! loop NAME: revolute | spherical | prismatic | fixed {   a loop-closing joint of the tree
 //!     parent: LINK | ground, child: LINK, xyz: [..], rpy: [..], child_xyz: [..],
