@@ -86,9 +86,14 @@ macro_rules! closed_loop {
         cycle(c, concat!($name, "/solve_cold"), &st, |s| {
             m.assemble(&s.qa, &nominal)
         });
-        // The stateless solve: continuation from `assembly_mode`'s own configuration.
+        // The stateless solve: continuation from `assembly_mode` (the cold start's nominal
+        // assembly) to each state; a failure would stop the bench.
+        let mut stateless = m;
+        stateless.assembly_mode = nominal;
         cycle(c, concat!($name, "/solve_stateless"), &st, |s| {
-            m.solve(&s.qa)
+            stateless
+                .solve(&s.qa)
+                .expect("the benchmark states are reachable")
         });
         cycle(c, concat!($name, "/tree_inverse_dynamics"), &st, |s| {
             m.tree_inverse_dynamics(&s.q, &s.qd, &s.qdd)

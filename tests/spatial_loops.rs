@@ -106,6 +106,30 @@ cog_mechanism! {
 }
 
 cog_mechanism! {
+    /// `SpatialLoop` with the closing joint's child axis declared reversed (the same joint).
+    pub struct SpatialLoopReversedAxis;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, 0.0, -g];
+    link crank   { mass: 0.8, inertia: [0.001, 0.0001, 0.0, 0.002, 0.0, 0.0025], cog: [0.075, 0.01, 0.0] }
+    link bx      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
+    link by      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
+    link coupler { mass: 1.1, inertia: [0.0005, 0.0, 0.0001, 0.008, 0.0, 0.0082], cog: [0.15, 0.0, 0.01] }
+    link rocker  { mass: 0.6, inertia: [0.002, 0.0021, 0.0003], cog: [0.0, 0.0, 0.05] }
+    link fork    { mass: 0.3, inertia: [0.0009, 0.0002, 0.0, 0.001, 0.0, 0.0005], cog: [0.01, 0.0, 0.15] }
+    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0], active }
+    joint Bx: revolute { parent: crank, child: bx, xyz: [0.15, 0.0, 0.0], axis: [1.0, 0.0, 0.0] }
+    joint By: revolute { parent: bx, child: by, axis: [0.0, 1.0, 0.0] }
+    joint Bz: revolute { parent: by, child: coupler, axis: [0.0, 0.0, 1.0] }
+    joint D: revolute { parent: ground, child: rocker, xyz: [0.45, 0.0, -0.2], axis: [0.0, 1.0, 0.3] }
+    joint E: revolute { parent: rocker, child: fork, axis: [0.0, 0.0, 1.0] }
+    loop C: revolute {
+        parent: coupler, child: fork, xyz: [0.3, 0.0, 0.0], child_xyz: [0.0, 0.0, 0.2],
+        axis: [0.0, 0.6, 0.8], child_axis: [0.0, -0.6, -0.8]
+    }
+}
+
+cog_mechanism! {
     /// A single spatial loop of seven revolute axes in general position, closed at `q = 0`:
     /// crank A (z) → spherical B (x, y, z) → coupler, rocker D (tilted axis) → roll E (along
     /// the rocker), closed by a revolute C between coupler and fork about a skew axis.
@@ -689,6 +713,21 @@ fn spatial_revolute_closure() {
     let m = SpatialLoop::new();
     assert!(m.loop_residual(&SVector::zeros()).amax() < 1e-15);
     closed_checks!(SpatialLoop, 6, 1, Vector1::new(0.6), Vector1::new(2.0));
+    // A revolute closure's axis sign is not part of its definition: declared reversed, the
+    // same joint assembles the same way (no `LoopFlipped`) with the same dynamics.
+    let r = SpatialLoopReversedAxis::new();
+    let (mut wm, mut wr) = (SVector::zeros(), SVector::zeros());
+    for k in 1..=6 {
+        let qa = Vector1::new(0.1 * k as f64);
+        let q = m.solve_from(&qa, &mut wm).unwrap().q;
+        assert!((r.solve_from(&qa, &mut wr).unwrap().q - q).amax() <= 1e-12);
+        let (qda, qdda) = (Vector1::new(1.0), Vector1::new(-0.5));
+        let (a, b) = (
+            m.generalized_forces_at(&q, &qda, &qdda).unwrap(),
+            r.generalized_forces_at(&q, &qda, &qdda).unwrap(),
+        );
+        assert!((a - b).amax() <= 1e-12 * (1.0 + a.amax()), "{a} vs {b}");
+    }
 }
 
 #[test]

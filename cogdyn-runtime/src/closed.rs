@@ -39,12 +39,12 @@ pub trait LoopKernels<T: Real, const N: usize, const L: usize> {
     /// At a root `q` of `Φ`: `Some(row)` when a loop joint is closed turned over, `row` being a
     /// row of that loop (`LOOP_ROWS[row]` names it); `None` at a correct assembly.
     ///
-    /// A spatial loop's orientation rows (a revolute joint's axis tilts, a slide's or weld's
-    /// twists) also vanish with the child's joint frame turned over: the revolute axis
-    /// reversed, the slide or weld rotated by half a turn about an axis across it. Newton's
+    /// A spatial slide's or weld's twist rows also vanish with the child's joint frame turned
+    /// over, rotated by half a turn about one of its axes (a revolute closure's axis sign is
+    /// not part of its definition, so both of its roots are assemblies). Newton's
     /// method started far from the assembly can land there; [`assemble`] rejects such a root
     /// with [`DynamicsError::LoopFlipped`]. The default, for mechanisms whose loops cannot
-    /// close turned over (planar loops, spherical closures), is `None`.
+    /// close turned over (planar loops, revolute and spherical closures), is `None`.
     fn loop_flipped(&self, q: &SVector<T, N>) -> Option<usize> {
         let _ = q;
         None

@@ -52,7 +52,7 @@ pub enum DynamicsError {
         row: usize,
     },
     /// The loop solve reached a root of `Φ` at which a loop joint is closed turned over: a
-    /// revolute joint's axes antiparallel, or a slide or weld rotated by half a turn (see
+    /// slide's or weld's child frame rotated by half a turn about one of its axes (see
     /// `LoopKernels::loop_flipped`). Not an assembly of the mechanism as defined; start the
     /// solve closer to the intended assembly (e.g. [`ClosedMechanism::solve`]'s continuation
     /// from `assembly_mode`, or the previous solution).
@@ -109,7 +109,7 @@ impl fmt::Display for DynamicsError {
             Self::LoopFlipped { row } => write!(
                 f,
                 "the loop solve reached a configuration with the loop joint of loop row {row} \
-                 closed turned over (axes reversed or half a turn); start closer to the assembly"
+                 closed half a turn round; start closer to the assembly"
             ),
             Self::SingularConstraint => f.write_str(
                 "the constraints are singular (loop constraints at a dead centre for the dependent \

@@ -551,7 +551,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         return Err(syn::Error::new(
             raw.origin.span,
             format!(
-                "loops in a tree with spherical joints are not supported yet (joint `{}` is spherical): close the loop with a `loop NAME: spherical` joint instead, or use revolute joints in the tree",
+                "loops in a tree with spherical joints are not supported yet (joint `{}` is spherical): cut the loop at the ball joint (declare that joint as `loop NAME: spherical`), or build the tree's ball joints from revolute joints",
                 j.name
             ),
         ));

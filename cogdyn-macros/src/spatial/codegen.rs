@@ -306,9 +306,9 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
         }
         lines.extend([
             String::new(),
-            "The orientation rows of `loop_residual` also vanish with a joint turned over (a \
-             revolute axis reversed, a slide or weld rotated by half a turn), where these are −1; \
-             the loop solve rejects such a root (`DynamicsError::LoopFlipped`)."
+            "The twist rows of `loop_residual` also vanish with a slide's or weld's child frame \
+             rotated by half a turn, where these are −1 or 0; the loop solve rejects such a root \
+             (`DynamicsError::LoopFlipped`)."
                 .to_string(),
             String::new(),
             cost_line(&k.ops),
@@ -821,10 +821,15 @@ fn struct_docs(g: &Gen) -> Vec<String> {
         lines.extend([
             String::new(),
             format!(
-                "Floating base `{}`: a free-flyer with Pinocchio's conventions. The configuration `q` has `NQ = {}` entries, `[x, y, z, qx, qy, qz, qw, θ…]` (base position in the world, unit quaternion with the scalar last, then `JOINT_NAMES`); velocities, accelerations and forces have `NV = {}`, `[v; ω; θ̇…]` with the base's linear velocity (of its origin) and angular velocity in the base frame. `τ` rows 0–5 are the wrench on the base (force, then moment about its origin), base frame. The rotation is read from the quaternion without normalising it: keep it unit (`FloatingMechanism::forward_dynamics_checked` rejects one that is not, `cogdyn::floating::normalize` makes it so).",
+                "Floating base `{}`: a free-flyer with Pinocchio's conventions. The configuration `q` has `NQ = {}` entries, `[x, y, z, qx, qy, qz, qw, θ…]` (base position in the world, unit quaternion with the scalar last, then `JOINT_NAMES`); velocities, accelerations and forces have `NV = {}`, `[v; ω; θ̇…]` with the base's linear velocity (of its origin) and angular velocity in the base frame. `τ` rows 0–5 are the wrench on the base (force, then moment about its origin), base frame. The rotation is read from the quaternion without normalising it: keep it unit (`FloatingMechanism::forward_dynamics_checked` rejects one that is not, `FloatingMechanism::normalize` makes every quaternion of `q` so).{}",
                 m.bodies[0].name,
                 m.nq(),
-                m.nv()
+                m.nv(),
+                if n_sph > 0 {
+                    " With spherical joints, their quaternions sit in `q` and their angular velocities in `v` among the joint entries, in body order (below)."
+                } else {
+                    ""
+                }
             ),
         ]);
     }

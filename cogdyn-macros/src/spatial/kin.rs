@@ -1339,10 +1339,9 @@ pub struct LoopSym {
     pub jac: Vec<Vec<NodeId>>,
     pub bias: Vec<NodeId>,
     /// Orientation checks `(row, a)`: `a > 0` at a correct assembly of the loop whose first kept
-    /// row is `rows[row]`. The orientation rows also vanish with the joint frames turned over
-    /// (a revolute axis reversed, a weld or slide rotated by half a turn): `a` is the axis
-    /// alignment `(R_P e)·(R_C u)` (revolute) or each `e_k·c_k` of the two joint frames
-    /// (prismatic, fixed), which is −1 there. Checks that are constant in `θ` are dropped.
+    /// row is `rows[row]`. The twist rows of a prismatic or fixed loop also vanish with the
+    /// child's joint frame rotated by half a turn: `a` is each `e_k·c_k` of the two joint
+    /// frames, −1 (or 0) there. Checks that are constant in `θ` are dropped.
     pub alignment: Vec<(usize, NodeId)>,
 }
 
@@ -1498,9 +1497,11 @@ impl Symbolic {
                     ]
                 }
             };
+            // A revolute closure's axis sign is not part of its definition (the rows accept the
+            // child's axis either way, and `child_axis` may be declared reversed): no check. A
+            // slide's or weld's frames are defined whole by `child_rpy`: each axis pair must agree.
             let checks: Vec<([f64; 3], [f64; 3])> = match lp.kind {
-                LoopKind::Spherical => Vec::new(),
-                LoopKind::Revolute => vec![(lp.axis, lp.child_axis)],
+                LoopKind::Spherical | LoopKind::Revolute => Vec::new(),
                 LoopKind::Prismatic | LoopKind::Fixed => (0..3)
                     .map(|k| (AXES[k], [0, 1, 2].map(|i| lp.child_rot[i][k])))
                     .collect(),

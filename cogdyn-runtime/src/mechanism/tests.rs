@@ -254,8 +254,8 @@ fn error_messages() {
     );
     assert_eq!(
         show(DynamicsError::LoopFlipped { row: 2 }),
-        "the loop solve reached a configuration with the loop joint of loop row 2 closed turned \
-         over (axes reversed or half a turn); start closer to the assembly"
+        "the loop solve reached a configuration with the loop joint of loop row 2 closed half \
+         a turn round; start closer to the assembly"
     );
     assert!(show(DynamicsError::StepSizeUnderflow).contains("minimum step"));
     assert!(show(DynamicsError::MaxStepsExceeded { steps: 7 }).contains("7 steps"));
