@@ -387,10 +387,9 @@ fn floating_talos_matches_pinocchio() {
 }
 
 /// The humanoid floating in space (no gravity), every joint driven by a PD law: internal
-/// forces, so the centroidal momentum is constant. Over 1 s the drift is RK4's own (it falls
-/// about 16-fold per halving of the step); at 0.25 ms it stays below 1e-8 of the momentum.
-#[test]
-fn free_floating_talos_conserves_momentum() {
+/// forces, so the centroidal momentum is constant. The relative drift of the momentum over
+/// 1 s of RK4 at step `dt` (`steps` steps) is RK4's own error.
+fn talos_momentum_drift(dt: f64, steps: usize) -> f64 {
     let mut m = Talos::new();
     m.g = 0.0;
     let fx = Fixture::parse(include_str!("fixtures/pinocchio/talos_floating.csv"));
@@ -408,13 +407,31 @@ fn free_floating_talos_conserves_momentum() {
         tau
     };
     let h0 = m.centroidal_momentum(&q0, &v0);
-    let drift = |dt: f64, steps: usize| {
-        let s0 = floating::FloatingState::new(0.0, q0, v0);
-        let s1 = floating::rk4(&m, pd, s0, dt, steps).expect("a regular motion");
-        (m.centroidal_momentum(&s1.q, &s1.v) - h0).amax() / h0.amax()
-    };
-    let (coarse, fine) = (drift(5e-4, 2000), drift(2.5e-4, 4000));
+    let s0 = floating::FloatingState::new(0.0, q0, v0);
+    let s1 = floating::rk4(&m, pd, s0, dt, steps).expect("a regular motion");
+    (m.centroidal_momentum(&s1.q, &s1.v) - h0).amax() / h0.amax()
+}
+
+/// Over 1 s the drift falls about 16-fold per halving of the step; at 0.25 ms it stays below
+/// 1e-8 of the momentum.
+#[test]
+fn free_floating_talos_conserves_momentum() {
+    let (coarse, fine) = (
+        talos_momentum_drift(5e-4, 2000),
+        talos_momentum_drift(2.5e-4, 4000),
+    );
     eprintln!("talos momentum drift: {coarse:e} at 0.5 ms, {fine:e} at 0.25 ms");
     assert!(fine <= 1e-8, "momentum drift {fine:e} (relative)");
     assert!(coarse / fine > 10.0, "fourth order: {coarse:e} → {fine:e}");
+}
+
+/// Issue 12's bound, 1e-10 of the momentum over 1 s, at 62.5 µs steps: 16,000 RK4 steps of the
+/// 36-coordinate humanoid, a second or two in a release build but minutes in the debug test
+/// run. `cargo test --release --test floating_pinocchio -- --ignored --nocapture`.
+#[test]
+#[ignore = "slow in a debug build: run with --release -- --ignored"]
+fn free_floating_talos_conserves_momentum_to_1e_10() {
+    let finest = talos_momentum_drift(6.25e-5, 16_000);
+    eprintln!("talos momentum drift: {finest:e} at 62.5 µs");
+    assert!(finest <= 1e-10, "momentum drift {finest:e} (relative)");
 }
