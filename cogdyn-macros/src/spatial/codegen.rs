@@ -299,7 +299,7 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
         ];
         for (i, (row, _)) in ls.alignment.iter().enumerate() {
             lines.push(format!(
-                "- `a{}`: loop of `{}`: the alignment `(R_P e)·(R_C u)` of a joint axis or frame axis",
+                "- `a{}`: loop of `{}`: `e_k·c_k`, the alignment of an axis of the parent's joint frame with the same axis of the child's",
                 i + 1,
                 ls.rows[*row].0
             ));
