@@ -38,6 +38,25 @@ cog_mechanism! {
 }
 
 cog_mechanism! {
+    /// `Panda` with its inertial parameters as a runtime field (defaults: the file's).
+    #[cogdyn(inertial_parameters = runtime)]
+    pub struct PandaRuntime;
+    urdf: "models/panda.urdf";
+    root: "panda_link0";
+    lock: { panda_finger_joint1: 0.0, panda_finger_joint2: 0.0 };
+    frames: [panda_hand_tcp];
+}
+
+cog_mechanism! {
+    /// `SkewTree` with runtime inertial parameters: its massless link has `m = 0`, `m·c = 0`
+    /// in the field (the COG forms read `1/m` as 0 there).
+    #[cogdyn(inertial_parameters = runtime)]
+    pub struct SkewTreeRuntime;
+    urdf: "tests/fixtures/urdf/skew_tree.urdf";
+    frames: [tool];
+}
+
+cog_mechanism! {
     /// PUMA 560 from published parameters (`models/puma560.urdf`).
     pub struct Puma560;
     urdf: "models/puma560.urdf";
@@ -257,6 +276,34 @@ fn panda_matches_pinocchio() {
 }
 
 #[test]
+fn runtime_inertial_parameters_match_pinocchio() {
+    let n = compare!(
+        PandaRuntime,
+        7,
+        "fixtures/pinocchio/panda.csv",
+        frame_jacobian_panda_hand_tcp
+    );
+    assert_eq!(n, 8 * 8, "every derivative row of every state");
+    let n = compare!(
+        SkewTreeRuntime,
+        6,
+        "fixtures/pinocchio/skew_tree.csv",
+        frame_jacobian_tool
+    );
+    assert_eq!(n, 8 * 8, "every derivative row of every state");
+    // A massless link keeps finite COG forms (`1/m` read as 0 for `m = 0`).
+    let m = SkewTreeRuntime::new();
+    assert!(m.inertial_parameters().iter().any(|&x| x == 0.0));
+    let q = SVector::<f64, 6>::from_fn(|k, _| 0.3 * k as f64 - 0.7);
+    assert!(
+        m.cog_positions(&q)
+            .iter()
+            .all(|c| c.iter().all(|x| x.is_finite()))
+    );
+    assert!(m.center_of_mass(&q).iter().all(|x| x.is_finite()));
+}
+
+#[test]
 fn puma560_matches_pinocchio() {
     let n = compare!(
         Puma560,
@@ -289,4 +336,42 @@ fn panda_with_mimic_gripper_matches_pinocchio() {
         frame_jacobian_panda_rightfinger
     );
     assert_eq!(n, 0);
+}
+
+/// What runtime inertial parameters cost: the Panda's kernels against the constant build's.
+/// Products of two inertial constants no longer fold, and the COG forms multiply by `1/m`; the
+/// link-frame kernels (`τ`, `H`, the one-pass `H` and `B`) must stay within a third more
+/// arithmetic (`cargo test --test spatial_pinocchio cost -- --nocapture` prints the figures).
+#[test]
+fn runtime_inertial_parameters_cost() {
+    let total = |c: &cogdyn::OpCount| c.add + c.mul + c.div + c.trig + c.sqrt;
+    let find = |list: &[cogdyn::OpCount], f: &str| {
+        list.iter()
+            .find(|c| c.function == f)
+            .map(total)
+            .unwrap_or_else(|| panic!("kernel {f}"))
+    };
+    let (c, r) = (
+        &Panda::<f64>::OPERATION_COUNTS[..],
+        &PandaRuntime::<f64>::OPERATION_COUNTS[..],
+    );
+    for f in [
+        "inverse_dynamics",
+        "mass_matrix",
+        "bias",
+        "mass_matrix_and_bias",
+        "gravity_torques",
+        "kinetic_energy",
+        "center_of_mass",
+        "inverse_dynamics_derivatives",
+    ] {
+        let (a, b) = (find(c, f), find(r, f));
+        println!(
+            "{f}: constant {a}, runtime {b} ({:.2}×)",
+            b as f64 / a as f64
+        );
+        if ["inverse_dynamics", "mass_matrix", "mass_matrix_and_bias"].contains(&f) {
+            assert!(3 * b <= 4 * a, "{f}: {b} operations against {a}");
+        }
+    }
 }

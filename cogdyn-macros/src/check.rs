@@ -139,6 +139,12 @@ pub fn check(def: &ast::Definition) -> syn::Result<Mechanism> {
 fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
     let options = crate::frontend::options::header_options(cx, &def.attrs);
     let (max_statements, derivatives) = (options.max_statements, options.derivatives);
+    if let Some(span) = options.runtime_inertia {
+        cx.error_at(
+            span,
+            "`inertial_parameters = runtime` is an option of the spatial language and of URDF models; in the planar language declare the masses, COGs and inertias to change at run time as `param`s",
+        );
+    }
     let decls = Decls::collect(def);
     let params = ParamTable::evaluate(&decls);
     let values = Values {

@@ -264,7 +264,10 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         vis,
         name: &name,
         params: &m.params,
-        extra: implicit.then(|| closed_fields(n_tree, n_act)),
+        extra: implicit
+            .then(|| closed_fields(n_tree, n_act))
+            .into_iter()
+            .collect(),
         closed: implicit,
     });
     let joint_names = m.joints.iter().map(|j| j.name.as_str());

@@ -260,7 +260,7 @@ pub struct Shell<'a> {
     pub vis: &'a TokenStream,
     pub name: &'a Ident,
     pub params: &'a [Param],
-    pub extra: Option<(TokenStream, TokenStream)>,
+    pub extra: Vec<(TokenStream, TokenStream)>,
     pub closed: bool,
 }
 
@@ -277,10 +277,12 @@ pub fn shell(s: Shell) -> TokenStream {
         fields.push(quote!(#(#[doc = #docs])* #gap #[doc = #default] pub #f: T,));
         defaults.push(quote!(#f: T::lit(#v),));
     }
-    if let Some((f, d)) = s.extra {
+    let no_fields = s.params.is_empty() && s.extra.is_empty();
+    for (f, d) in s.extra {
         fields.push(f);
         defaults.push(d);
-    } else if s.params.is_empty() {
+    }
+    if no_fields {
         fields.push(quote!(_scalar: ::core::marker::PhantomData<T>,));
         defaults.push(quote!(_scalar: ::core::marker::PhantomData,));
     }

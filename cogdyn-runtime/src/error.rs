@@ -78,6 +78,13 @@ pub enum DynamicsError {
         /// `‖(qx, qy, qz, qw)‖`, converted to `f64` (NaN when the scalar type cannot say).
         norm: f64,
     },
+    /// Inertial parameters that no mass distribution has: the pseudo-inertia of this link (its
+    /// index in `LINK_NAMES`) is not positive semidefinite
+    /// ([`inertial::check_parameters`](crate::inertial::check_parameters)).
+    NonPhysicalInertia {
+        /// 0-based index of the first link that fails.
+        link: usize,
+    },
 }
 
 impl fmt::Display for DynamicsError {
@@ -118,6 +125,10 @@ impl fmt::Display for DynamicsError {
             Self::SingularActuation => {
                 f.write_str("the actuators cannot drive the mechanism in this configuration")
             }
+            Self::NonPhysicalInertia { link } => write!(
+                f,
+                "the inertial parameters of link {link} are not physical (its pseudo-inertia [[tr(I)/2·1 − I, m·c], [(m·c)ᵀ, m]] is not positive semidefinite: a negative mass, a first moment without mass, or principal moments that break the triangle inequality)"
+            ),
             Self::NotUnitQuaternion { norm } => write!(
                 f,
                 "a quaternion of the configuration (the base orientation or a spherical joint) is not of unit norm (norm {norm})"

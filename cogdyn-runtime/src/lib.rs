@@ -84,6 +84,7 @@ pub mod closed;
 mod error;
 pub mod floating;
 pub mod forces;
+pub mod inertial;
 pub mod integrate;
 mod mechanism;
 mod solve;
@@ -153,6 +154,10 @@ pub trait SimdReal: nalgebra::SimdRealField + Copy {
     fn atan2(self, x: Self) -> Self;
     /// `selfⁿ`.
     fn powi(self, n: i32) -> Self;
+    /// `1/self`, or 0 where `self` is 0 (lane by lane): the inverse mass of a link whose
+    /// inertial parameters are a runtime field, so that a massless link (`m = 0`, `m·c = 0`)
+    /// has its COG at its origin instead of `0/0`.
+    fn recip_or_zero(self) -> Self;
 }
 
 impl<T: nalgebra::SimdRealField + Copy> SimdReal for T {
@@ -183,6 +188,12 @@ impl<T: nalgebra::SimdRealField + Copy> SimdReal for T {
     #[inline(always)]
     fn powi(self, n: i32) -> Self {
         self.simd_powi(n)
+    }
+    #[inline(always)]
+    fn recip_or_zero(self) -> Self {
+        let zero = Self::zero();
+        // `select` keeps the left operand where the condition holds.
+        (Self::one() / self).select(self.simd_ne(zero), zero)
     }
 }
 

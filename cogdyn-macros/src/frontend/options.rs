@@ -9,14 +9,21 @@ pub const COGDYN_ATTR: &str = "cogdyn";
 /// limit with margin: rustc's stack and compile time grow badly beyond it).
 pub const DEFAULT_MAX_STATEMENTS: usize = 800;
 
+/// The message for a bad `inertial_parameters = …` value.
+const INERTIAL_PARAMETERS_VALUES: &str = "`inertial_parameters` must be `runtime` (a field the caller may change) or `constant` (folded into the kernels, the default)";
+
 /// Options read from `#[cogdyn(…)]`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug)]
 pub struct Options {
     /// `max_statements = N`: longest generated function before it is split into helpers.
     pub max_statements: usize,
     /// `derivatives = false`: no derivative, Coriolis or regressor methods (their expansion
     /// grows as the square of the joints: a 32-joint chain's take minutes to compile).
     pub derivatives: bool,
+    /// `inertial_parameters = runtime`: every link's inertial parameters are a runtime field
+    /// (`inertial_parameters: [T; P]`) instead of constants folded into the kernels. The span is
+    /// the option's value, for errors where the language does not offer it.
+    pub runtime_inertia: Option<proc_macro2::Span>,
 }
 
 impl Default for Options {
@@ -24,6 +31,7 @@ impl Default for Options {
         Options {
             max_statements: DEFAULT_MAX_STATEMENTS,
             derivatives: true,
+            runtime_inertia: None,
         }
     }
 }
@@ -35,6 +43,7 @@ pub fn header_options(cx: &Ctxt, attrs: &[syn::Attribute]) -> Options {
     let mut options = Options::default();
     let mut seen_max = false;
     let mut seen_derivatives = false;
+    let mut seen_inertia = false;
     for attr in attrs {
         if attr.path().is_ident("derive") {
             cx.error_spanned_by(
@@ -76,9 +85,23 @@ pub fn header_options(cx: &Ctxt, attrs: &[syn::Attribute]) -> Options {
                         }
                     }
                     Ok(())
+                } else if meta.path.is_ident("inertial_parameters") {
+                    if seen_inertia {
+                        return Err(meta.error("duplicate cogdyn option `inertial_parameters`"));
+                    }
+                    seen_inertia = true;
+                    let value: syn::Ident = meta.value()?.parse().map_err(|e| {
+                        syn::Error::new(e.span(), INERTIAL_PARAMETERS_VALUES)
+                    })?;
+                    if value == "runtime" {
+                        options.runtime_inertia = Some(value.span());
+                    } else if value != "constant" {
+                        return Err(syn::Error::new_spanned(&value, INERTIAL_PARAMETERS_VALUES));
+                    }
+                    Ok(())
                 } else {
                     Err(meta.error(
-                        "unknown cogdyn option; expected `max_statements = N` or `derivatives = false`",
+                        "unknown cogdyn option; expected `max_statements = N`, `derivatives = false` or `inertial_parameters = runtime`",
                     ))
                 }
             });

@@ -497,6 +497,25 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         (tree, uses, Vec::new(), None)
     };
     let raw_loops = loops_from(&mut cx, input, &tree);
+    if options.runtime_inertia.is_some() {
+        for link in &tree.links {
+            let uses_param = link.inertial.as_ref().is_some_and(|i| {
+                let p = &|v: &Value| matches!(v, Value::Param(_));
+                i.mass.any_leaf(p)
+                    || i.com.iter().any(|v| v.any_leaf(p))
+                    || i.inertia.iter().flatten().any(|v| v.any_leaf(p))
+            });
+            if uses_param {
+                cx.error(
+                    link.origin.span,
+                    format!(
+                        "link `{}` has a `param` in its mass, cog or inertia, but with `inertial_parameters = runtime` every link's mass properties are the runtime field `inertial_parameters`; write numbers here (they become the field's defaults)",
+                        link.name
+                    ),
+                );
+            }
+        }
+    }
     if !cx.ok() {
         return Err(cx.fail());
     }
@@ -592,6 +611,7 @@ pub fn build(input: &Input) -> Result<Mechanism, syn::Error> {
         attrs: crate::frontend::options::forwarded(&input.attrs),
         max_statements: options.max_statements,
         derivatives: options.derivatives,
+        runtime_inertia: options.runtime_inertia.is_some(),
         vis: input.vis.to_token_stream(),
         name: crate::frontend::naming::name(&input.name),
         name_span: input.name.span(),

@@ -31,6 +31,25 @@ pub fn sanitize(name: &str) -> String {
     s
 }
 
+/// The field `inertial_parameters` and its default (the definition's values).
+fn inertia_field(ri: &kin::RuntimeInertia) -> (TokenStream, TokenStream) {
+    let p = 10 * ri.defaults.len();
+    let values = ri.defaults.iter().flatten();
+    (
+        quote! {
+            /// The inertial parameters `π` the kernels use (`#[cogdyn(inertial_parameters =
+            /// runtime)]`): per link in `LINK_NAMES` order, `[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy,
+            /// Ixz, Iyz, Izz]` (Pinocchio's `Inertia::toDynamicParameters`): the mass, the first
+            /// moment `m·c` and the inertia about the link frame's origin, in the link frame.
+            /// Default: the definition's values. `regressor(q, q̇, q̈) · π = inverse_dynamics(q, q̇,
+            /// q̈)` for every `π`; replace it with identified parameters (checked by
+            /// `check_inertial_parameters`). A massless link (`m = 0`) must have `m·c = 0`.
+            pub inertial_parameters: [T; #p],
+        },
+        quote!(inertial_parameters: [#(T::lit(#values)),*],),
+    )
+}
+
 struct Body {
     body: TokenStream,
     outputs: Vec<TokenStream>,
@@ -117,6 +136,24 @@ impl Gen<'_> {
                 let local = ident(&kin::param_local(&param.name));
                 let field = crate::frontend::naming::field_ident(&param.name);
                 prologue.push(quote!(let #local = self.#field;));
+            }
+        }
+        if let Some(ri) = &self.s.runtime_inertia {
+            let (vars, inv) = (&ri.vars, &ri.inv_mass);
+            for (b, (pi, &inv_m)) in vars.iter().zip(inv).enumerate() {
+                let (names, inv_name) = kin::inertia_param_names(b);
+                for (p, (&node, name)) in pi.iter().zip(&names).enumerate() {
+                    if used.contains(&node) {
+                        let (local, at) = (ident(name), 10 * b + p);
+                        prologue.push(quote!(let #local = self.inertial_parameters[#at];));
+                    }
+                }
+                if used.contains(&inv_m) {
+                    let (local, at) = (ident(&inv_name), 10 * b);
+                    prologue.push(quote!(
+                        let #local = ::cogdyn::SimdReal::recip_or_zero(self.inertial_parameters[#at]);
+                    ));
+                }
             }
         }
         for (f, vars) in self.wrench_vars.iter().enumerate() {
@@ -586,18 +623,45 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         real_methods.extend(real);
     }
     // The regressor of a cut tree too (`tree_regressor`): the closed mechanism's is `Eᵀ Y_tree`.
-    if m.derivatives {
-        let columns = g.s.regressor_local();
-        let columns: Vec<Vec<NodeId>> = columns.iter().map(|c| g.s.contract(c)).collect();
-        let y = (0..n)
-            .flat_map(|r| columns.iter().map(move |c| c[r]))
-            .collect();
+    // With runtime inertial parameters, `inertial_parameters()` reads the field (generated
+    // without the regressor too).
+    if m.derivatives || m.runtime_inertia {
+        let y = if m.derivatives {
+            let columns = g.s.regressor_local();
+            let columns: Vec<Vec<NodeId>> = columns.iter().map(|c| g.s.contract(c)).collect();
+            (0..n)
+                .flat_map(|r| columns.iter().map(move |c| c[r]))
+                .collect()
+        } else {
+            Vec::new()
+        };
         let params: Vec<NodeId> = g.s.local.iter().flat_map(|b| b.params).collect();
-        g.regressor_params = Some(params.len());
-        let layout = "`[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]` (Pinocchio's `Inertia::toDynamicParameters`): mass, first moment `m·c` and the inertia about the link frame's origin, in the link frame";
-        for k in crate::derivatives::regressor_kernels(y, params, n, layout) {
-            methods.extend(emit::method(&mut g, k));
+        if m.derivatives {
+            g.regressor_params = Some(params.len());
         }
+        let layout = "`[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]` (Pinocchio's `Inertia::toDynamicParameters`): mass, first moment `m·c` and the inertia about the link frame's origin, in the link frame";
+        let [regressor, pi] = crate::derivatives::regressor_kernels(y, params, n, layout);
+        if m.derivatives {
+            methods.extend(emit::method(&mut g, regressor));
+        }
+        methods.extend(emit::method(&mut g, pi));
+    }
+    if m.runtime_inertia {
+        real_methods.extend(quote! {
+            /// Whether `self.inertial_parameters` describe physical bodies: every entry finite,
+            /// and each link's pseudo-inertia `[[½ tr(I)·1 − I, m·c], [(m·c)ᵀ, m]]` positive
+            /// semidefinite (so `m ≥ 0`, `m·c = 0` when `m = 0`, and the principal moments obey
+            /// the triangle inequalities). Identified parameters can fail this; the kernels do
+            /// not check it.
+            ///
+            /// # Errors
+            /// [`NonFinite`](::cogdyn::DynamicsError::NonFinite) naming `"inertial_parameters"`,
+            /// or [`NonPhysicalInertia`](::cogdyn::DynamicsError::NonPhysicalInertia) with the
+            /// link's index in `LINK_NAMES`.
+            pub fn check_inertial_parameters(&self) -> ::core::result::Result<(), ::cogdyn::DynamicsError> {
+                ::cogdyn::inertial::check_parameters(&self.inertial_parameters)
+            }
+        });
     }
 
     let (ke, pe) = (g.s.kinetic_energy(), g.s.potential_energy());
@@ -1001,7 +1065,10 @@ fn assemble(
         params: &m.params,
         extra: closed
             .as_ref()
-            .map(|c| crate::codegen::closed_fields(n, c.actuated.len())),
+            .map(|c| crate::codegen::closed_fields(n, c.actuated.len()))
+            .into_iter()
+            .chain(g.s.runtime_inertia.as_ref().map(inertia_field))
+            .collect(),
         closed: closed.is_some(),
     });
     let joint_names = m.coordinates.iter().map(String::as_str);

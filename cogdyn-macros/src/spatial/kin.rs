@@ -255,6 +255,33 @@ pub struct Symbolic {
     /// Per body: its first slot ([`Self::slot`]); per slot: its velocity coordinate and factor.
     pub slot_start: Vec<usize>,
     pub slot_map: Vec<(usize, f64)>,
+    /// `#[cogdyn(inertial_parameters = runtime)]`: the symbols of the field.
+    pub runtime_inertia: Option<RuntimeInertia>,
+}
+
+/// The inertial parameters as symbols read from the field `inertial_parameters` (body `k`'s
+/// entries `10 k … 10 k + 9`), with the definition's values as the field's defaults.
+pub struct RuntimeInertia {
+    /// Per body: `[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]` (body frame, inertia
+    /// about the body origin).
+    pub vars: Vec<[NodeId; 10]>,
+    /// Per body: `1/m`, or 0 for `m = 0` (`SimdReal::recip_or_zero`), for the COG forms.
+    pub inv_mass: Vec<NodeId>,
+    /// Per body: the definition's values of the ten parameters.
+    pub defaults: Vec<[f64; 10]>,
+}
+
+/// Rust names (and displayed names) of body `k`'s ten runtime inertial parameters and of its
+/// inverse mass: `m3, mcx3, …, izz3, inv_m3` for `k = 2`.
+pub fn inertia_param_names(k: usize) -> ([String; 10], String) {
+    let i = k + 1;
+    (
+        [
+            "m", "mcx", "mcy", "mcz", "ixx", "ixy", "iyy", "ixz", "iyz", "izz",
+        ]
+        .map(|n| format!("{n}{i}")),
+        format!("inv_m{i}"),
+    )
 }
 
 /// Rust name of the local variable of coordinate `k` (`q1`, `qd1`, `qdd1`).
@@ -315,6 +342,11 @@ impl Symbolic {
             vcount: Vec::new(),
             slot_start: Vec::new(),
             slot_map: Vec::new(),
+            runtime_inertia: m.runtime_inertia.then(|| RuntimeInertia {
+                vars: Vec::new(),
+                inv_mass: Vec::new(),
+                defaults: Vec::new(),
+            }),
         };
         if m.floating() {
             s.base = Some(BaseSym::new(&mut s.g));
@@ -410,8 +442,15 @@ impl Symbolic {
                 }
             };
             let pos = s.vadd(&ppos, &offset);
-            let (mass, com, inertia) = s.merge(&m.bodies[k].parts);
-            let local = s.local_body(k, &joint.placement, joint.axis, (mass, com, inertia));
+            let (mut mass, mut com, mut inertia) = s.merge(&m.bodies[k].parts);
+            let given = if s.runtime_inertia.is_some() {
+                let (pi, props) = s.runtime_body(k, (mass, com, inertia));
+                (mass, com, inertia) = props;
+                Some(pi)
+            } else {
+                None
+            };
+            let local = s.local_body(k, &joint.placement, joint.axis, (mass, com, inertia), given);
             s.local.push(local);
             let rho = s.mat_vec(&rot, &com);
             let cog = s.vadd(&pos, &rho);
@@ -427,6 +466,67 @@ impl Symbolic {
             });
         }
         s
+    }
+
+    /// Body `k`'s runtime inertial parameters `π` (declared here, their defaults from the merged
+    /// constant mass properties), and the mass, COG and inertia about the COG (body frame) as
+    /// expressions of them: `c = h/m`, `I_C = I_O − (|h|² 1 − h hᵀ)/m`, with `1/m` read as 0 for
+    /// a massless body (whose `h` is then 0 as well, if the parameters are physical).
+    fn runtime_body(
+        &mut self,
+        k: usize,
+        (mass, com, inertia): (NodeId, V3, M3),
+    ) -> ([NodeId; 10], (NodeId, V3, M3)) {
+        // The front end refuses parameters in the mass properties, so these are constants.
+        let num = |g: &Graph, x: NodeId| g.as_const(x).unwrap_or(0.0);
+        let m = num(&self.g, mass);
+        let c = com.map(|x| num(&self.g, x));
+        let ic = inertia.map(|r| r.map(|x| num(&self.g, x)));
+        let c2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+        let io = |r: usize, col: usize| {
+            ic[r][col] + m * (if r == col { c2 } else { 0.0 } - c[r] * c[col])
+        };
+        let defaults = [
+            m,
+            m * c[0],
+            m * c[1],
+            m * c[2],
+            io(0, 0),
+            io(0, 1),
+            io(1, 1),
+            io(0, 2),
+            io(1, 2),
+            io(2, 2),
+        ];
+        let (names, inv_name) = inertia_param_names(k);
+        let pi = names.map(|n| self.g.var(&n, &n, None));
+        let inv_m = self.g.var(&inv_name, &format!("1/m{}", k + 1), None);
+        let h = [pi[1], pi[2], pi[3]];
+        let i_o = [
+            [pi[4], pi[5], pi[7]],
+            [pi[5], pi[6], pi[8]],
+            [pi[7], pi[8], pi[9]],
+        ];
+        let com = self.scale(inv_m, &h);
+        let h2 = self.dot(&h, &h);
+        let mut i_c = i_o;
+        for r in 0..3 {
+            for col in 0..3 {
+                let hh = self.g.mul(h[r], h[col]);
+                let shift = if r == col {
+                    self.g.sub(h2, hh)
+                } else {
+                    self.g.neg(hh)
+                };
+                let shift = self.g.mul(inv_m, shift);
+                i_c[r][col] = self.g.sub(i_o[r][col], shift);
+            }
+        }
+        let ri = self.runtime_inertia.as_mut().expect("runtime inertia");
+        ri.vars.push(pi);
+        ri.inv_mass.push(inv_m);
+        ri.defaults.push(defaults);
+        (pi, (pi[0], com, i_c))
     }
 
     /// Converts a definition value (literals fold, parameters stay symbols).

@@ -103,13 +103,17 @@ type Wrench = (V3, V3);
 
 impl Symbolic {
     /// The aligned-frame constants of body `k` (its parent already done), from its joint and its
-    /// merged mass properties in the body frame (`com`, inertia about the COG).
+    /// merged mass properties in the body frame (`com`, inertia about the COG). With runtime
+    /// inertial parameters, `given` holds them (`π` in the body frame), and the aligned first
+    /// moment and inertia are turned from them directly (`Aᵀ h`, `Aᵀ I_O A`: linear in `π`, no
+    /// division by the mass).
     pub(super) fn local_body(
         &mut self,
         k: usize,
         placement: &Placement,
         axis: [f64; 3],
         (mass, com, inertia): (NodeId, V3, M3),
+        given: Option<[NodeId; 10]>,
     ) -> LocalBody {
         // The floating base (a ball joint's child) keeps its own frame: `v` and `τ` are in it.
         let align = if matches!(self.kind[k], JointKind::Free | JointKind::Spherical) {
@@ -130,6 +134,28 @@ impl Symbolic {
         };
         let at = self.const_mat(&tr(&align));
         let a = self.const_mat(&align);
+        if let Some(pi) = given {
+            let h = [pi[1], pi[2], pi[3]];
+            let i_o = [
+                [pi[4], pi[5], pi[7]],
+                [pi[5], pi[6], pi[8]],
+                [pi[7], pi[8], pi[9]],
+            ];
+            let first = self.mat_vec(&at, &h);
+            let ia = self.mat_mul(&i_o, &a);
+            let io = self.mat_mul(&at, &ia);
+            return LocalBody {
+                align,
+                rot,
+                xyz,
+                sin,
+                cos,
+                mass: pi[0],
+                first,
+                inertia: io,
+                params: pi,
+            };
+        }
         let c = self.mat_vec(&at, &com);
         let ia = self.mat_mul(&inertia, &a);
         let ic = self.mat_mul(&at, &ia);

@@ -255,6 +255,10 @@ pub struct Mechanism {
     pub max_statements: usize,
     /// `#[cogdyn(derivatives = false)]`: no derivative, Coriolis or regressor methods.
     pub derivatives: bool,
+    /// `#[cogdyn(inertial_parameters = runtime)]`: the inertial parameters are the field
+    /// `inertial_parameters` (per body, `[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]` in
+    /// the body frame, inertia about the body origin), with the definition's values as defaults.
+    pub runtime_inertia: bool,
     pub vis: proc_macro2::TokenStream,
     pub name: String,
     /// The struct name's token, where errors about the whole mechanism point.

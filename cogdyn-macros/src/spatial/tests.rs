@@ -213,6 +213,7 @@ fn mass_matrix_forms_agree() {
         attrs: Default::default(),
         max_statements: crate::frontend::options::DEFAULT_MAX_STATEMENTS,
         derivatives: true,
+        runtime_inertia: false,
         vis: Default::default(),
         name: "P".into(),
         name_span: proc_macro2::Span::call_site(),
