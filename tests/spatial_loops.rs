@@ -21,9 +21,13 @@
 //! - A spherical closure (3 rows) of the same linkage, 3 DOF (the crank and two idle spins)
 //!   with three actuators: the same checks.
 
+#[path = "shared/spatial_loops.rs"]
+mod spatial_loops;
+
 use cogdyn::closed::ClosedMechanism;
 use cogdyn::cog_mechanism;
 use cogdyn::nalgebra::{SVector, Vector1, Vector2, Vector3, Vector4};
+use spatial_loops::{SpatialLoop, SpatialLoopSpherical};
 
 cog_mechanism! {
     /// Fig. 4(b), as `examples/four_bar.rs` writes it.
@@ -127,54 +131,6 @@ cog_mechanism! {
         parent: coupler, child: fork, xyz: [0.3, 0.0, 0.0], child_xyz: [0.0, 0.0, 0.2],
         axis: [0.0, 0.6, 0.8], child_axis: [0.0, -0.6, -0.8]
     }
-}
-
-cog_mechanism! {
-    /// A single spatial loop of seven revolute axes in general position, closed at `q = 0`:
-    /// crank A (z) → spherical B (x, y, z) → coupler, rocker D (tilted axis) → roll E (along
-    /// the rocker), closed by a revolute C between coupler and fork about a skew axis.
-    pub struct SpatialLoop;
-    spatial;
-    param g = 9.81;
-    gravity: [0.0, 0.0, -g];
-    link crank   { mass: 0.8, inertia: [0.001, 0.0001, 0.0, 0.002, 0.0, 0.0025], cog: [0.075, 0.01, 0.0] }
-    link bx      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
-    link by      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
-    link coupler { mass: 1.1, inertia: [0.0005, 0.0, 0.0001, 0.008, 0.0, 0.0082], cog: [0.15, 0.0, 0.01] }
-    link rocker  { mass: 0.6, inertia: [0.002, 0.0021, 0.0003], cog: [0.0, 0.0, 0.05] }
-    link fork    { mass: 0.3, inertia: [0.0009, 0.0002, 0.0, 0.001, 0.0, 0.0005], cog: [0.01, 0.0, 0.15] }
-    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0], active }
-    joint Bx: revolute { parent: crank, child: bx, xyz: [0.15, 0.0, 0.0], axis: [1.0, 0.0, 0.0] }
-    joint By: revolute { parent: bx, child: by, axis: [0.0, 1.0, 0.0] }
-    joint Bz: revolute { parent: by, child: coupler, axis: [0.0, 0.0, 1.0] }
-    joint D: revolute { parent: ground, child: rocker, xyz: [0.45, 0.0, -0.2], axis: [0.0, 1.0, 0.3] }
-    joint E: revolute { parent: rocker, child: fork, axis: [0.0, 0.0, 1.0] }
-    loop C: revolute {
-        parent: coupler, child: fork, xyz: [0.3, 0.0, 0.0], child_xyz: [0.0, 0.0, 0.2],
-        axis: [0.0, 0.6, 0.8]
-    }
-}
-
-cog_mechanism! {
-    /// The same linkage closed by a spherical joint at C (3 rows): 3 degrees of freedom, the
-    /// crank, the coupler's spin about BC and the fork's roll (both idle motions) actuated.
-    pub struct SpatialLoopSpherical;
-    spatial;
-    param g = 9.81;
-    gravity: [0.0, 0.0, -g];
-    link crank   { mass: 0.8, inertia: [0.001, 0.0001, 0.0, 0.002, 0.0, 0.0025], cog: [0.075, 0.01, 0.0] }
-    link bx      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
-    link by      { mass: 0.02, inertia: [1e-6, 1e-6, 1e-6] }
-    link coupler { mass: 1.1, inertia: [0.0005, 0.0, 0.0001, 0.008, 0.0, 0.0082], cog: [0.15, 0.0, 0.01] }
-    link rocker  { mass: 0.6, inertia: [0.002, 0.0021, 0.0003], cog: [0.0, 0.0, 0.05] }
-    link fork    { mass: 0.3, inertia: [0.0009, 0.0002, 0.0, 0.001, 0.0, 0.0005], cog: [0.01, 0.0, 0.15] }
-    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0], active }
-    joint Bx: revolute { parent: crank, child: bx, xyz: [0.15, 0.0, 0.0], axis: [1.0, 0.0, 0.0], active }
-    joint By: revolute { parent: bx, child: by, axis: [0.0, 1.0, 0.0] }
-    joint Bz: revolute { parent: by, child: coupler, axis: [0.0, 0.0, 1.0] }
-    joint D: revolute { parent: ground, child: rocker, xyz: [0.45, 0.0, -0.2], axis: [0.0, 1.0, 0.3] }
-    joint E: revolute { parent: rocker, child: fork, axis: [0.0, 0.0, 1.0], active }
-    loop C: spherical { parent: coupler, child: fork, xyz: [0.3, 0.0, 0.0], child_xyz: [0.0, 0.0, 0.2] }
 }
 
 /// Quintic rest-to-rest `a → b` in `T`: position, rate, acceleration at `t`.

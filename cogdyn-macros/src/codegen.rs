@@ -467,6 +467,9 @@ pub struct ClosedSpec<'a> {
     /// Inertial parameters `P` of the cut tree's `tree_regressor` and
     /// `tree_inertial_parameters`, when they are generated (`derivatives`, the default).
     pub regressor_params: Option<usize>,
+    /// Whether the cut tree's `tree_inverse_dynamics_derivatives` and `loop_bias_derivative`
+    /// are generated (`cogdyn::closed::DerivativeKernels`, and so `ClosedDerivatives`).
+    pub derivatives: bool,
 }
 
 /// A point's or frame's tree kernels (names without the `tree_` prefix).
@@ -550,6 +553,7 @@ fn planar_spec<'a>(g: &Gen<'a>) -> ClosedSpec<'a> {
         // Planar loop joints turn about parallel axes: they cannot close turned over.
         flip_rows: Vec::new(),
         regressor_params: g.regressor_params,
+        derivatives: m.derivatives,
     }
 }
 
@@ -689,6 +693,23 @@ pub fn closed_mechanism_impl(spec: &ClosedSpec) -> TokenStream {
             }
         }
     };
+    let derivative_kernels = if spec.derivatives {
+        let mn = quote!(::cogdyn::nalgebra::SMatrix<T, #n, #n>);
+        quote! {
+            impl<T: ::cogdyn::Real> #closed::DerivativeKernels<T, #n, #l> for #name<T> {
+                #[inline]
+                fn tree_inverse_dynamics_derivatives(&self, q: &#vn, qd: &#vn, qdd: &#vn) -> (#mn, #mn) {
+                    #name::tree_inverse_dynamics_derivatives(self, q, qd, qdd)
+                }
+                #[inline]
+                fn loop_bias_derivative(&self, q: &#vn, qd: &#vn) -> ::cogdyn::nalgebra::SMatrix<T, #l, #n> {
+                    #name::loop_bias_derivative(self, q, qd)
+                }
+            }
+        }
+    } else {
+        TokenStream::new()
+    };
     quote! {
         impl<T: ::cogdyn::Real> #closed::LoopKernels<T, #n, #l> for #name<T> {
             #[inline]
@@ -705,6 +726,8 @@ pub fn closed_mechanism_impl(spec: &ClosedSpec) -> TokenStream {
             }
             #flipped
         }
+
+        #derivative_kernels
 
         impl<T: ::cogdyn::Real> #closed::TreeKernels<T, #n> for #name<T> {
             #[inline]
@@ -891,6 +914,22 @@ fn loop_kernels(g: &mut Gen) -> TokenStream {
         #[allow(unused_variables)]
         pub fn loop_bias(&self, q: &#vec_n, qd: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #l> { #body #outs }
     });
+    if g.m.derivatives {
+        let qs: Vec<NodeId> = g.sym.coords.iter().map(|c| c.q).collect();
+        let flat = crate::derivatives::loop_bias_derivative(&mut g.sym.g, &bias, &qs);
+        let mut k = g.kernel("loop_bias_derivative", &flat);
+        g.take_helpers(&mut k);
+        let mut lines = crate::derivatives::loop_bias_derivative_doc();
+        lines.extend([String::new(), cost_line(&k.ops)]);
+        let doc = doc_lines(&lines);
+        let (body, outs) = (&k.body, matrix(l, n, &k.outputs));
+        out.extend(quote! {
+            #doc
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn loop_bias_derivative(&self, q: &#vec_n, qd: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #l, #n> { #body #outs }
+        });
+    }
     out
 }
 
@@ -1017,6 +1056,22 @@ fn methods(g: &mut Gen) -> TokenStream {
         let (kernels, real) = crate::derivatives::emit(g, |g| &mut g.sym.g, &inputs);
         out.extend(kernels);
         g.real_methods.extend(real);
+    } else if g.m.derivatives {
+        // The cut tree's `∂τ/∂θ, ∂τ/∂θ̇` (`tree_…`); the closed mechanism's derivatives are
+        // `cogdyn::closed::ClosedDerivatives`'s chain rule through the loops.
+        let tau = emit::outputs_of(&derivative_sources, "inverse_dynamics");
+        let (q, qd): (Vec<NodeId>, Vec<NodeId>) = g.sym.coords.iter().map(|c| (c.q, c.qd)).unzip();
+        let q = crate::derivatives::plain_directions(&g.sym.g, &q);
+        let inputs = crate::derivatives::Inputs {
+            tau: &tau,
+            bias: &bias,
+            grav: &[],
+            q: &q,
+            qd: &qd,
+            coriolis: false,
+        };
+        let k = crate::derivatives::inverse_dynamics_derivatives(&mut g.sym.g, &inputs);
+        out.extend(emit::method(g, k));
     }
     // The regressor of a cut tree too (`tree_regressor`): the closed mechanism's is `Eᵀ Y_tree`.
     if g.m.derivatives {

@@ -89,24 +89,10 @@ fn jacobian(g: &mut Graph, es: &[NodeId], xs: &[NodeId]) -> Vec<NodeId> {
 /// `coriolis_matrix` (any `SimdReal` scalar).
 fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
     let n = x.tau.len();
-    let mut both = directional_jacobian(g, x.tau, x.q);
-    both.extend(jacobian(g, x.tau, x.qd));
+    let id = inverse_dynamics_derivatives(g, x);
     let dg = directional_jacobian(g, x.grav, x.q);
     let mut out = vec![
-        Kernel::new(
-            "inverse_dynamics_derivatives",
-            Args::QQdQdd,
-            both,
-            Shape::MatrixPair(n),
-            vec![
-                "`(∂τ/∂q, ∂τ/∂q̇)` of `inverse_dynamics` at `(q, q̇, q̈)`: entry `(i, k)` is `∂τ_i/∂q_k`"
-                    .into(),
-                "(for a floating base, in the tangent space: along `q ⊕ δ e_k`, as Pinocchio's)".into(),
-                "(`∂τ/∂q̈` is `mass_matrix`). Forward-mode derivatives of the same expressions as".into(),
-                "`inverse_dynamics`, sharing its sines and kinematics; a coordinate reaches only the".into(),
-                "bodies it moves.".into(),
-            ],
-        ),
+        id,
         Kernel::new(
             "gravity_torques_derivative",
             Args::Q,
@@ -140,6 +126,46 @@ fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
         ),
     );
     out
+}
+
+/// The kernel `inverse_dynamics_derivatives` alone, which is also what a closed mechanism's
+/// cut tree gets (`cogdyn::closed::ClosedDerivatives` takes the chain rule through the loops at
+/// run time).
+pub fn inverse_dynamics_derivatives(g: &mut Graph, x: &Inputs) -> Kernel {
+    let n = x.tau.len();
+    let mut both = directional_jacobian(g, x.tau, x.q);
+    both.extend(jacobian(g, x.tau, x.qd));
+    Kernel::new(
+        "inverse_dynamics_derivatives",
+        Args::QQdQdd,
+        both,
+        Shape::MatrixPair(n),
+        vec![
+            "`(∂τ/∂q, ∂τ/∂q̇)` of `inverse_dynamics` at `(q, q̇, q̈)`: entry `(i, k)` is `∂τ_i/∂q_k`"
+                .into(),
+            "(for a floating base, in the tangent space: along `q ⊕ δ e_k`, as Pinocchio's)".into(),
+            "(`∂τ/∂q̈` is `mass_matrix`). Forward-mode derivatives of the same expressions as"
+                .into(),
+            "`inverse_dynamics`, sharing its sines and kinematics; a coordinate reaches only the"
+                .into(),
+            "bodies it moves.".into(),
+        ],
+    )
+}
+
+/// `∂b/∂θ` of the loop bias `b(θ, θ̇) = (d/dt Φ_θ) θ̇` at fixed `θ̇`, row-major (`L × N`): the
+/// third derivatives of `Φ` that the closed-loop derivatives need (for `∂γ/∂θ`).
+pub fn loop_bias_derivative(g: &mut Graph, bias: &[NodeId], q: &[NodeId]) -> Vec<NodeId> {
+    jacobian(g, bias, q)
+}
+
+/// The doc lines of the generated `loop_bias_derivative`.
+pub fn loop_bias_derivative_doc() -> Vec<String> {
+    vec![
+        "`∂b/∂θ` of `loop_bias` `b(θ, θ̇) = (d/dt Φ_θ) θ̇` at fixed `θ̇` (entry `(r, k)` is `∂b_r/∂θ_k`):".into(),
+        "the third derivatives of `Φ` that the closed-loop derivatives need".into(),
+        "(`cogdyn::closed::ClosedDerivatives`, through `∂γ/∂θ`).".into(),
+    ]
 }
 
 /// `mass_matrix_inverse` and `forward_dynamics_derivatives` (real scalars: they solve and

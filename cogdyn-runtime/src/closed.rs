@@ -25,7 +25,9 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::{DynamicsError, Real};
 
+mod derivatives;
 mod mechanism;
+pub use derivatives::{ClosedDerivatives, DerivativeKernels};
 pub use mechanism::{ClosedMechanism, Tracking, TreeKernels, Via};
 
 /// The generated loop kernels of a tree with `N` coordinates and `L` loop-constraint rows.

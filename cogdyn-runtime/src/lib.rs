@@ -103,7 +103,7 @@ pub use solve::{solve_spd, solve_spd_tree};
 /// coordinates), [`ClosedMechanism`](crate::closed::ClosedMechanism) (the closed-loop API:
 /// `solve`, `mass_matrix_at`, `inverse_dynamics_at`, …) and [`FloatingMechanism`].
 pub mod prelude {
-    pub use crate::closed::ClosedMechanism;
+    pub use crate::closed::{ClosedDerivatives, ClosedMechanism};
     pub use crate::{FloatingMechanism, Mechanism};
 }
 

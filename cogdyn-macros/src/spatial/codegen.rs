@@ -326,6 +326,21 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
         #[allow(unused_variables)]
         pub fn loop_bias(&self, q: &#vec_n, qd: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #l> { #body #outs }
     });
+    if m.derivatives {
+        let qs: Vec<NodeId> = g.s.coords.iter().map(|c| c.q).collect();
+        let flat = crate::derivatives::loop_bias_derivative(&mut g.s.g, &ls.bias, &qs);
+        let k = g.kernel("loop_bias_derivative", &flat);
+        let mut lines = crate::derivatives::loop_bias_derivative_doc();
+        lines.extend([String::new(), cost_line(&k.ops)]);
+        let doc = doc_lines(&lines);
+        let (body, outs) = (&k.body, matrix(l, n, &k.outputs));
+        kernels.extend(quote! {
+            #doc
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn loop_bias_derivative(&self, q: &#vec_n, qd: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #l, #n> { #body #outs }
+        });
+    }
     if !ls.alignment.is_empty() {
         let values: Vec<NodeId> = ls.alignment.iter().map(|a| a.1).collect();
         let k = g.kernel("loop_alignment", &values);
@@ -621,6 +636,21 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         let (kernels, real) = crate::derivatives::emit(&mut g, |g| &mut g.s.g, &inputs);
         methods.extend(kernels);
         real_methods.extend(real);
+    } else if m.derivatives {
+        // The cut tree's `∂τ/∂q, ∂τ/∂q̇` (renamed `tree_…` below); the closed mechanism's
+        // derivatives are `cogdyn::closed::ClosedDerivatives`'s chain rule through the loops.
+        let q = g.s.tangent_directions();
+        let qd = g.s.velocity_symbols();
+        let inputs = crate::derivatives::Inputs {
+            tau: &tau,
+            bias: &bias,
+            grav: &grav,
+            q: &q,
+            qd: &qd,
+            coriolis: false,
+        };
+        let k = crate::derivatives::inverse_dynamics_derivatives(&mut g.s.g, &inputs);
+        methods.extend(emit::method(&mut g, k));
     }
     // The regressor of a cut tree too (`tree_regressor`): the closed mechanism's is `Eᵀ Y_tree`.
     // With runtime inertial parameters, `inertial_parameters()` reads the field (generated
@@ -1200,6 +1230,7 @@ fn assemble(
                     .collect(),
                 flip_rows: c.flip_rows.clone(),
                 regressor_params: g.regressor_params,
+                derivatives: m.derivatives,
             };
             let api = crate::codegen::closed_api(&spec);
             let imp = crate::codegen::closed_mechanism_impl(&spec);
