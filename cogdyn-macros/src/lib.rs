@@ -17,6 +17,8 @@
 
 use quote::ToTokens;
 
+#[cfg(test)]
+mod api_doc_tests;
 mod ast;
 mod check;
 mod codegen;
