@@ -6,8 +6,9 @@ use core::fmt;
 ///
 /// Every fallible routine of the crate returns this type; none of them panics.
 ///
-/// It is `PartialEq` but not `Eq`: [`LoopNotClosed`](Self::LoopNotClosed) and
-/// [`NotUnitQuaternion`](Self::NotUnitQuaternion) carry an `f64`.
+/// It is `PartialEq` but not `Eq`: [`LoopNotClosed`](Self::LoopNotClosed),
+/// [`NonFiniteAt`](Self::NonFiniteAt) and [`NotUnitQuaternion`](Self::NotUnitQuaternion) carry
+/// an `f64`.
 #[non_exhaustive]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DynamicsError {
@@ -30,6 +31,22 @@ pub enum DynamicsError {
         argument: &'static str,
         /// 0-based index of the first non-finite entry.
         index: usize,
+    },
+    /// A NaN or infinite entry met by a time integrator, at the stage time `t`.
+    ///
+    /// The integrators of [`integrate`](crate::integrate) and [`floating`](crate::floating)
+    /// report a [`NonFinite`](Self::NonFinite) of a stage (a non-finite state, a torque from the
+    /// control closure, a non-finite `θ̈`, or a configuration that cannot be renormalised) as
+    /// this variant, so that the report says when it happened. `argument` and `index` are those
+    /// of `NonFinite` (`"q"`, `"qd"`, `"tau"`, `"qdd"`); no other routine returns it.
+    NonFiniteAt {
+        /// Name of the offending quantity.
+        argument: &'static str,
+        /// 0-based index of the first non-finite entry.
+        index: usize,
+        /// The stage time (the time the control closure was called with), converted to `f64`
+        /// (NaN when the scalar type cannot say).
+        t: f64,
     },
     /// An adaptive integrator could not meet its tolerance above the minimum step.
     StepSizeUnderflow,
@@ -96,6 +113,9 @@ impl fmt::Display for DynamicsError {
             ),
             Self::NonFinite { argument, index } => {
                 write!(f, "`{argument}[{index}]` is NaN or infinite")
+            }
+            Self::NonFiniteAt { argument, index, t } => {
+                write!(f, "`{argument}[{index}]` is NaN or infinite at t = {t} s")
             }
             Self::StepSizeUnderflow => f.write_str(
                 "adaptive integrator could not meet its tolerance above the minimum step size",

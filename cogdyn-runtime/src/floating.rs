@@ -74,6 +74,7 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector4};
 
+use crate::integrate::{ControlOutput, at_time};
 use crate::solve::Ldlt;
 use crate::{DynamicsError, Real, check_finite};
 
@@ -894,27 +895,38 @@ impl<T: Real, const NQ: usize, const NV: usize> FloatingState<T, NQ, NV> {
 }
 
 /// `v̇ = H⁻¹ (τ − B)` with `τ = control(t, q, v)`, through
-/// [`FloatingMechanism::forward_dynamics_checked`].
+/// [`FloatingMechanism::forward_dynamics_checked`]. As the flat integrators' (see
+/// [`integrate`](crate::integrate)): the stage state is checked for NaN and ∞ before the closure
+/// sees it, a non-finite state, torque or `v̇` is [`DynamicsError::NonFiniteAt`] at `t`, the
+/// closure's own error is passed on unchanged.
 #[inline]
-fn accel<T: Real, const NQ: usize, const NV: usize>(
+fn accel<T: Real, const NQ: usize, const NV: usize, C: ControlOutput<T, NV>>(
     mech: &impl FloatingMechanism<T, NQ, NV>,
-    control: &mut impl FnMut(T, &SVector<T, NQ>, &SVector<T, NV>) -> SVector<T, NV>,
+    control: &mut impl FnMut(T, &SVector<T, NQ>, &SVector<T, NV>) -> C,
     t: T,
     q: &SVector<T, NQ>,
     v: &SVector<T, NV>,
 ) -> Result<SVector<T, NV>, DynamicsError> {
-    let tau = control(t, q, v);
+    check_finite("q", q)
+        .and_then(|()| check_finite("qd", v))
+        .map_err(|e| at_time(e, t))?;
+    let tau = control(t, q, v).into_torque()?;
     mech.forward_dynamics_checked(q, v, &tau)
+        .map_err(|e| at_time(e, t))
 }
 
-/// `q ⊕ dq` by the mechanism, then the quaternion renormalised.
+/// `q ⊕ dq` by the mechanism, then the quaternion renormalised; a quaternion that cannot be
+/// renormalised is [`DynamicsError::NonFiniteAt`] (`"q"`) the time `t` of the new
+/// configuration.
 #[inline]
 fn advance<T: Real, const NQ: usize, const NV: usize>(
     mech: &impl FloatingMechanism<T, NQ, NV>,
     q: &SVector<T, NQ>,
     dq: &SVector<T, NV>,
+    t: T,
 ) -> Result<SVector<T, NQ>, DynamicsError> {
     mech.normalize(&mech.integrate(q, dq))
+        .map_err(|e| at_time(e, t))
 }
 
 /// The mechanism's [`FloatingMechanism::CONFIGURATION`].
@@ -942,17 +954,24 @@ fn time_after<T: Real>(t0: T, k: usize, dt: T) -> T {
 ///
 /// # Errors
 /// Any error of [`FloatingMechanism::forward_dynamics_checked`] (including
-/// [`DynamicsError::NotUnitQuaternion`] for a bad start configuration), or
-/// [`DynamicsError::NonFinite`] (`"q"`) when the new quaternion cannot be normalised.
-pub fn semi_implicit_euler_step<T: Real, const NQ: usize, const NV: usize>(
+/// [`DynamicsError::NotUnitQuaternion`] for a bad start configuration), a non-finite state,
+/// torque or `v̇` as [`DynamicsError::NonFiniteAt`] with the time `state.t`;
+/// [`DynamicsError::NonFiniteAt`] (`"q"`, at `state.t + dt`) when the new quaternion cannot be
+/// normalised; an error of the control closure ([`ControlOutput`]), unchanged.
+pub fn semi_implicit_euler_step<
+    T: Real,
+    const NQ: usize,
+    const NV: usize,
+    C: ControlOutput<T, NV>,
+>(
     mech: &impl FloatingMechanism<T, NQ, NV>,
-    mut control: impl FnMut(T, &SVector<T, NQ>, &SVector<T, NV>) -> SVector<T, NV>,
+    mut control: impl FnMut(T, &SVector<T, NQ>, &SVector<T, NV>) -> C,
     state: &FloatingState<T, NQ, NV>,
     dt: T,
 ) -> Result<FloatingState<T, NQ, NV>, DynamicsError> {
     let a = accel(mech, &mut control, state.t, &state.q, &state.v)?;
     let v = state.v + a * dt;
-    let q = advance(mech, &state.q, &(v * dt))?;
+    let q = advance(mech, &state.q, &(v * dt), state.t + dt)?;
     Ok(FloatingState::new(state.t + dt, q, v))
 }
 
@@ -961,9 +980,9 @@ pub fn semi_implicit_euler_step<T: Real, const NQ: usize, const NV: usize>(
 ///
 /// # Errors
 /// The first error of a step.
-pub fn semi_implicit_euler<T: Real, const NQ: usize, const NV: usize>(
+pub fn semi_implicit_euler<T: Real, const NQ: usize, const NV: usize, C: ControlOutput<T, NV>>(
     mech: &impl FloatingMechanism<T, NQ, NV>,
-    mut control: impl FnMut(T, &SVector<T, NQ>, &SVector<T, NV>) -> SVector<T, NV>,
+    mut control: impl FnMut(T, &SVector<T, NQ>, &SVector<T, NV>) -> C,
     state: FloatingState<T, NQ, NV>,
     dt: T,
     steps: usize,
@@ -1047,11 +1066,14 @@ fn dexp_inv<T: Real, const NV: usize>(
 /// spherical joint gets it (`so(3)` for the latter).
 ///
 /// # Errors
-/// Any error of [`FloatingMechanism::forward_dynamics_checked`], or
-/// [`DynamicsError::NonFinite`] (`"q"`) when a quaternion cannot be normalised.
-pub fn rk4_step<T: Real, const NQ: usize, const NV: usize>(
+/// Any error of [`FloatingMechanism::forward_dynamics_checked`], a non-finite state, torque or
+/// `v̇` as [`DynamicsError::NonFiniteAt`] with the stage time (`t`, `t + h/2`, `t + h/2`,
+/// `t + h`); [`DynamicsError::NonFiniteAt`] (`"q"`) with the time of the stage (or of the end,
+/// `t + h`) whose quaternion cannot be normalised; an error of the control closure
+/// ([`ControlOutput`]), unchanged.
+pub fn rk4_step<T: Real, const NQ: usize, const NV: usize, C: ControlOutput<T, NV>>(
     mech: &impl FloatingMechanism<T, NQ, NV>,
-    mut control: impl FnMut(T, &SVector<T, NQ>, &SVector<T, NV>) -> SVector<T, NV>,
+    mut control: impl FnMut(T, &SVector<T, NQ>, &SVector<T, NV>) -> C,
     state: &FloatingState<T, NQ, NV>,
     dt: T,
 ) -> Result<FloatingState<T, NQ, NV>, DynamicsError> {
@@ -1061,20 +1083,20 @@ pub fn rk4_step<T: Real, const NQ: usize, const NV: usize>(
     let a1 = accel(mech, &mut control, t, &q, &v)?;
     let k1 = v;
     let xi2 = k1 * half;
-    let (q2, v2) = (advance(mech, &q, &xi2)?, v + a1 * half);
+    let (q2, v2) = (advance(mech, &q, &xi2, t + half)?, v + a1 * half);
     let a2 = accel(mech, &mut control, t + half, &q2, &v2)?;
     let k2 = dexp_inv(layout, &xi2, &v2);
     let xi3 = k2 * half;
-    let (q3, v3) = (advance(mech, &q, &xi3)?, v + a2 * half);
+    let (q3, v3) = (advance(mech, &q, &xi3, t + half)?, v + a2 * half);
     let a3 = accel(mech, &mut control, t + half, &q3, &v3)?;
     let k3 = dexp_inv(layout, &xi3, &v3);
     let xi4 = k3 * dt;
-    let (q4, v4) = (advance(mech, &q, &xi4)?, v + a3 * dt);
+    let (q4, v4) = (advance(mech, &q, &xi4, t + dt)?, v + a3 * dt);
     let a4 = accel(mech, &mut control, t + dt, &q4, &v4)?;
     let k4 = dexp_inv(layout, &xi4, &v4);
     let sixth = dt / T::lit(6.0);
     let two = T::lit(2.0);
-    let q_new = advance(mech, &q, &((k1 + (k2 + k3) * two + k4) * sixth))?;
+    let q_new = advance(mech, &q, &((k1 + (k2 + k3) * two + k4) * sixth), t + dt)?;
     Ok(FloatingState::new(
         t + dt,
         q_new,
@@ -1086,9 +1108,9 @@ pub fn rk4_step<T: Real, const NQ: usize, const NV: usize>(
 ///
 /// # Errors
 /// The first error of a step.
-pub fn rk4<T: Real, const NQ: usize, const NV: usize>(
+pub fn rk4<T: Real, const NQ: usize, const NV: usize, C: ControlOutput<T, NV>>(
     mech: &impl FloatingMechanism<T, NQ, NV>,
-    mut control: impl FnMut(T, &SVector<T, NQ>, &SVector<T, NV>) -> SVector<T, NV>,
+    mut control: impl FnMut(T, &SVector<T, NQ>, &SVector<T, NV>) -> C,
     state: FloatingState<T, NQ, NV>,
     dt: T,
     steps: usize,

@@ -11,13 +11,64 @@
 //! | Dormand–Prince 5(4), fixed step | [`dopri5_fixed`], [`dopri5_step`] | 5 (error estimate of order 4) | 6 (FSAL) |
 //! | Dormand–Prince 5(4), adaptive | [`dopri5`] | 5, local error ≤ `atol + rtol·|y|` | 6 per attempt (FSAL) |
 //!
-//! Nothing allocates and nothing panics: errors of forward dynamics (for example
-//! [`DynamicsError::NotPositiveDefinite`]) are returned as they occur, and the adaptive method
-//! reports [`DynamicsError::StepSizeUnderflow`] or [`DynamicsError::MaxStepsExceeded`] instead
-//! of looping forever. Every stage goes through [`Mechanism::forward_dynamics_checked`], so a
-//! NaN or infinite state or torque (from the start state, the control closure, or a stage that
-//! overflowed) ends the integration with [`DynamicsError::NonFinite`] naming `"q"`, `"qd"` or
-//! `"tau"` and the first bad entry; it never reaches the factorisation or the result.
+//! Nothing allocates and nothing panics. Errors end the integration at the stage where they
+//! occur, and are returned as follows:
+//!
+//! - **Non-finite values** are reported with the time at which they were met:
+//!   [`DynamicsError::NonFiniteAt`] `{ argument, index, t }`, with `argument` `"q"` or `"qd"` for
+//!   the stage state (checked before the control closure is called, so a controller never sees
+//!   a NaN state), `"tau"` for the closure's torque, `"qdd"` for a non-finite acceleration, and
+//!   `t` the stage time converted to `f64` (the time the closure was called with: for RK4 one of
+//!   `t`, `t + h/2`, `t + h/2`, `t + h`; a NaN start state is reported at the start time). The
+//!   message reads e.g. "`tau[1]` is NaN or infinite at t = 0.015 s". A NaN never reaches the
+//!   factorisation. (The state a step returns is not checked again: should the combination of
+//!   finite stages overflow, it is returned, and the next step reports it at its start time.)
+//!   The integrators on the manifold of [`floating`](crate::floating) do the same, and also
+//!   report a configuration whose quaternion cannot be renormalised as `NonFiniteAt` (`"q"`).
+//! - **An error of the control closure** (one returning `Result`, see [`ControlOutput`]) is
+//!   returned unchanged, without a time.
+//! - **Other errors of forward dynamics** (for example [`DynamicsError::NotPositiveDefinite`],
+//!   or a closed mechanism's [`DynamicsError::LoopNotClosed`]) are returned as they occur,
+//!   without a time.
+//! - The adaptive method reports [`DynamicsError::StepSizeUnderflow`] or
+//!   [`DynamicsError::MaxStepsExceeded`] instead of looping forever.
+//!
+//! The control closure returns anything that is [`ControlOutput`]: a torque `SVector<T, N>`,
+//! or `Result<SVector<T, N>, DynamicsError>` to be able to stop the integration:
+//!
+//! ```
+//! # use cogdyn_runtime::integrate::{State, rk4};
+//! # use cogdyn_runtime::{DynamicsError, Mechanism, solve_spd};
+//! # use nalgebra::{Matrix1, SMatrix, SVector, Vector1};
+//! # /// A unit inertia on a frictionless axle.
+//! # struct Wheel;
+//! # type V = SVector<f64, 1>;
+//! # impl Mechanism<f64, 1> for Wheel {
+//! #     const JOINT_NAMES: [&'static str; 1] = ["theta"];
+//! #     fn mass_matrix(&self, _q: &V) -> SMatrix<f64, 1, 1> { Matrix1::new(1.0) }
+//! #     fn bias(&self, _q: &V, _qd: &V) -> V { V::zeros() }
+//! #     fn gravity_torques(&self, _q: &V) -> V { V::zeros() }
+//! #     fn inverse_dynamics(&self, _q: &V, _qd: &V, qdd: &V) -> V { *qdd }
+//! #     fn forward_dynamics(&self, q: &V, qd: &V, tau: &V) -> Result<V, DynamicsError> {
+//! #         solve_spd(&self.mass_matrix(q), &(tau - self.bias(q, qd)))
+//! #     }
+//! #     fn kinetic_energy(&self, _q: &V, qd: &V) -> f64 { 0.5 * qd[0] * qd[0] }
+//! #     fn potential_energy(&self, _q: &V) -> f64 { 0.0 }
+//! # }
+//! let start = State::new(0.0, Vector1::new(0.0), Vector1::new(0.0));
+//! // A constant torque on a unit inertia, stopped by the controller once θ̇ exceeds 1 rad/s.
+//! let end = rk4(&Wheel, |_t, _q, qd| {
+//!     if qd[0] > 1.0 { Err(DynamicsError::SingularActuation) } else { Ok(Vector1::new(2.0)) }
+//! }, start, 0.01, 100);
+//! assert_eq!(end, Err(DynamicsError::SingularActuation));
+//! // A torque that goes NaN at t ≥ 0.0125: reported at RK4's stage time t = 0.01 + 0.005.
+//! let late = |t: f64, _q: &SVector<f64, 1>, _qd: &SVector<f64, 1>| {
+//!     Vector1::new(if t >= 0.0125 { f64::NAN } else { 0.0 })
+//! };
+//! let err = rk4(&Wheel, late, start, 0.01, 100).unwrap_err();
+//! assert_eq!(err, DynamicsError::NonFiniteAt { argument: "tau", index: 0, t: 0.01 + 0.005 });
+//! assert_eq!(err.to_string(), "`tau[0]` is NaN or infinite at t = 0.015 s");
+//! ```
 //!
 //! The control closure may be `FnMut` (to log, or to hold a zero-order-hold command), but the
 //! higher-order methods evaluate it at intermediate stage times and states, and their order is
@@ -35,7 +86,7 @@ use core::cmp::Ordering;
 
 use nalgebra::SVector;
 
-use crate::{DynamicsError, Mechanism, Real};
+use crate::{DynamicsError, Mechanism, Real, check_finite};
 
 /// State of a mechanism at time `t`: joint positions `q = θ` and velocities `qd = θ̇`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,20 +106,94 @@ impl<T: Real, const N: usize> State<T, N> {
     }
 }
 
-/// `θ̈ = H⁻¹ (τ − B)` with `τ = control(t, θ, θ̇)`, by
-/// [`Mechanism::forward_dynamics_checked`]: a NaN or infinite stage state or torque is reported
-/// as [`DynamicsError::NonFinite`] naming `"q"`, `"qd"` or `"tau"` and the first bad entry
-/// (`O(N)` checks per stage, no allocation), a non-finite `θ̈` as `"qdd"`.
+/// What a control closure may return: a torque, or a torque or an error.
+///
+/// The integrators take `control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> C` with
+/// `C: ControlOutput<T, N>`, so a closure may return
+///
+/// - [`SVector<T, N>`]: the generalized forces `τ`, always applied;
+/// - `Result<SVector<T, N>, DynamicsError>`: `Ok(τ)`, or `Err(e)` to stop the integration with
+///   `e`, which the integrator returns unchanged (for example a controller whose own solve
+///   failed, or a supervisor that detects a limit violation).
+///
+/// The closure's argument types are still inferred from the integrator's signature, so
+/// `|t, q, qd| …` needs no annotations either way.
+///
+/// ```
+/// use cogdyn_runtime::DynamicsError;
+/// use cogdyn_runtime::integrate::ControlOutput;
+/// use nalgebra::Vector2;
+///
+/// let tau = Vector2::new(0.5, -0.5);
+/// assert_eq!(tau.into_torque(), Ok(tau));
+/// let stop: Result<Vector2<f64>, _> = Err(DynamicsError::SingularActuation);
+/// assert_eq!(stop.into_torque(), Err(DynamicsError::SingularActuation));
+/// ```
+pub trait ControlOutput<T, const N: usize> {
+    /// The torque `τ` to apply, or the error that ends the integration.
+    ///
+    /// # Errors
+    /// The closure's own error, unchanged.
+    fn into_torque(self) -> Result<SVector<T, N>, DynamicsError>;
+}
+
+impl<T, const N: usize> ControlOutput<T, N> for SVector<T, N> {
+    #[inline(always)]
+    fn into_torque(self) -> Result<SVector<T, N>, DynamicsError> {
+        Ok(self)
+    }
+}
+
+impl<T, const N: usize> ControlOutput<T, N> for Result<SVector<T, N>, DynamicsError> {
+    #[inline(always)]
+    fn into_torque(self) -> Result<SVector<T, N>, DynamicsError> {
+        self
+    }
+}
+
+/// `t` as an `f64` for an error report: every [`Real`] embeds `f64` (`SupersetOf<f64>`); NaN
+/// if a scalar type cannot say.
 #[inline]
-fn accel<T: Real, const N: usize>(
+pub(crate) fn time_to_f64<T: Real>(t: T) -> f64 {
+    nalgebra::try_convert::<T, f64>(t).unwrap_or(f64::NAN)
+}
+
+/// `e` with the stage time: [`DynamicsError::NonFinite`] becomes
+/// [`DynamicsError::NonFiniteAt`] at `t`; every other error is returned as it is.
+#[inline]
+pub(crate) fn at_time<T: Real>(e: DynamicsError, t: T) -> DynamicsError {
+    match e {
+        DynamicsError::NonFinite { argument, index } => DynamicsError::NonFiniteAt {
+            argument,
+            index,
+            t: time_to_f64(t),
+        },
+        e => e,
+    }
+}
+
+/// `θ̈ = H⁻¹ (τ − B)` with `τ = control(t, θ, θ̇)`, by
+/// [`Mechanism::forward_dynamics_checked`].
+///
+/// The stage state is checked before the closure sees it, so a controller is never called with
+/// a NaN or infinite `θ` or `θ̇`. A non-finite state, torque or `θ̈` is reported as
+/// [`DynamicsError::NonFiniteAt`] at `t` naming `"q"`, `"qd"`, `"tau"` or `"qdd"` and the
+/// first bad entry (`O(N)` checks per stage, no allocation); an error returned by the closure is
+/// passed on unchanged.
+#[inline]
+fn accel<T: Real, const N: usize, C: ControlOutput<T, N>>(
     mech: &impl Mechanism<T, N>,
-    control: &mut impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
+    control: &mut impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> C,
     t: T,
     q: &SVector<T, N>,
     qd: &SVector<T, N>,
 ) -> Result<SVector<T, N>, DynamicsError> {
-    let tau = control(t, q, qd);
+    check_finite("q", q)
+        .and_then(|()| check_finite("qd", qd))
+        .map_err(|e| at_time(e, t))?;
+    let tau = control(t, q, qd).into_torque()?;
     mech.forward_dynamics_checked(q, qd, &tau)
+        .map_err(|e| at_time(e, t))
 }
 
 /// Time after `k` steps of `dt` from `t0`, computed as `t0 + k·dt` so that long fixed-step runs
@@ -90,10 +215,12 @@ fn time_after<T: Real>(t0: T, k: usize, dt: T) -> T {
 /// explicit Euler.
 ///
 /// # Errors
-/// Any error of [`Mechanism::forward_dynamics_checked`].
-pub fn semi_implicit_euler_step<T: Real, const N: usize>(
+/// Any error of [`Mechanism::forward_dynamics_checked`], a non-finite one as
+/// [`DynamicsError::NonFiniteAt`] with the stage time; any error of the control closure, unchanged
+/// (see the [module docs](self)).
+pub fn semi_implicit_euler_step<T: Real, const N: usize, C: ControlOutput<T, N>>(
     mech: &impl Mechanism<T, N>,
-    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
+    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> C,
     state: &State<T, N>,
     dt: T,
 ) -> Result<State<T, N>, DynamicsError> {
@@ -107,10 +234,12 @@ pub fn semi_implicit_euler_step<T: Real, const N: usize>(
 /// `state.t + steps·dt`.
 ///
 /// # Errors
-/// The first error of [`Mechanism::forward_dynamics_checked`].
-pub fn semi_implicit_euler<T: Real, const N: usize>(
+/// The first error of a step: of [`Mechanism::forward_dynamics_checked`], a
+/// non-finite one as [`DynamicsError::NonFiniteAt`] with the stage time, or of the control closure,
+/// unchanged.
+pub fn semi_implicit_euler<T: Real, const N: usize, C: ControlOutput<T, N>>(
     mech: &impl Mechanism<T, N>,
-    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
+    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> C,
     state: State<T, N>,
     dt: T,
     steps: usize,
@@ -132,10 +261,12 @@ pub fn semi_implicit_euler<T: Real, const N: usize>(
 /// ```
 ///
 /// # Errors
-/// Any error of [`Mechanism::forward_dynamics_checked`].
-pub fn rk4_step<T: Real, const N: usize>(
+/// Any error of [`Mechanism::forward_dynamics_checked`], a non-finite one as
+/// [`DynamicsError::NonFiniteAt`] with the stage time; any error of the control closure, unchanged
+/// (see the [module docs](self)).
+pub fn rk4_step<T: Real, const N: usize, C: ControlOutput<T, N>>(
     mech: &impl Mechanism<T, N>,
-    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
+    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> C,
     state: &State<T, N>,
     dt: T,
 ) -> Result<State<T, N>, DynamicsError> {
@@ -160,10 +291,12 @@ pub fn rk4_step<T: Real, const N: usize>(
 /// `steps` steps of [`rk4_step`] with step `dt`; the final time is `state.t + steps·dt`.
 ///
 /// # Errors
-/// The first error of [`Mechanism::forward_dynamics_checked`].
-pub fn rk4<T: Real, const N: usize>(
+/// The first error of a step: of [`Mechanism::forward_dynamics_checked`], a
+/// non-finite one as [`DynamicsError::NonFiniteAt`] with the stage time, or of the control closure,
+/// unchanged.
+pub fn rk4<T: Real, const N: usize, C: ControlOutput<T, N>>(
     mech: &impl Mechanism<T, N>,
-    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
+    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> C,
     state: State<T, N>,
     dt: T,
     steps: usize,
@@ -238,9 +371,9 @@ pub struct Dopri5Step<T, const N: usize> {
 
 /// One Dormand–Prince step from `(t, q, qd)` with known first stage acceleration `a1`.
 /// Six force evaluations.
-fn dp_step<T: Real, const N: usize>(
+fn dp_step<T: Real, const N: usize, C: ControlOutput<T, N>>(
     mech: &impl Mechanism<T, N>,
-    control: &mut impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
+    control: &mut impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> C,
     state: &State<T, N>,
     a1: &SVector<T, N>,
     h: T,
@@ -292,10 +425,12 @@ fn dp_step<T: Real, const N: usize>(
 /// [`dopri5_fixed`] and [`dopri5`] do).
 ///
 /// # Errors
-/// Any error of [`Mechanism::forward_dynamics_checked`].
-pub fn dopri5_step<T: Real, const N: usize>(
+/// Any error of [`Mechanism::forward_dynamics_checked`], a non-finite one as
+/// [`DynamicsError::NonFiniteAt`] with the stage time; any error of the control closure, unchanged
+/// (see the [module docs](self)).
+pub fn dopri5_step<T: Real, const N: usize, C: ControlOutput<T, N>>(
     mech: &impl Mechanism<T, N>,
-    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
+    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> C,
     state: &State<T, N>,
     dt: T,
 ) -> Result<Dopri5Step<T, N>, DynamicsError> {
@@ -307,10 +442,12 @@ pub fn dopri5_step<T: Real, const N: usize>(
 /// time is `state.t + steps·dt`. `6·steps + 1` force evaluations.
 ///
 /// # Errors
-/// The first error of [`Mechanism::forward_dynamics_checked`].
-pub fn dopri5_fixed<T: Real, const N: usize>(
+/// The first error of a step: of [`Mechanism::forward_dynamics_checked`], a
+/// non-finite one as [`DynamicsError::NonFiniteAt`] with the stage time, or of the control closure,
+/// unchanged.
+pub fn dopri5_fixed<T: Real, const N: usize, C: ControlOutput<T, N>>(
     mech: &impl Mechanism<T, N>,
-    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
+    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> C,
     state: State<T, N>,
     dt: T,
     steps: usize,
@@ -414,9 +551,9 @@ fn scaled_rms<T: Real, const N: usize>(
 
 /// Initial step of Hairer, Nørsett & Wanner (II.4, "Starting step size"): `h₀ = 0.01 ‖y‖/‖f‖`,
 /// an explicit Euler probe for `‖f′‖`, then `h = min(100 h₀, (0.01 / max(‖f‖, ‖f′‖))^(1/5))`.
-fn initial_step<T: Real, const N: usize>(
+fn initial_step<T: Real, const N: usize, C: ControlOutput<T, N>>(
     mech: &impl Mechanism<T, N>,
-    control: &mut impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
+    control: &mut impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> C,
     s: &State<T, N>,
     a0: &SVector<T, N>,
     opts: &Dopri5Options<T>,
@@ -462,13 +599,16 @@ fn initial_step<T: Real, const N: usize>(
 /// [`Dopri5Stats::next_step`] over into [`Dopri5Options::h_init`].
 ///
 /// # Errors
-/// - any error of [`Mechanism::forward_dynamics_checked`];
+/// - any error of [`Mechanism::forward_dynamics_checked`], a non-finite one as
+///   [`DynamicsError::NonFiniteAt`] with the stage time (also of the start-step probe when
+///   [`Dopri5Options::h_init`] is `None`: it evaluates the closure at `t + h₀`);
+/// - any error of the control closure, unchanged;
 /// - [`DynamicsError::StepSizeUnderflow`] when a step at or below `h_min` is rejected, or the
 ///   step no longer advances `t`;
 /// - [`DynamicsError::MaxStepsExceeded`] after `max_steps` attempts.
-pub fn dopri5<T: Real, const N: usize>(
+pub fn dopri5<T: Real, const N: usize, C: ControlOutput<T, N>>(
     mech: &impl Mechanism<T, N>,
-    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> SVector<T, N>,
+    mut control: impl FnMut(T, &SVector<T, N>, &SVector<T, N>) -> C,
     state: State<T, N>,
     t_end: T,
     opts: &Dopri5Options<T>,

@@ -5,8 +5,10 @@
 //! The figures are printed; see them with
 //! `cargo test -p cogdyn-runtime --release -- --nocapture --test-threads 1 floating::`.
 
+use core::cell::{Cell, RefCell};
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector4, Vector6};
 use std::println;
+use std::vec::Vec;
 
 use super::*;
 use crate::solve_spd;
@@ -970,9 +972,10 @@ fn integrators_report_bad_states_and_do_not_allocate() {
     bad.v[4] = f64::NAN;
     assert_eq!(
         rk4_step(&body, no_torque, &bad, 1e-3),
-        Err(DynamicsError::NonFinite {
+        Err(DynamicsError::NonFiniteAt {
             argument: "qd",
-            index: 4
+            index: 4,
+            t: start.t,
         })
     );
     let nan_torque = |_t: f64, _q: &SVector<f64, 7>, _v: &SVector<f64, 6>| {
@@ -980,9 +983,10 @@ fn integrators_report_bad_states_and_do_not_allocate() {
     };
     assert_eq!(
         rk4(&body, nan_torque, start, 1e-3, 3),
-        Err(DynamicsError::NonFinite {
+        Err(DynamicsError::NonFiniteAt {
             argument: "tau",
-            index: 2
+            index: 2,
+            t: start.t,
         })
     );
     assert_eq!(
@@ -992,6 +996,239 @@ fn integrators_report_bad_states_and_do_not_allocate() {
             index: 0
         })
     );
+}
+
+/// Start time and step of the error tests (as the flat integrators' tests).
+const T0: f64 = 1.0;
+const DT: f64 = 0.01;
+/// Where the control starts to fail: between stages of both methods.
+const T_STAR: f64 = T0 + 0.0125;
+
+/// The four manifold integrators from `$start` with the control closure `$control` (written out
+/// at each call, so that its argument types are inferred): 10 steps of `DT`, or one step of
+/// `2·DT`. Each row: the name, the result, the times the closure saw (taken from `$log`), and
+/// the first stage time at or after `T_STAR`, worked out by hand (`None`: none reaches it).
+macro_rules! every_floating_integrator {
+    ($mech:expr, $start:expr, $log:expr, $control:expr) => {{
+        let (m, s) = ($mech, $start);
+        [
+            (
+                "semi_implicit_euler",
+                semi_implicit_euler(m, $control, s, DT, 10),
+                $log.take(),
+                // Stages T0 + k·DT: 1.01 < 1.0125 ≤ 1.02.
+                Some(T0 + 2.0 * DT),
+            ),
+            (
+                "semi_implicit_euler_step",
+                semi_implicit_euler_step(m, $control, &s, 2.0 * DT),
+                $log.take(),
+                None,
+            ),
+            (
+                "rk4",
+                rk4(m, $control, s, DT, 10),
+                $log.take(),
+                // Step 1 from T0 + DT: stages +0, +DT/2.
+                Some((T0 + DT) + DT * 0.5),
+            ),
+            (
+                "rk4_step",
+                rk4_step(m, $control, &s, 2.0 * DT),
+                $log.take(),
+                // Stages T0, T0 + DT, T0 + DT, T0 + 2·DT.
+                Some(T0 + 2.0 * DT),
+            ),
+        ]
+    }};
+}
+
+fn floating_error_start() -> FloatingState<f64, 7, 6> {
+    FloatingState::new(T0, free_start().q, free_start().v)
+}
+
+/// A NaN torque at `t ≥ T_STAR` is `NonFiniteAt { "tau", 2, t }` at the first stage time at or
+/// after it; a closure's `Err(e)` at `t ≥ T_STAR` is `e` unchanged (even a `NonFinite` of its
+/// own), at the same stage.
+#[test]
+fn manifold_integrators_report_the_stage_time_and_pass_control_errors_on() {
+    let body = FreeBody::new(9.81);
+    let log = RefCell::new(Vec::new());
+    let check_log = |name: &str, log: &[f64], expected: f64| {
+        let (&last, earlier) = log.split_last().expect(name);
+        assert_eq!(last, expected, "{name}: last call");
+        assert!(earlier.iter().all(|&t| t < T_STAR), "{name}: {earlier:?}");
+    };
+    let rows = every_floating_integrator!(&body, floating_error_start(), log, |t, _q, _v| {
+        log.borrow_mut().push(t);
+        let x = if t >= T_STAR { f64::NAN } else { 0.1 };
+        SVector::<f64, 6>::from([0.0, 0.0, x, 0.0, 0.0, 0.0])
+    });
+    for (name, result, log, expected) in rows {
+        match expected {
+            None => assert!(result.is_ok(), "{name}: {result:?}"),
+            Some(t) => {
+                check_log(name, &log, t);
+                assert_eq!(
+                    result,
+                    Err(DynamicsError::NonFiniteAt {
+                        argument: "tau",
+                        index: 2,
+                        t
+                    }),
+                    "{name}"
+                );
+            }
+        }
+    }
+    let own_nan = DynamicsError::NonFinite {
+        argument: "tau",
+        index: 9,
+    };
+    for e in [DynamicsError::SingularActuation, own_nan] {
+        let rows = every_floating_integrator!(&body, floating_error_start(), log, |t, _q, _v| {
+            log.borrow_mut().push(t);
+            if t >= T_STAR {
+                Err(e)
+            } else {
+                Ok(SVector::zeros())
+            }
+        });
+        for (name, result, log, expected) in rows {
+            match expected {
+                None => assert!(result.is_ok(), "{name}: {result:?}"),
+                Some(t) => {
+                    check_log(name, &log, t);
+                    assert_eq!(result, Err(e), "{name}");
+                }
+            }
+        }
+    }
+    // `Ok(τ)` integrates exactly as `τ`.
+    let plain = every_floating_integrator!(&body, free_start(), log, drive);
+    let wrapped =
+        every_floating_integrator!(&body, free_start(), log, |t, q, v| Ok(drive(t, q, v)));
+    for ((name, a, ..), (_, b, ..)) in plain.into_iter().zip(wrapped) {
+        assert!(a.is_ok(), "{name}");
+        assert_eq!(a, b, "{name}");
+    }
+}
+
+/// A NaN start configuration or velocity is `NonFiniteAt` the start time, found before the
+/// closure is called.
+#[test]
+fn manifold_integrators_report_a_nan_start_at_the_start_time() {
+    let body = FreeBody::new(9.81);
+    let log = RefCell::new(Vec::<f64>::new());
+    let (mut bad_q, mut bad_v) = (floating_error_start(), floating_error_start());
+    bad_q.q[5] = f64::NAN;
+    bad_v.v[1] = f64::INFINITY;
+    for (s, argument, index) in [(bad_q, "q", 5), (bad_v, "qd", 1)] {
+        let rows = every_floating_integrator!(&body, s, log, |t, _q, _v| {
+            log.borrow_mut().push(t);
+            SVector::<f64, 6>::zeros()
+        });
+        for (name, result, log, _) in rows {
+            assert_eq!(
+                result,
+                Err(DynamicsError::NonFiniteAt {
+                    argument,
+                    index,
+                    t: T0
+                }),
+                "{name}"
+            );
+            assert!(log.is_empty(), "{name}: the closure saw a bad state");
+        }
+    }
+}
+
+/// [`FreeBody`] whose `integrate` returns a zero quaternion at its `fail_at`-th call (from 1),
+/// which the integrators' renormalisation cannot repair.
+struct ZeroQuaternionAt {
+    body: FreeBody<f64>,
+    calls: Cell<usize>,
+    fail_at: usize,
+}
+
+impl FloatingMechanism<f64, 7, 6> for ZeroQuaternionAt {
+    const VELOCITY_NAMES: [&'static str; 6] = FreeBody::<f64>::VELOCITY_NAMES;
+    fn mass_matrix(&self, q: &SVector<f64, 7>) -> SMatrix<f64, 6, 6> {
+        self.body.mass_matrix(q)
+    }
+    fn bias(&self, q: &SVector<f64, 7>, v: &SVector<f64, 6>) -> SVector<f64, 6> {
+        self.body.bias(q, v)
+    }
+    fn gravity_torques(&self, q: &SVector<f64, 7>) -> SVector<f64, 6> {
+        self.body.gravity_torques(q)
+    }
+    fn inverse_dynamics(
+        &self,
+        q: &SVector<f64, 7>,
+        v: &SVector<f64, 6>,
+        a: &SVector<f64, 6>,
+    ) -> SVector<f64, 6> {
+        self.body.inverse_dynamics(q, v, a)
+    }
+    fn forward_dynamics(
+        &self,
+        q: &SVector<f64, 7>,
+        v: &SVector<f64, 6>,
+        tau: &SVector<f64, 6>,
+    ) -> Result<SVector<f64, 6>, DynamicsError> {
+        self.body.forward_dynamics(q, v, tau)
+    }
+    fn kinetic_energy(&self, q: &SVector<f64, 7>, v: &SVector<f64, 6>) -> f64 {
+        self.body.kinetic_energy(q, v)
+    }
+    fn potential_energy(&self, q: &SVector<f64, 7>) -> f64 {
+        self.body.potential_energy(q)
+    }
+    fn integrate(&self, q: &SVector<f64, 7>, v: &SVector<f64, 6>) -> SVector<f64, 7> {
+        let n = self.calls.get() + 1;
+        self.calls.set(n);
+        let mut out = integrate(q, v);
+        if n == self.fail_at {
+            out.fixed_rows_mut::<4>(3).fill(0.0);
+        }
+        out
+    }
+}
+
+/// A configuration that cannot be renormalised is `NonFiniteAt { "q", 3, t }` at the time of
+/// that configuration: RK4's `⊕`s are the stages at `t + h/2`, `t + h/2`, `t + h` and the end,
+/// `t + h`; semi-implicit Euler's the end of the step.
+#[test]
+fn a_configuration_that_cannot_be_renormalised_is_reported_at_its_time() {
+    let s = floating_error_start();
+    let at = |t| {
+        Err(DynamicsError::NonFiniteAt {
+            argument: "q",
+            index: 3,
+            t,
+        })
+    };
+    let body = |fail_at| ZeroQuaternionAt {
+        body: FreeBody::new(9.81),
+        calls: Cell::new(0),
+        fail_at,
+    };
+    let rk4_times = [T0 + DT * 0.5, T0 + DT * 0.5, T0 + DT, T0 + DT];
+    for (k, &t) in rk4_times.iter().enumerate() {
+        let m = body(k + 1);
+        assert_eq!(rk4_step(&m, no_torque, &s, DT), at(t), "⊕ number {}", k + 1);
+        assert_eq!(m.calls.get(), k + 1);
+    }
+    // The second step's second stage (call 6 of 4 per step).
+    assert_eq!(
+        rk4(&body(6), no_torque, s, DT, 10),
+        at((T0 + DT) + DT * 0.5)
+    );
+    assert_eq!(
+        semi_implicit_euler(&body(3), no_torque, s, DT, 10),
+        at((T0 + 2.0 * DT) + DT)
+    );
+    assert!(rk4(&body(0), no_torque, s, DT, 10).is_ok());
 }
 
 #[test]

@@ -3,8 +3,10 @@
 //! The figures are printed; see them with
 //! `cargo test -p cogdyn-runtime --release -- --nocapture --test-threads 1 integrate::`.
 
+use core::cell::RefCell;
 use nalgebra::{SVector, Vector1, Vector2};
 use std::println;
+use std::vec::Vec;
 
 use super::*;
 use crate::test_models::{Broken, Pendulum, TwoLinkArm, allocations_in};
@@ -229,83 +231,283 @@ fn integrators_propagate_forward_dynamics_errors() {
     );
 }
 
-/// NaN or ∞ in the state or in the torque is reported as `NonFinite` naming `q`, `qd` or `tau`
-/// and the first bad entry, by every integrator (it used to reach the Cholesky pivot and be
-/// reported as `NotPositiveDefinite { pivot: 0 }`).
-#[test]
-fn integrators_name_a_non_finite_state_or_torque() {
-    let arm = TwoLinkArm::new();
-    let (q, qd) = (Vector2::new(-0.8, 0.6), Vector2::new(0.5, -1.0));
-    let drive = |_t: f64, _q: &Vector2<f64>, _qd: &Vector2<f64>| Vector2::new(0.1, -0.2);
-    let bad_tau = |_t: f64, _q: &Vector2<f64>, _qd: &Vector2<f64>| Vector2::new(0.1, f64::NAN);
-    let nf = |argument, index| DynamicsError::NonFinite { argument, index };
-    let cases = [
-        (
-            State::new(0.0, Vector2::new(0.1, f64::NAN), qd),
-            false,
-            nf("q", 1),
-        ),
-        (
-            State::new(0.0, q, Vector2::new(f64::INFINITY, 0.0)),
-            false,
-            nf("qd", 0),
-        ),
-        (
-            State::new(0.0, q, Vector2::new(0.0, f64::NEG_INFINITY)),
-            false,
-            nf("qd", 1),
-        ),
-        (State::new(0.0, q, qd), true, nf("tau", 1)),
-    ];
-    for (s, torque_is_bad, expected) in cases {
-        let opts = Dopri5Options::default();
-        let results = if torque_is_bad {
-            [
-                semi_implicit_euler(&arm, bad_tau, s, 1e-3, 3).err(),
-                rk4(&arm, bad_tau, s, 1e-3, 3).err(),
-                rk4_step(&arm, bad_tau, &s, 1e-3).err(),
-                dopri5_fixed(&arm, bad_tau, s, 1e-3, 3).err(),
-                dopri5_step(&arm, bad_tau, &s, 1e-3).err(),
-                dopri5(&arm, bad_tau, s, 1.0, &opts).err(),
-            ]
-        } else {
-            [
-                semi_implicit_euler(&arm, drive, s, 1e-3, 3).err(),
-                rk4(&arm, drive, s, 1e-3, 3).err(),
-                rk4_step(&arm, drive, &s, 1e-3).err(),
-                dopri5_fixed(&arm, drive, s, 1e-3, 3).err(),
-                dopri5_step(&arm, drive, &s, 1e-3).err(),
-                dopri5(&arm, drive, s, 1.0, &opts).err(),
-            ]
+// ---------------------------------------------------------------------------------------------
+// Non-finite values and control errors: what every integrator reports, and when.
+
+/// Start time and step of the error tests: a start away from 0 and a step that is not a power
+/// of two, so that a wrong stage time cannot pass by accident.
+const T0: f64 = 1.0;
+const DT: f64 = 0.01;
+
+/// Runs every integrator of the module on `$mech` from `$start` with the control closure
+/// `$control` (written out at each call, so that its argument types are inferred from each
+/// integrator's signature): the multi-step ones for 10 steps of `DT` (the adaptive one to
+/// `start.t + 10·DT`, from a given first step `DT` and from its own choice), the single-step
+/// ones for one step of `2·DT`. Each row is the name, the result (the final state) and the
+/// times the closure was called with, taken from `$log` after the run.
+macro_rules! every_integrator {
+    ($mech:expr, $start:expr, $log:expr, $control:expr) => {{
+        let (m, s) = ($mech, $start);
+        let given = Dopri5Options {
+            h_init: Some(DT),
+            ..Dopri5Options::default()
         };
-        for (k, r) in results.into_iter().enumerate() {
-            assert_eq!(r, Some(expected), "integrator {k}, {s:?}");
+        let picked = Dopri5Options::default();
+        let end = s.t + 10.0 * DT;
+        [
+            (
+                "semi_implicit_euler",
+                semi_implicit_euler(m, $control, s, DT, 10),
+                $log.take(),
+            ),
+            (
+                "semi_implicit_euler_step",
+                semi_implicit_euler_step(m, $control, &s, 2.0 * DT),
+                $log.take(),
+            ),
+            ("rk4", rk4(m, $control, s, DT, 10), $log.take()),
+            ("rk4_step", rk4_step(m, $control, &s, 2.0 * DT), $log.take()),
+            (
+                "dopri5_fixed",
+                dopri5_fixed(m, $control, s, DT, 10),
+                $log.take(),
+            ),
+            (
+                "dopri5_step",
+                dopri5_step(m, $control, &s, 2.0 * DT).map(|x| x.state),
+                $log.take(),
+            ),
+            (
+                "dopri5, given first step",
+                dopri5(m, $control, s, end, &given).map(|x| x.0),
+                $log.take(),
+            ),
+            (
+                "dopri5, own first step",
+                dopri5(m, $control, s, end, &picked).map(|x| x.0),
+                $log.take(),
+            ),
+        ]
+    }};
+}
+
+/// The time at which something goes wrong in the tests below, between stages of every method.
+const T_STAR: f64 = T0 + 0.0125;
+
+/// For each row of [`every_integrator!`] from `T0`, the first stage time at or after `T_STAR`,
+/// worked out by hand from each method's stage times (`None`: no stage reaches it). The
+/// adaptive rows' steps are the controller's, so only the log can say (`Some(NAN)`: check the
+/// log alone).
+fn first_stage_at_or_after_t_star() -> [Option<f64>; 8] {
+    [
+        // Euler: stages T0 + k·DT; 1.01 < 1.0125 ≤ 1.02.
+        Some(T0 + 2.0 * DT),
+        // One Euler step has one stage, at T0.
+        None,
+        // RK4 step 1 from T0 + DT: stages at +0, +DT/2 (1.015 ≥ 1.0125).
+        Some((T0 + DT) + DT * 0.5),
+        // One RK4 step of 2·DT: stages T0, T0 + DT, T0 + DT, T0 + 2·DT.
+        Some(T0 + 2.0 * DT),
+        // Dormand–Prince step 1 from T0 + DT: c = 0, 1/5, 3/10 (1.012 < 1.0125 ≤ 1.013).
+        Some((T0 + DT) + 0.3 * DT),
+        // One Dormand–Prince step of 2·DT: c·2DT = 0, 0.004, 0.006, 0.016.
+        Some(T0 + 0.8 * (2.0 * DT)),
+        Some(f64::NAN),
+        Some(f64::NAN),
+    ]
+}
+
+/// The closure was last called at the first stage at or after `T_STAR` (every call before it was
+/// earlier), and that time is `expected` (if known). Returns that time.
+fn last_call_is_the_first_at_or_after_t_star(name: &str, log: &[f64], expected: f64) -> f64 {
+    let (&last, earlier) = log.split_last().expect(name);
+    assert!(last >= T_STAR, "{name}: last call at {last} < {T_STAR}");
+    assert!(
+        earlier.iter().all(|&t| t < T_STAR),
+        "{name}: called at {earlier:?} before"
+    );
+    if !expected.is_nan() {
+        assert_eq!(last, expected, "{name}: last call");
+    }
+    last
+}
+
+/// A NaN torque from the closure, first at the stage time `T0 + 0.0125` or later, ends every
+/// integration with `NonFiniteAt { "tau", 1, t }` at the first such stage time: the hand-worked
+/// time for the fixed-step methods, the time of the closure's last call for all.
+#[test]
+fn a_nan_torque_is_reported_at_its_stage_time() {
+    let arm = TwoLinkArm::new();
+    let start = State::new(T0, Vector2::new(-0.8, 0.6), Vector2::new(0.5, -1.0));
+    let log = RefCell::new(Vec::new());
+    let rows = every_integrator!(&arm, start, log, |t, _q, _qd| {
+        log.borrow_mut().push(t);
+        Vector2::new(0.1, if t >= T_STAR { f64::NAN } else { -0.2 })
+    });
+    for ((name, result, log), expected) in rows.into_iter().zip(first_stage_at_or_after_t_star()) {
+        let Some(expected) = expected else {
+            assert!(result.is_ok(), "{name}: {result:?}");
+            assert!(log.iter().all(|&t| t < T_STAR), "{name}: {log:?}");
+            continue;
+        };
+        let t = last_call_is_the_first_at_or_after_t_star(name, &log, expected);
+        assert_eq!(
+            result,
+            Err(DynamicsError::NonFiniteAt {
+                argument: "tau",
+                index: 1,
+                t
+            }),
+            "{name}"
+        );
+        println!("non-finite torque from t = {T_STAR}: {name} reports t = {t}");
+    }
+}
+
+/// A closure that returns `Err(e)` ends every integration with exactly `e`, at the first stage
+/// at or after the time it starts to; a `NonFinite` of the closure's own is not given a time.
+#[test]
+fn a_control_error_ends_the_integration_unchanged() {
+    let arm = TwoLinkArm::new();
+    let start = State::new(T0, Vector2::new(-0.8, 0.6), Vector2::new(0.5, -1.0));
+    let log = RefCell::new(Vec::new());
+    let own_nan = DynamicsError::NonFinite {
+        argument: "tau",
+        index: 7,
+    };
+    for e in [DynamicsError::SingularActuation, own_nan] {
+        let rows = every_integrator!(&arm, start, log, |t, _q, _qd| {
+            log.borrow_mut().push(t);
+            if t >= T_STAR {
+                Err(e)
+            } else {
+                Ok(Vector2::new(0.1, -0.2))
+            }
+        });
+        for ((name, result, log), expected) in
+            rows.into_iter().zip(first_stage_at_or_after_t_star())
+        {
+            match expected {
+                None => assert!(result.is_ok(), "{name}: {result:?}"),
+                Some(expected) => {
+                    last_call_is_the_first_at_or_after_t_star(name, &log, expected);
+                    assert_eq!(result, Err(e), "{name}");
+                }
+            }
         }
     }
-    // A torque that turns non-finite part-way through a fixed-step run (at an RK4 stage time).
+}
+
+/// A closure returning `Ok(τ)` integrates exactly as one returning `τ`.
+#[test]
+fn a_fallible_control_that_succeeds_changes_nothing() {
+    let arm = TwoLinkArm::new();
+    let log = RefCell::new(Vec::<f64>::new());
+    let plain = every_integrator!(&arm, arm_start(), log, arm_drive);
+    let wrapped = every_integrator!(&arm, arm_start(), log, |t, q, qd| Ok(arm_drive(t, q, qd)));
+    for ((name, a, _), (_, b, _)) in plain.into_iter().zip(wrapped) {
+        assert!(a.is_ok(), "{name}: {a:?}");
+        assert!(a.unwrap().t > arm_start().t, "{name}");
+        assert_eq!(a, b, "{name}");
+    }
+}
+
+/// NaN or ∞ in the start state or in the first torque is reported as `NonFiniteAt` naming `q`,
+/// `qd` or `tau`, the first bad entry and the start time, by every integrator; a bad state is
+/// found before the control closure is called (it used to reach the Cholesky pivot and be
+/// reported as `NotPositiveDefinite { pivot: 0 }`, then as `NonFinite` without a time).
+#[test]
+fn integrators_name_a_non_finite_start_state_or_torque_and_the_start_time() {
+    let arm = TwoLinkArm::new();
+    let t0 = 0.75;
+    let (q, qd) = (Vector2::new(-0.8, 0.6), Vector2::new(0.5, -1.0));
+    let at = |argument, index| DynamicsError::NonFiniteAt {
+        argument,
+        index,
+        t: t0,
+    };
+    let bad_states = [
+        (State::new(t0, Vector2::new(0.1, f64::NAN), qd), at("q", 1)),
+        (
+            State::new(t0, q, Vector2::new(f64::INFINITY, 0.0)),
+            at("qd", 0),
+        ),
+        (
+            State::new(t0, q, Vector2::new(0.0, f64::NEG_INFINITY)),
+            at("qd", 1),
+        ),
+    ];
+    let log = RefCell::new(Vec::<f64>::new());
+    for (s, expected) in bad_states {
+        let rows = every_integrator!(&arm, s, log, |t, _q, _qd| {
+            log.borrow_mut().push(t);
+            Vector2::new(0.1, -0.2)
+        });
+        for (name, result, log) in rows {
+            assert_eq!(result, Err(expected), "{name}, {s:?}");
+            assert!(log.is_empty(), "{name}: the closure saw a bad state");
+        }
+    }
+    let rows = every_integrator!(&arm, State::new(t0, q, qd), log, |t, _q, _qd| {
+        log.borrow_mut().push(t);
+        Vector2::new(0.1, f64::NAN)
+    });
+    for (name, result, log) in rows {
+        assert_eq!(result, Err(at("tau", 1)), "{name}");
+        assert_eq!(log, [t0], "{name}");
+    }
+}
+
+/// A torque that turns non-finite part-way through a fixed-step run, at an RK4 stage time
+/// (0.015) and a Dormand–Prince one (0.013); in `f32` the time is the `f32` stage time.
+#[test]
+fn a_late_infinite_torque_is_reported_with_its_time() {
+    let arm = TwoLinkArm::new();
+    let start = State::new(0.0, Vector2::new(-0.8, 0.6), Vector2::new(0.5, -1.0));
     let late = |t: f64, _q: &Vector2<f64>, _qd: &Vector2<f64>| {
         Vector2::new(if t > 0.0125 { f64::INFINITY } else { 0.0 }, 0.0)
     };
-    let start = State::new(0.0, q, qd);
-    assert_eq!(rk4(&arm, late, start, 1e-2, 10), Err(nf("tau", 0)));
-    assert_eq!(dopri5_fixed(&arm, late, start, 1e-2, 10), Err(nf("tau", 0)));
+    let at = |t| DynamicsError::NonFiniteAt {
+        argument: "tau",
+        index: 0,
+        t,
+    };
+    assert_eq!(rk4(&arm, late, start, 1e-2, 10), Err(at(0.01 + 0.005)));
+    assert_eq!(
+        dopri5_fixed(&arm, late, start, 1e-2, 10),
+        Err(at(0.01 + 0.3 * 0.01))
+    );
+    let p = Pendulum::<f32>::new();
+    let s32 = State::new(0.0f32, Vector1::new(0.0), Vector1::new(0.0));
+    let r = rk4(
+        &p,
+        |t, _, _| Vector1::new(if t > 0.0125 { f32::NAN } else { 0.0 }),
+        s32,
+        1e-2,
+        10,
+    );
+    assert_eq!(r, Err(at(f64::from(0.01f32 + 0.005f32))));
 }
 
-/// A NaN torque from the controller at a stage ends the integration with an error naming it,
-/// not a NaN state or a hang.
+/// A NaN torque from the controller at a stage ends the integration with an error naming it
+/// and the stage time, not a NaN state or a hang.
 #[test]
 fn adaptive_dormand_prince_survives_a_nan_controller() {
     let p = Pendulum::new();
+    let mut last = 0.0;
     let nan = |t: f64, _q: &Vector1<f64>, _qd: &Vector1<f64>| {
+        last = t;
         Vector1::new(if t > 0.5 { f64::NAN } else { 0.0 })
     };
     let s = State::new(0.0, Vector1::new(0.0), Vector1::new(0.0));
     let r = dopri5(&p, nan, s, 1.0, &Dopri5Options::default());
+    assert!(last > 0.5 && last < 0.6, "{last}");
     assert_eq!(
         r.map(|x| x.0),
-        Err(DynamicsError::NonFinite {
+        Err(DynamicsError::NonFiniteAt {
             argument: "tau",
-            index: 0
+            index: 0,
+            t: last,
         })
     );
 }

@@ -244,6 +244,22 @@ fn error_messages() {
         "`tau[1]` is NaN or infinite"
     );
     assert_eq!(
+        show(DynamicsError::NonFiniteAt {
+            argument: "tau",
+            index: 2,
+            t: 0.0125,
+        }),
+        "`tau[2]` is NaN or infinite at t = 0.0125 s"
+    );
+    assert_eq!(
+        show(DynamicsError::NonFiniteAt {
+            argument: "qd",
+            index: 0,
+            t: 12.0,
+        }),
+        "`qd[0]` is NaN or infinite at t = 12 s"
+    );
+    assert_eq!(
         show(DynamicsError::LoopNotClosed {
             iterations: 4,
             residual: 0.0625,
