@@ -9,6 +9,8 @@
 //! cargo bench -p cogdyn-benches --bench dynamics                 # everything
 //! cargo bench -p cogdyn-benches --bench dynamics -- two_link/    # one model (two_link, panda, four_bar, five_bar)
 //! cargo bench -p cogdyn-benches --bench dynamics -- batch/       # Panda over 4096 states: f64 calls vs F64x4 lanes
+//! cargo bench -p cogdyn-benches --bench dynamics -- panda          # the Panda with constant and with runtime inertial parameters
+//! cargo bench -p cogdyn-benches --bench dynamics -- derivatives    # the closed loops' derivatives (ClosedDerivatives)
 //! ```
 //!
 //! Each iteration is one call on the next state (cycling through all of them), so criterion's
@@ -20,7 +22,8 @@ mod common;
 use std::hint::black_box;
 
 use cogdyn::Mechanism;
-use cogdyn::closed::ClosedMechanism;
+use cogdyn::closed::{ClosedDerivatives, ClosedMechanism};
+use cogdyn::cog_mechanism;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 /// Times `f` on the states in turn: one state per iteration.
@@ -54,12 +57,29 @@ fn tree<const N: usize>(
     });
 }
 
+cog_mechanism! {
+    /// `common::Panda` with its inertial parameters a runtime field (the file's values): what
+    /// `#[cogdyn(inertial_parameters = runtime)]` costs (`panda_runtime_inertia/*` beside
+    /// `panda/*`).
+    #[cogdyn(inertial_parameters = runtime, derivatives = false)]
+    pub struct PandaRuntimeInertia;
+    urdf: "models/panda.urdf";
+    root: "panda_link0";
+    lock: { panda_finger_joint1: 0.0, panda_finger_joint2: 0.0 };
+    frames: [panda_hand_tcp];
+    param g = 9.81;
+    gravity: [0.0, 0.0, -g];
+}
+
 fn open_chains(c: &mut Criterion) {
     let m = common::two_link();
     tree(c, "two_link", &m, &common::two_link_states(&m));
     // The 7-DOF Panda from models/panda.urdf, fingers locked.
     let m = common::panda();
-    tree(c, "panda", &m, &common::panda_states(&m));
+    let states = common::panda_states(&m);
+    tree(c, "panda", &m, &states);
+    let m = PandaRuntimeInertia::new();
+    tree(c, "panda_runtime_inertia", &m, &states);
 }
 
 /// The closed-loop functions of one model: at a closed configuration (`*_at`), the cut tree's
@@ -95,6 +115,18 @@ macro_rules! closed_loop {
                 .solve(&s.qa)
                 .expect("the benchmark states are reachable")
         });
+        cycle(
+            c,
+            concat!($name, "/generalized_forces_derivatives"),
+            &st,
+            |s| m.generalized_forces_derivatives_at(&s.q, &s.qda, &s.qdda),
+        );
+        cycle(
+            c,
+            concat!($name, "/forward_dynamics_derivatives"),
+            &st,
+            |s| m.forward_dynamics_derivatives_at(&s.q, &s.qda, &s.tau_act),
+        );
         cycle(c, concat!($name, "/tree_inverse_dynamics"), &st, |s| {
             m.tree_inverse_dynamics(&s.q, &s.qd, &s.qdd)
         });

@@ -64,6 +64,19 @@ tree4! {
 }
 
 tree4! {
+    /// Runtime parameters without the derivative and regressor methods: the field, its accessor
+    /// and its check are still there.
+    #[cogdyn(inertial_parameters = runtime, derivatives = false)]
+    Tree4Lean {
+        link base { mass: 2.0, inertia: [0.02, 0.001, -0.002, 0.03, 0.0015, 0.025], cog: [0.01, 0.02, 0.1] }
+        link upper { mass: 1.2, inertia: [0.011, 0.0, 0.0, 0.012, 0.0, 0.005], cog: [0.0, 0.0, 0.15] }
+        link slider { mass: 0.4, inertia: [0.001, 0.002, 0.0015], cog: [0.02, 0.0, 0.0] }
+        link side { mass: 0.7, inertia: [0.004, 0.0003, 0.0, 0.005, 0.0, 0.006], cog: [0.05, 0.01, -0.02] }
+        link tool { mass: 0.3, inertia: [0.0005, 0.0006, 0.0007], cog: [0.0, 0.0, 0.03] }
+    }
+}
+
+tree4! {
     /// Other mass properties (every link heavier or lighter, COGs elsewhere, other products of
     /// inertia), as constants.
     Tree4Other {
@@ -246,6 +259,24 @@ fn random_body(rng: &mut Rng) -> [f64; 10] {
 }
 
 #[test]
+fn without_derivatives_the_field_still_drives_the_kernels() {
+    let other = Tree4Other::new();
+    let mut lean = Tree4Lean::new();
+    assert_eq!(lean.check_inertial_parameters(), Ok(()));
+    lean.inertial_parameters = other.inertial_parameters().into();
+    assert_eq!(lean.inertial_parameters(), other.inertial_parameters());
+    let q = SVector::<f64, 4>::new(0.3, -0.4, 0.1, 0.7);
+    let qd = SVector::<f64, 4>::new(-0.2, 0.5, 0.3, -1.0);
+    assert_close(
+        &lean.inverse_dynamics(&q, &qd, &qd),
+        &other.inverse_dynamics(&q, &qd, &qd),
+        1e-12,
+        "τ",
+    );
+    assert_close(&lean.mass_matrix(&q), &other.mass_matrix(&q), 1e-12, "H");
+}
+
+#[test]
 fn random_parameters_are_linear_through_the_regressor() {
     let mut rng = Rng(5);
     let mut rt = Tree4Runtime::new();
@@ -350,13 +381,37 @@ cog_mechanism! {
     }
 }
 
+cog_mechanism! {
+    /// The runtime four-bar without derivatives: `inertial_parameters()` and the check remain.
+    #[cogdyn(inertial_parameters = runtime, derivatives = false)]
+    pub struct FourBarLean;
+    spatial;
+    gravity: [0.0, -9.81, 0.0];
+    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0] }
+    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    joint D: revolute { parent: ground, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
+    loop C: revolute {
+        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
+        axis: [0.0, 0.0, 1.0]
+    }
+}
+
 #[test]
 fn closed_loops_use_the_runtime_parameters() {
-    use cogdyn::closed::ClosedMechanism;
+    use cogdyn::closed::{ClosedDerivatives, ClosedMechanism};
     use cogdyn::nalgebra::Vector1;
     let other = FourBarOther::new();
     let mut rt = FourBarRuntime::new();
+    assert_eq!(rt.check_inertial_parameters(), Ok(()));
     rt.inertial_parameters = other.inertial_parameters().into();
+    assert_eq!(rt.check_inertial_parameters(), Ok(()));
+    let mut lean = FourBarLean::new();
+    assert_eq!(lean.check_inertial_parameters(), Ok(()));
+    lean.inertial_parameters = rt.inertial_parameters;
+    assert_eq!(lean.inertial_parameters(), other.inertial_parameters());
     // A parallelogram laid flat is a dead centre: start both from the same open assembly.
     let mode = SVector::<f64, 3>::new(1.0, -1.0, 1.0);
     rt.assembly_mode = mode;
@@ -386,6 +441,20 @@ fn closed_loops_use_the_runtime_parameters() {
             1e-9,
             "forward ∘ inverse",
         );
+        assert_close(
+            &lean.inverse_dynamics_at(&q, &qda, &qdda).unwrap(),
+            &tau,
+            1e-12,
+            "τ_a without derivatives",
+        );
+        let (dq, dqd) = rt
+            .generalized_forces_derivatives_at(&q, &qda, &qdda)
+            .unwrap();
+        let (oq, oqd) = other
+            .generalized_forces_derivatives_at(&q, &qda, &qdda)
+            .unwrap();
+        assert_close(&dq, &oq, 1e-12, "∂Q/∂θa");
+        assert_close(&dqd, &oqd, 1e-12, "∂Q/∂θ̇a");
         let y = rt.regressor_at(&q, &qda, &qdda).unwrap();
         assert_close(
             &(y * rt.inertial_parameters()),

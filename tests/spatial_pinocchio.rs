@@ -38,8 +38,10 @@ cog_mechanism! {
 }
 
 cog_mechanism! {
-    /// `Panda` with its inertial parameters as a runtime field (defaults: the file's).
-    #[cogdyn(inertial_parameters = runtime)]
+    /// `Panda` with its inertial parameters as a runtime field (defaults: the file's), without
+    /// the derivative kernels (the skew tree below checks those with runtime parameters; this
+    /// keeps the test build light).
+    #[cogdyn(inertial_parameters = runtime, derivatives = false)]
     pub struct PandaRuntime;
     urdf: "models/panda.urdf";
     root: "panda_link0";
@@ -277,13 +279,53 @@ fn panda_matches_pinocchio() {
 
 #[test]
 fn runtime_inertial_parameters_match_pinocchio() {
-    let n = compare!(
-        PandaRuntime,
-        7,
-        "fixtures/pinocchio/panda.csv",
-        frame_jacobian_panda_hand_tcp
+    // The Panda with runtime parameters against Pinocchio's rnea, crba, aba and energies.
+    let fx = Fixture::parse(include_str!("fixtures/pinocchio/panda.csv"));
+    let perm = permutation(&PandaRuntime::<f64>::JOINT_NAMES, &fx.joints);
+    let m = PandaRuntime::new();
+    let v = |s: &[f64]| SVector::<f64, 7>::from_fn(|k, _| s[perm[k]]);
+    for (i, st) in fx.states.iter().enumerate() {
+        let (q, qd, qdd) = (v(get(st, "q")), v(get(st, "v")), v(get(st, "a")));
+        let tau = m.inverse_dynamics(&q, &qd, &qdd);
+        check(
+            tau.as_slice(),
+            v(get(st, "tau")).as_slice(),
+            &format!("state {i}: τ vs rnea"),
+        );
+        let pm = get(st, "M");
+        let hm = SMatrix::<f64, 7, 7>::from_fn(|r, c| pm[perm[r] * 7 + perm[c]]);
+        check(
+            &row_major(&m.mass_matrix(&q)),
+            &row_major(&hm),
+            &format!("state {i}: H vs crba"),
+        );
+        let acc = m
+            .forward_dynamics(&q, &qd, &v(get(st, "tau_in")))
+            .expect("positive definite");
+        check(
+            acc.as_slice(),
+            v(get(st, "qdd")).as_slice(),
+            &format!("state {i}: θ̈ vs aba"),
+        );
+        check(
+            &[m.kinetic_energy(&q, &qd)],
+            get(st, "kinetic"),
+            &format!("state {i}: T"),
+        );
+        check(
+            &[m.potential_energy(&q)],
+            get(st, "potential"),
+            &format!("state {i}: V"),
+        );
+    }
+    let pp = fx.params.as_slice();
+    let theirs: Vec<f64> = (0..70).map(|c| pp[10 * perm[c / 10] + c % 10]).collect();
+    check(
+        m.inertial_parameters().as_slice(),
+        &theirs,
+        "π vs toDynamicParameters",
     );
-    assert_eq!(n, 8 * 8, "every derivative row of every state");
+    // Every kernel, derivatives and regressor included, on the skew tree.
     let n = compare!(
         SkewTreeRuntime,
         6,
@@ -293,7 +335,14 @@ fn runtime_inertial_parameters_match_pinocchio() {
     assert_eq!(n, 8 * 8, "every derivative row of every state");
     // A massless link keeps finite COG forms (`1/m` read as 0 for `m = 0`).
     let m = SkewTreeRuntime::new();
-    assert!(m.inertial_parameters().iter().any(|&x| x == 0.0));
+    let pi = m.inertial_parameters();
+    let massless = (0..SkewTreeRuntime::<f64>::NUM_LINKS)
+        .filter(|&k| pi.rows(10 * k, 4).iter().all(|&x| x == 0.0))
+        .count();
+    assert_eq!(
+        massless, 1,
+        "one massless body: m = 0 and m·c = 0 in the field"
+    );
     let q = SVector::<f64, 6>::from_fn(|k, _| 0.3 * k as f64 - 0.7);
     assert!(
         m.cog_positions(&q)
@@ -363,7 +412,6 @@ fn runtime_inertial_parameters_cost() {
         "gravity_torques",
         "kinetic_energy",
         "center_of_mass",
-        "inverse_dynamics_derivatives",
     ] {
         let (a, b) = (find(c, f), find(r, f));
         println!(

@@ -1,7 +1,9 @@
 //! The API tables of the README and of the language reference (`docs/language.md`, rendered as
 //! `cogdyn::language`) against the code the macro generates: every method a table names is
-//! generated under that name, every public method generated for a tree is in the reference's
-//! table, and the README's table is the reference's planar column.
+//! generated under that name, every public method generated for a tree with the default options
+//! (a planar and a spatial one) is in the reference's table, and the README's table is the
+//! reference's planar column. (Methods of closed loops, floating bases and options are listed in
+//! the reference's text, not its table.)
 
 use std::collections::BTreeSet;
 

@@ -464,11 +464,13 @@ pub struct ClosedSpec<'a> {
     /// Per entry of the generated `loop_alignment` kernel (none: no such kernel), the
     /// `LOOP_ROWS` row reported when that entry is not positive (`LoopKernels::loop_flipped`).
     pub flip_rows: Vec<usize>,
-    /// Inertial parameters `P` of the cut tree's `tree_regressor` and
-    /// `tree_inertial_parameters`, when they are generated (`derivatives`, the default).
+    /// Inertial parameters `P` of the cut tree's `tree_inertial_parameters`, when it is
+    /// generated (`derivatives`, the default, or runtime inertial parameters); `tree_regressor`
+    /// comes with `derivatives`.
     pub regressor_params: Option<usize>,
-    /// Whether the cut tree's `tree_inverse_dynamics_derivatives` and `loop_bias_derivative`
-    /// are generated (`cogdyn::closed::DerivativeKernels`, and so `ClosedDerivatives`).
+    /// Whether the cut tree's `tree_inverse_dynamics_derivatives`, `loop_bias_derivative` and
+    /// `tree_regressor` are generated (`cogdyn::closed::DerivativeKernels`, and so
+    /// `ClosedDerivatives`, and `regressor_at`).
     pub derivatives: bool,
 }
 
@@ -576,7 +578,6 @@ pub fn closed_api(spec: &ClosedSpec) -> TokenStream {
     let err = quote!(::cogdyn::DynamicsError);
     let mut kinematics = TokenStream::new();
     if let Some(p) = spec.regressor_params {
-        let mat = quote!(::cogdyn::nalgebra::SMatrix<T, #d, #p>);
         kinematics.extend(quote! {
             /// The inertial parameters `π` (the cut tree's: every link's, in `LINK_NAMES` order,
             /// laid out as in `tree_inertial_parameters`).
@@ -584,7 +585,11 @@ pub fn closed_api(spec: &ClosedSpec) -> TokenStream {
             pub fn inertial_parameters(&self) -> ::cogdyn::nalgebra::SVector<T, #p> {
                 self.tree_inertial_parameters()
             }
-
+        });
+    }
+    if let (Some(p), true) = (spec.regressor_params, spec.derivatives) {
+        let mat = quote!(::cogdyn::nalgebra::SMatrix<T, #d, #p>);
+        kinematics.extend(quote! {
             /// The regressor in the independent coordinates at a closed `q`:
             /// `Y_a = Eᵀ Y_tree(θ, E θ̇a, E θ̈a + γ)`, so that
             /// `regressor_at(q, qda, qdda) · inertial_parameters()` is

@@ -47,7 +47,8 @@ pub fn pseudo_inertia<T: Real>(pi: &[T; 10]) -> Matrix4<T> {
 
 /// Checks parameters laid out ten per body: every entry finite, and each body's
 /// pseudo-inertia positive semidefinite up to rounding (its smallest eigenvalue ≥ `−64 ε` times
-/// its largest magnitude). A trailing partial block (a length that is not a multiple of ten)
+/// its largest magnitude, after scaling the body's parameters by their largest magnitude). An
+/// eigen-solve that does not converge in 1000 iterations counts as a failure. A trailing partial block (a length that is not a multiple of ten)
 /// is reported as body `len / 10`.
 ///
 /// # Errors
@@ -62,11 +63,23 @@ pub fn check_parameters<T: Real>(pi: &[T]) -> Result<(), DynamicsError> {
     }
     let mut blocks = pi.chunks_exact(10);
     for (link, block) in blocks.by_ref().enumerate() {
-        let block: &[T; 10] = block.try_into().expect("chunks of ten");
-        let eig = SymmetricEigen::new(pseudo_inertia(block)).eigenvalues;
+        let mut block: [T; 10] = block.try_into().unwrap_or([T::zero(); 10]);
+        // The test is scale-invariant: divide by the largest entry first, so that `J` cannot
+        // overflow (the eigen-solver would then never converge).
+        let size = block.iter().fold(T::zero(), |a, &x| a.max(x.abs()));
+        if size == T::zero() {
+            continue; // a massless body with no inertia: physical
+        }
+        block.iter_mut().for_each(|x| *x /= size);
+        // Bounded iterations: an input on which the solver does not converge is refused.
+        let eig = SymmetricEigen::try_new(pseudo_inertia(&block), T::default_epsilon(), 1000)
+            .ok_or(DynamicsError::NonPhysicalInertia { link })?
+            .eigenvalues;
         let scale = eig.iter().fold(T::zero(), |a, &l| a.max(l.abs()));
         let lowest = eig.iter().fold(T::zero(), |a, &l| a.min(l));
-        if lowest < -(T::default_epsilon() * T::lit(64.0) * scale) {
+        // A NaN eigenvalue (which the finite, scaled input should not give) fails too.
+        let floor = -(T::default_epsilon() * T::lit(64.0) * scale);
+        if lowest < floor || !lowest.is_finite() {
             return Err(DynamicsError::NonPhysicalInertia { link });
         }
     }
@@ -163,6 +176,15 @@ mod tests {
                 argument: "inertial_parameters",
                 index: 3
             })
+        );
+        // Huge but finite entries: scaled before the test, no overflow.
+        let mut huge = cuboid(1.0, [0.1, 0.2, 0.3], [0.0, 0.1, 0.0]);
+        huge.iter_mut().for_each(|x| *x *= 1e306);
+        assert_eq!(check_parameters(&huge), Ok(()));
+        huge[0] = -huge[0];
+        assert_eq!(
+            check_parameters(&huge),
+            Err(DynamicsError::NonPhysicalInertia { link: 0 })
         );
         assert_eq!(
             check_parameters(&[1.0; 12][..]),

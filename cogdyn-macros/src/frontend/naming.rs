@@ -71,6 +71,7 @@ pub const RESERVED_FIELDS: &[&str] = &[
     "actuator_weights",
     "loop_options",
     "assembly_mode",
+    "inertial_parameters",
     "_scalar",
 ];
 

@@ -41,9 +41,12 @@ fn inertia_field(ri: &kin::RuntimeInertia) -> (TokenStream, TokenStream) {
             /// runtime)]`): per link in `LINK_NAMES` order, `[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy,
             /// Ixz, Iyz, Izz]` (Pinocchio's `Inertia::toDynamicParameters`): the mass, the first
             /// moment `m·c` and the inertia about the link frame's origin, in the link frame.
-            /// Default: the definition's values. `regressor(q, q̇, q̈) · π = inverse_dynamics(q, q̇,
-            /// q̈)` for every `π`; replace it with identified parameters (checked by
-            /// `check_inertial_parameters`). A massless link (`m = 0`) must have `m·c = 0`.
+            /// Default: the definition's values. The dynamics is linear in `π` (with the
+            /// derivatives, the default: `regressor(q, q̇, q̈) · π = inverse_dynamics(q, q̇, q̈)`, and
+            /// `regressor_at` for closed loops); replace it with identified parameters (checked by
+            /// `check_inertial_parameters`). A massless link (`m = 0`) must have `m·c = 0`, and
+            /// `center_of_mass` and the centroidal quantities divide by the total mass: keep it
+            /// positive.
             pub inertial_parameters: [T; #p],
         },
         quote!(inertial_parameters: [#(T::lit(#values)),*],),
@@ -65,6 +68,8 @@ struct Gen<'a> {
     wrench_vars: Vec<[NodeId; 6]>,
     /// The number of inertial parameters, once the regressor kernels are emitted.
     regressor_params: Option<usize>,
+    /// Real-scalar methods that keep their names in a closed mechanism (no `tree_` prefix).
+    unprefixed: TokenStream,
 }
 
 impl Gen<'_> {
@@ -585,6 +590,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         costs: Vec::new(),
         wrench_vars: Vec::new(),
         regressor_params: None,
+        unprefixed: TokenStream::new(),
     };
     let n = m.nv();
     let nb = m.bodies.len();
@@ -666,9 +672,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             Vec::new()
         };
         let params: Vec<NodeId> = g.s.local.iter().flat_map(|b| b.params).collect();
-        if m.derivatives {
-            g.regressor_params = Some(params.len());
-        }
+        g.regressor_params = Some(params.len());
         let layout = "`[m, m·cx, m·cy, m·cz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]` (Pinocchio's `Inertia::toDynamicParameters`): mass, first moment `m·c` and the inertia about the link frame's origin, in the link frame";
         let [regressor, pi] = crate::derivatives::regressor_kernels(y, params, n, layout);
         if m.derivatives {
@@ -677,7 +681,8 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         methods.extend(emit::method(&mut g, pi));
     }
     if m.runtime_inertia {
-        real_methods.extend(quote! {
+        // Not a kernel: kept out of the `tree_` renaming of a closed mechanism.
+        g.unprefixed.extend(quote! {
             /// Whether `self.inertial_parameters` describe physical bodies: every entry finite,
             /// and each link's pseudo-inertia `[[½ tr(I)·1 − I, m·c], [(m·c)ᵀ, m]]` positive
             /// semidefinite (so `m ≥ 0`, `m·c = 0` when `m = 0`, and the principal moments obey
@@ -1115,6 +1120,7 @@ fn assemble(
     });
     let prismatic = m.joints.iter().map(|j| j.kind == JointKind::Prismatic);
     let costs = emit::cost_table(&g.costs);
+    let unprefixed = &g.unprefixed;
     let helpers = &g.helpers;
     let include = m.source_file.as_ref().map(|path| {
         quote! {
@@ -1299,6 +1305,7 @@ fn assemble(
         #[allow(clippy::too_many_arguments)]
         impl<T: ::cogdyn::Real> #name<T> {
             #real_methods
+            #unprefixed
         }
 
         #mechanism_impl

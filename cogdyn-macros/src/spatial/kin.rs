@@ -477,8 +477,12 @@ impl Symbolic {
         k: usize,
         (mass, com, inertia): (NodeId, V3, M3),
     ) -> ([NodeId; 10], (NodeId, V3, M3)) {
-        // The front end refuses parameters in the mass properties, so these are constants.
-        let num = |g: &Graph, x: NodeId| g.as_const(x).unwrap_or(0.0);
+        // The front end refuses parameters in the mass properties, so these are constants
+        // (merged in the engine).
+        let num = |g: &Graph, x: NodeId| {
+            g.as_const(x)
+                .expect("the front end refuses `param`s in mass properties with runtime inertia")
+        };
         let m = num(&self.g, mass);
         let c = com.map(|x| num(&self.g, x));
         let ic = inertia.map(|r| r.map(|x| num(&self.g, x)));

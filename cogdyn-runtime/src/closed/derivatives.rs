@@ -43,7 +43,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::{ClosedMechanism, acceleration_bias, solve_lu};
-use crate::{DynamicsError, Real, check_finite, solve_spd};
+use crate::{DynamicsError, Real, check_finite};
 
 /// The generated kernels the closed-loop derivatives need besides [`ClosedMechanism`]'s:
 /// implemented by `cog_mechanism!` for every implicitly closed mechanism built with
@@ -64,6 +64,8 @@ pub trait DerivativeKernels<T: Real, const N: usize, const L: usize> {
 /// `∂Q/∂θa`, `∂Q/∂θ̇a` and what the actuator derivatives reuse.
 struct Parts<T, const N: usize, const D: usize> {
     e: SMatrix<T, N, D>,
+    /// `Q = Eᵀ τ_tree`.
+    q: SVector<T, D>,
     /// `δ_k E` per independent coordinate `k`.
     de: [SMatrix<T, N, D>; D],
     dq: SMatrix<T, D, D>,
@@ -132,8 +134,7 @@ pub trait ClosedDerivatives<T: Real, const N: usize, const D: usize, const L: us
         let gram = s.transpose() * winv_s;
         let ldlt = crate::solve::Ldlt::factor(&gram, T::lit(1e-10))
             .map_err(|_| DynamicsError::SingularActuation)?;
-        let qf = self.generalized_forces_at(q, qda, qdda)?;
-        let lambda = ldlt.solve(&qf);
+        let lambda = ldlt.solve(&p.q);
         let tau = winv_s * lambda;
         let mut dtau = SMatrix::<T, A, D>::zeros();
         for k in 0..D {
@@ -173,11 +174,14 @@ pub trait ClosedDerivatives<T: Real, const N: usize, const D: usize, const L: us
         let qdda = self.forward_dynamics_at(q, qda, tau)?;
         let p = parts(self, q, qda, &qdda)?;
         let h = p.e.transpose() * self.tree_mass_matrix(q) * p.e;
+        // One factorisation for every column of `H⁻¹`.
+        let ldlt = crate::solve::Ldlt::factor(&h, T::zero())
+            .map_err(|pivot| DynamicsError::NotPositiveDefinite { pivot })?;
         let mut minv = SMatrix::<T, D, D>::zeros();
         for k in 0..D {
             let mut ek = SVector::<T, D>::zeros();
             ek[k] = T::one();
-            minv.set_column(k, &solve_spd(&h, &ek)?);
+            minv.set_column(k, &ldlt.solve(&ek));
         }
         // Rounding leaves the two triangles a few ulps apart; `H⁻¹` is symmetric.
         let minv = (minv + minv.transpose()) * T::lit(0.5);
@@ -278,5 +282,11 @@ where
     }
     finite("dq", &dq)?;
     finite("dqd", &dqd)?;
-    Ok(Parts { e, de, dq, dqd })
+    Ok(Parts {
+        e,
+        q: e.transpose() * tau,
+        de,
+        dq,
+        dqd,
+    })
 }
