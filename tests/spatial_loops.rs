@@ -133,6 +133,44 @@ cog_mechanism! {
     }
 }
 
+cog_mechanism! {
+    /// `SpatialFourBar` with its loop points named by frames (`xyz: FRAME`, `child_xyz: FRAME`).
+    pub struct SpatialFourBarFrames;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, -g, 0.0];
+    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0] }
+    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    joint D: revolute { parent: ground, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
+    frame coupler_end { link: coupler, xyz: [0.20, 0.0, 0.0] }
+    frame rocker_end { link: rocker, xyz: [0.20, 0.0, 0.0], rpy: [0.0, 0.0, 0.3] }
+    loop C: revolute { parent: coupler, child: rocker, xyz: coupler_end, child_xyz: rocker_end, axis: [0.0, 0.0, 1.0] }
+}
+
+/// A loop point named by a frame is that frame's origin: the same loop as with the numbers.
+#[test]
+fn loop_points_may_name_frames() {
+    let (numbers, frames) = (SpatialFourBar::new(), SpatialFourBarFrames::new());
+    assert_eq!(
+        SpatialFourBarFrames::<f64>::LOOP_ROWS,
+        SpatialFourBar::<f64>::LOOP_ROWS
+    );
+    for k in 0..6 {
+        let th = 0.5 + 0.3 * f64::from(k);
+        let q = SVector::from([th, -th, th]);
+        assert_eq!(frames.loop_residual(&q), numbers.loop_residual(&q));
+        assert_eq!(frames.loop_jacobian(&q), numbers.loop_jacobian(&q));
+        let (qda, qdda) = (Vector1::new(1.0 - 0.2 * f64::from(k)), Vector1::new(0.5));
+        assert_eq!(
+            frames.inverse_dynamics_at(&q, &qda, &qdda),
+            numbers.inverse_dynamics_at(&q, &qda, &qdda)
+        );
+    }
+}
+
 /// Quintic rest-to-rest `a → b` in `T`: position, rate, acceleration at `t`.
 fn quintic(a: f64, b: f64, t_end: f64, t: f64) -> (f64, f64, f64) {
     let s = t / t_end;

@@ -1701,10 +1701,40 @@ fn loops_from(cx: &mut Cx, input: &Input, tree: &Tree) -> Vec<RawLoop> {
         };
         let parent = link(cx, "parent", true);
         let child = link(cx, "child", false).flatten();
-        let xyz = f.get("xyz").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
-        let child_xyz = f
-            .get("child_xyz")
-            .map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
+        // A point given as `[x, y, z]`, or as the name of a `frame` on that link (its origin).
+        let point = |cx: &mut Cx, key: &str, link: Option<Option<usize>>| {
+            let Some(e) = f.get(key) else {
+                return Some([0.0; 3]);
+            };
+            if !matches!(e.value, Expr::Path(_)) {
+                return cx.vec3(&e.value);
+            }
+            let nm = cx.string(&e.value)?;
+            let Some(fr) = tree.frames.iter().find(|fr| fr.name == nm.text) else {
+                let known: Vec<String> = tree.frames.iter().map(|fr| fr.name.clone()).collect();
+                cx.unknown(nm.span, "frame", &nm.text, &known);
+                return None;
+            };
+            // `link` is `None` when the link itself failed (reported already).
+            match link? {
+                Some(l) if l == fr.link => Some(fr.placement.xyz),
+                other => {
+                    let at = other.map_or("the ground".to_string(), |l| {
+                        format!("link `{}`", tree.links[l].name)
+                    });
+                    cx.error(
+                        nm.span,
+                        format!(
+                            "frame `{}` is on link `{}`, but `{key}` is a point of {at}",
+                            fr.name, tree.links[fr.link].name
+                        ),
+                    );
+                    None
+                }
+            }
+        };
+        let xyz = point(cx, "xyz", parent);
+        let child_xyz = point(cx, "child_xyz", child.map(Some));
         let rpy = f.get("rpy").map_or(Some([0.0; 3]), |e| cx.vec3(&e.value));
         let child_rpy = f.get("child_rpy").map(|e| cx.vec3(&e.value));
         let unit = |cx: &mut Cx, key: &str| -> Option<Option<[f64; 3]>> {
