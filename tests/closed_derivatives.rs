@@ -27,7 +27,7 @@ use cogdyn::closed::{ClosedDerivatives, ClosedMechanism};
 use cogdyn::cog_mechanism;
 use cogdyn::nalgebra::{SMatrix, SVector, Vector1};
 use mechanisms::{FiveBar, FourBar};
-use spatial_loops::{SpatialLoop, SpatialLoopSpherical};
+use spatial_loops::{SpatialLoop, SpatialLoopSpherical, TurntableFourBar};
 
 cog_mechanism! {
     /// The four-bar's open parallelogram in closed form (as in `tests/closed_loops.rs`).
@@ -69,27 +69,6 @@ cog_mechanism! {
     joint A: revolute { parent: crank, child: rod, at: [0.05, 0.0] }
     joint slide: prismatic { parent: ground, child: slider, at: [0.0, 0.01], axis: [1.0, 0.0] }
     loop B: revolute { parent: rod, child: slider, at: [0.20, 0.0] }
-}
-
-cog_mechanism! {
-    /// The four-bar on a table turning about x (2 degrees of freedom, loop rows in a moving
-    /// frame).
-    pub struct TurntableFourBar;
-    spatial;
-    param g = 9.81;
-    gravity: [0.0, -g, 0.0];
-    link table   { mass: 2.0, inertia: [0.05, 0.04, 0.03], cog: [0.1, 0.02, 0.0] }
-    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    joint T: revolute { parent: ground, child: table, axis: [1.0, 0.0, 0.0], active }
-    joint A: revolute { parent: table, child: crank, axis: [0.0, 0.0, 1.0] }
-    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
-    joint D: revolute { parent: table, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
-    loop C: revolute {
-        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
-        axis: [0.0, 0.0, 1.0]
-    }
 }
 
 /// A fixed-seed generator in [−1, 1).

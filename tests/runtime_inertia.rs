@@ -21,8 +21,21 @@ use spatial_common::{Rng, assert_close};
 
 /// One geometry (the tree of `tests/spatial_checks.rs`: yaw, a pitch placed with rpy, a slide
 /// along a skewed axis with a tool fixed to it, a branch about a diagonal axis) with the link
-/// lines given.
+/// lines given, or with that file's.
 macro_rules! tree4 {
+    // The mass properties of `tests/spatial_checks.rs`.
+    ($(#[$attr:meta])* $name:ident) => {
+        tree4! {
+            $(#[$attr])*
+            $name {
+                link base { mass: 2.0, inertia: [0.02, 0.001, -0.002, 0.03, 0.0015, 0.025], cog: [0.01, 0.02, 0.1] }
+                link upper { mass: 1.2, inertia: [0.011, 0.0, 0.0, 0.012, 0.0, 0.005], cog: [0.0, 0.0, 0.15] }
+                link slider { mass: 0.4, inertia: [0.001, 0.002, 0.0015], cog: [0.02, 0.0, 0.0] }
+                link side { mass: 0.7, inertia: [0.004, 0.0003, 0.0, 0.005, 0.0, 0.006], cog: [0.05, 0.01, -0.02] }
+                link tool { mass: 0.3, inertia: [0.0005, 0.0006, 0.0007], cog: [0.0, 0.0, 0.03] }
+            }
+        }
+    };
     ($(#[$attr:meta])* $name:ident { $($links:tt)* }) => {
         cog_mechanism! {
             $(#[$attr])*
@@ -43,37 +56,19 @@ macro_rules! tree4 {
 tree4! {
     /// The mass properties of `tests/spatial_checks.rs`, kept as a runtime field.
     #[cogdyn(inertial_parameters = runtime)]
-    Tree4Runtime {
-        link base { mass: 2.0, inertia: [0.02, 0.001, -0.002, 0.03, 0.0015, 0.025], cog: [0.01, 0.02, 0.1] }
-        link upper { mass: 1.2, inertia: [0.011, 0.0, 0.0, 0.012, 0.0, 0.005], cog: [0.0, 0.0, 0.15] }
-        link slider { mass: 0.4, inertia: [0.001, 0.002, 0.0015], cog: [0.02, 0.0, 0.0] }
-        link side { mass: 0.7, inertia: [0.004, 0.0003, 0.0, 0.005, 0.0, 0.006], cog: [0.05, 0.01, -0.02] }
-        link tool { mass: 0.3, inertia: [0.0005, 0.0006, 0.0007], cog: [0.0, 0.0, 0.03] }
-    }
+    Tree4Runtime
 }
 
 tree4! {
     /// The same mass properties folded into the kernels as constants.
-    Tree4Const {
-        link base { mass: 2.0, inertia: [0.02, 0.001, -0.002, 0.03, 0.0015, 0.025], cog: [0.01, 0.02, 0.1] }
-        link upper { mass: 1.2, inertia: [0.011, 0.0, 0.0, 0.012, 0.0, 0.005], cog: [0.0, 0.0, 0.15] }
-        link slider { mass: 0.4, inertia: [0.001, 0.002, 0.0015], cog: [0.02, 0.0, 0.0] }
-        link side { mass: 0.7, inertia: [0.004, 0.0003, 0.0, 0.005, 0.0, 0.006], cog: [0.05, 0.01, -0.02] }
-        link tool { mass: 0.3, inertia: [0.0005, 0.0006, 0.0007], cog: [0.0, 0.0, 0.03] }
-    }
+    Tree4Const
 }
 
 tree4! {
     /// Runtime parameters without the derivative and regressor methods: the field, its accessor
     /// and its check are still there.
     #[cogdyn(inertial_parameters = runtime, derivatives = false)]
-    Tree4Lean {
-        link base { mass: 2.0, inertia: [0.02, 0.001, -0.002, 0.03, 0.0015, 0.025], cog: [0.01, 0.02, 0.1] }
-        link upper { mass: 1.2, inertia: [0.011, 0.0, 0.0, 0.012, 0.0, 0.005], cog: [0.0, 0.0, 0.15] }
-        link slider { mass: 0.4, inertia: [0.001, 0.002, 0.0015], cog: [0.02, 0.0, 0.0] }
-        link side { mass: 0.7, inertia: [0.004, 0.0003, 0.0, 0.005, 0.0, 0.006], cog: [0.05, 0.01, -0.02] }
-        link tool { mass: 0.3, inertia: [0.0005, 0.0006, 0.0007], cog: [0.0, 0.0, 0.03] }
-    }
+    Tree4Lean
 }
 
 tree4! {
@@ -197,14 +192,8 @@ macro_rules! same_kernels {
 #[test]
 fn the_defaults_are_the_definitions_values() {
     let (rt, c) = (Tree4Runtime::new(), Tree4Const::new());
-    // Equal up to the rounding of the parallel-axis shift (done in f64 for the field's
-    // defaults, in the symbolic engine's order for the constants).
-    assert_close(
-        &rt.inertial_parameters(),
-        &c.inertial_parameters(),
-        1e-15,
-        "π",
-    );
+    // The field's defaults are the constant build's parameters, bit for bit.
+    assert_eq!(rt.inertial_parameters(), c.inertial_parameters());
     assert_eq!(
         SVector::from(rt.inertial_parameters),
         rt.inertial_parameters()
@@ -346,57 +335,56 @@ fn runtime_parameters_in_f32() {
     assert_close(&tau32.cast::<f64>(), &tau, 1e-5, "f32 τ");
 }
 
-cog_mechanism! {
+/// The spatial four-bar of `tests/spatial_loops.rs` (every axis along z, driven at D) with the
+/// link lines given, or with that file's.
+macro_rules! four_bar {
+    ($(#[$attr:meta])* $name:ident) => {
+        four_bar! {
+            $(#[$attr])*
+            $name {
+                link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+                link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+                link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+            }
+        }
+    };
+    ($(#[$attr:meta])* $name:ident { $($links:tt)* }) => {
+        cog_mechanism! {
+            $(#[$attr])*
+            pub struct $name;
+            spatial;
+            gravity: [0.0, -9.81, 0.0];
+            $($links)*
+            joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0] }
+            joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+            joint D: revolute { parent: ground, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
+            loop C: revolute {
+                parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
+                axis: [0.0, 0.0, 1.0]
+            }
+        }
+    };
+}
+
+four_bar! {
     /// The spatial four-bar of `tests/spatial_loops.rs`, its parameters a runtime field.
     #[cogdyn(inertial_parameters = runtime)]
-    pub struct FourBarRuntime;
-    spatial;
-    gravity: [0.0, -9.81, 0.0];
-    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0] }
-    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
-    joint D: revolute { parent: ground, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
-    loop C: revolute {
-        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
-        axis: [0.0, 0.0, 1.0]
-    }
+    FourBarRuntime
 }
 
-cog_mechanism! {
+four_bar! {
     /// The same four-bar with other constant mass properties (a heavy coupler, offset COGs).
-    pub struct FourBarOther;
-    spatial;
-    gravity: [0.0, -9.81, 0.0];
-    link crank   { mass: 0.3, inertia: [1.0e-4, 1.2e-3, 1.1e-3], cog: [0.08, 0.01, 0.0] }
-    link coupler { mass: 1.7, inertia: [4.0e-4, 5.3e-3, 5.1e-3], cog: [0.12, -0.02, 0.01] }
-    link rocker  { mass: 0.5, inertia: [3.0e-4, 2.0e-3, 1.9e-3], cog: [0.06, 0.0, 0.0] }
-    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0] }
-    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
-    joint D: revolute { parent: ground, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
-    loop C: revolute {
-        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
-        axis: [0.0, 0.0, 1.0]
+    FourBarOther {
+        link crank   { mass: 0.3, inertia: [1.0e-4, 1.2e-3, 1.1e-3], cog: [0.08, 0.01, 0.0] }
+        link coupler { mass: 1.7, inertia: [4.0e-4, 5.3e-3, 5.1e-3], cog: [0.12, -0.02, 0.01] }
+        link rocker  { mass: 0.5, inertia: [3.0e-4, 2.0e-3, 1.9e-3], cog: [0.06, 0.0, 0.0] }
     }
 }
 
-cog_mechanism! {
+four_bar! {
     /// The runtime four-bar without derivatives: `inertial_parameters()` and the check remain.
     #[cogdyn(inertial_parameters = runtime, derivatives = false)]
-    pub struct FourBarLean;
-    spatial;
-    gravity: [0.0, -9.81, 0.0];
-    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0] }
-    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
-    joint D: revolute { parent: ground, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
-    loop C: revolute {
-        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
-        axis: [0.0, 0.0, 1.0]
-    }
+    FourBarLean
 }
 
 #[test]

@@ -387,7 +387,7 @@ pub fn distribute<T: Real, const A: usize, const D: usize>(
 }
 
 /// `W⁻¹ S` for diagonal positive weights.
-fn winv_times<T: Real, const A: usize, const D: usize>(
+pub(super) fn winv_times<T: Real, const A: usize, const D: usize>(
     s: &SMatrix<T, A, D>,
     w: &SVector<T, A>,
 ) -> Result<SMatrix<T, A, D>, DynamicsError> {

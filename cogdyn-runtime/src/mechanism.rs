@@ -108,15 +108,15 @@ pub trait Mechanism<T: Real, const N: usize> {
     }
 }
 
-/// `Ok` when every entry of `v` is finite, else [`DynamicsError::NonFinite`] with `argument`
-/// and the index of the first NaN or infinite entry.
+/// `Ok` when every entry of `v` (a vector, or a matrix read column by column) is finite, else
+/// [`DynamicsError::NonFinite`] with `argument` and the index of the first NaN or infinite entry.
 ///
 /// # Errors
 /// As described above.
 #[inline]
-pub fn check_finite<T: Real, const N: usize>(
+pub fn check_finite<T: Real, const R: usize, const C: usize>(
     argument: &'static str,
-    v: &SVector<T, N>,
+    v: &SMatrix<T, R, C>,
 ) -> Result<(), DynamicsError> {
     match v.iter().position(|x| !x.is_finite()) {
         None => Ok(()),

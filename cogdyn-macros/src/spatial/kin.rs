@@ -477,40 +477,18 @@ impl Symbolic {
         k: usize,
         (mass, com, inertia): (NodeId, V3, M3),
     ) -> ([NodeId; 10], (NodeId, V3, M3)) {
-        // The front end refuses parameters in the mass properties, so these are constants
-        // (merged in the engine).
-        let num = |g: &Graph, x: NodeId| {
-            g.as_const(x)
+        // The same parameters as a constant build's (`LocalBody::params`); the front end
+        // refuses `param`s in mass properties here, so they fold to constants.
+        let constants = self.dynamic_parameters((mass, com, inertia));
+        let defaults = constants.map(|x| {
+            self.g
+                .as_const(x)
                 .expect("the front end refuses `param`s in mass properties with runtime inertia")
-        };
-        let m = num(&self.g, mass);
-        let c = com.map(|x| num(&self.g, x));
-        let ic = inertia.map(|r| r.map(|x| num(&self.g, x)));
-        let c2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
-        let io = |r: usize, col: usize| {
-            ic[r][col] + m * (if r == col { c2 } else { 0.0 } - c[r] * c[col])
-        };
-        let defaults = [
-            m,
-            m * c[0],
-            m * c[1],
-            m * c[2],
-            io(0, 0),
-            io(0, 1),
-            io(1, 1),
-            io(0, 2),
-            io(1, 2),
-            io(2, 2),
-        ];
+        });
         let (names, inv_name) = inertia_param_names(k);
         let pi = names.map(|n| self.g.var(&n, &n, None));
         let inv_m = self.g.var(&inv_name, &format!("1/m{}", k + 1), None);
-        let h = [pi[1], pi[2], pi[3]];
-        let i_o = [
-            [pi[4], pi[5], pi[7]],
-            [pi[5], pi[6], pi[8]],
-            [pi[7], pi[8], pi[9]],
-        ];
+        let (h, i_o) = super::link_frame::moments(&pi);
         let com = self.scale(inv_m, &h);
         let h2 = self.dot(&h, &h);
         let mut i_c = i_o;

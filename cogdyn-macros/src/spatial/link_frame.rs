@@ -66,6 +66,16 @@ pub struct LocalBody {
 /// `(row, col)` of the inertia entries of [`LocalBody::params`] 4–9.
 const INERTIA_ENTRIES: [(usize, usize); 6] = [(0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2)];
 
+/// The first moment `h = m·c` and the inertia about the origin (symmetric) of `π`
+/// ([`LocalBody::params`]).
+pub(super) fn moments(pi: &[NodeId; 10]) -> (V3, M3) {
+    let mut io = [[pi[0]; 3]; 3];
+    for (k, &(r, c)) in INERTIA_ENTRIES.iter().enumerate() {
+        (io[r][c], io[c][r]) = (pi[4 + k], pi[4 + k]);
+    }
+    ([pi[1], pi[2], pi[3]], io)
+}
+
 /// A rotation whose third column is the unit vector `a`: a signed permutation for a
 /// coordinate axis (exact zeros and ones), otherwise completed by [`super::kin::perpendiculars`].
 pub fn align_z(a: [f64; 3]) -> [[f64; 3]; 3] {
@@ -135,12 +145,7 @@ impl Symbolic {
         let at = self.const_mat(&tr(&align));
         let a = self.const_mat(&align);
         if let Some(pi) = given {
-            let h = [pi[1], pi[2], pi[3]];
-            let i_o = [
-                [pi[4], pi[5], pi[7]],
-                [pi[5], pi[6], pi[8]],
-                [pi[7], pi[8], pi[9]],
-            ];
+            let (h, i_o) = moments(&pi);
             let first = self.mat_vec(&at, &h);
             let ia = self.mat_mul(&i_o, &a);
             let io = self.mat_mul(&at, &ia);
@@ -163,12 +168,7 @@ impl Symbolic {
         // About the origin: the parallel-axis shift of a body whose first moment about its COG is 0.
         let zero = self.g.zero();
         let (_, io) = self.shift_inertia(mass, &[zero; 3], &ic, &c);
-        let (h_body, io_body) = self.shift_inertia(mass, &[zero; 3], &inertia, &com);
-        let mut params = [mass; 10];
-        params[1..4].copy_from_slice(&h_body);
-        for (k, &(r, c)) in INERTIA_ENTRIES.iter().enumerate() {
-            params[4 + k] = io_body[r][c];
-        }
+        let params = self.dynamic_parameters((mass, com, inertia));
         LocalBody {
             align,
             rot,
@@ -180,6 +180,22 @@ impl Symbolic {
             inertia: io,
             params,
         }
+    }
+
+    /// `π = [m, m·c, I_O entries]` ([`LocalBody::params`]) of a body given by its mass, COG and
+    /// inertia about the COG (body frame).
+    pub(super) fn dynamic_parameters(
+        &mut self,
+        (mass, com, inertia): (NodeId, V3, M3),
+    ) -> [NodeId; 10] {
+        let zero = self.g.zero();
+        let (h, io) = self.shift_inertia(mass, &[zero; 3], &inertia, &com);
+        let mut params = [mass; 10];
+        params[1..4].copy_from_slice(&h);
+        for (k, &(r, c)) in INERTIA_ENTRIES.iter().enumerate() {
+            params[4 + k] = io[r][c];
+        }
+        params
     }
 
     /// `ᵖR_iᵀ v`: a parent-frame vector in body `i`'s aligned frame.

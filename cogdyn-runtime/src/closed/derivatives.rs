@@ -42,7 +42,9 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::{ClosedMechanism, acceleration_bias, solve_lu};
+use super::mechanism::actuated_rows;
+use super::{ClosedMechanism, acceleration_bias, solve_lu, winv_times};
+use crate::solve::Ldlt;
 use crate::{DynamicsError, Real, check_finite};
 
 /// The generated kernels the closed-loop derivatives need besides [`ClosedMechanism`]'s:
@@ -97,7 +99,9 @@ pub trait ClosedDerivatives<T: Real, const N: usize, const D: usize, const L: us
         qda: &SVector<T, D>,
         qdda: &SVector<T, D>,
     ) -> Result<(SMatrix<T, D, D>, SMatrix<T, D, D>), DynamicsError> {
-        let p = parts(self, q, qda, qdda)?;
+        check_finite("q", q)?;
+        let e = self.velocity_map(q)?;
+        let p = parts(self, q, e, &self.tree_mass_matrix(q), qda, qdda)?;
         Ok((p.dq, p.dqd))
     }
 
@@ -119,30 +123,21 @@ pub trait ClosedDerivatives<T: Real, const N: usize, const D: usize, const L: us
         if A < D {
             return Err(DynamicsError::SingularActuation);
         }
-        let p = parts(self, q, qda, qdda)?;
-        let s = rows::<T, N, D, A>(&p.e, &Self::ACTUATED);
+        check_finite("q", q)?;
+        let e = self.velocity_map(q)?;
+        let p = parts(self, q, e, &self.tree_mass_matrix(q), qda, qdda)?;
+        let s = actuated_rows::<T, N, D, A>(&p.e, &Self::ACTUATED);
         let w = self.actuator_weights();
-        let mut winv_s = s;
-        for r in 0..A {
-            if !(w[r] > T::zero() && w[r].is_finite()) {
-                return Err(DynamicsError::SingularActuation);
-            }
-            for c in 0..D {
-                winv_s[(r, c)] /= w[r];
-            }
-        }
+        let winv_s = winv_times(&s, &w)?;
         let gram = s.transpose() * winv_s;
-        let ldlt = crate::solve::Ldlt::factor(&gram, T::lit(1e-10))
-            .map_err(|_| DynamicsError::SingularActuation)?;
+        let ldlt =
+            Ldlt::factor(&gram, T::lit(1e-10)).map_err(|_| DynamicsError::SingularActuation)?;
         let lambda = ldlt.solve(&p.q);
         let tau = winv_s * lambda;
         let mut dtau = SMatrix::<T, A, D>::zeros();
         for k in 0..D {
-            let ds = rows::<T, N, D, A>(&p.de[k], &Self::ACTUATED);
-            let mut winv_ds_l = ds * lambda;
-            for r in 0..A {
-                winv_ds_l[r] /= w[r];
-            }
+            let ds = actuated_rows::<T, N, D, A>(&p.de[k], &Self::ACTUATED);
+            let winv_ds_l = winv_times(&ds, &w)? * lambda;
             let rhs = p.dq.column(k) - ds.transpose() * tau - s.transpose() * winv_ds_l;
             dtau.set_column(k, &(winv_ds_l + winv_s * ldlt.solve(&rhs)));
         }
@@ -151,8 +146,8 @@ pub trait ClosedDerivatives<T: Real, const N: usize, const D: usize, const L: us
             let col = p.dqd.column(k).into_owned();
             dtau_v.set_column(k, &(winv_s * ldlt.solve(&col)));
         }
-        finite("dq", &dtau)?;
-        finite("dqd", &dtau_v)?;
+        check_finite("dq", &dtau)?;
+        check_finite("dqd", &dtau_v)?;
         Ok((dtau, dtau_v))
     }
 
@@ -171,12 +166,22 @@ pub trait ClosedDerivatives<T: Real, const N: usize, const D: usize, const L: us
         qda: &SVector<T, D>,
         tau: &SVector<T, A>,
     ) -> Result<(SMatrix<T, D, D>, SMatrix<T, D, D>, SMatrix<T, D, D>), DynamicsError> {
-        let qdda = self.forward_dynamics_at(q, qda, tau)?;
-        let p = parts(self, q, qda, &qdda)?;
-        let h = p.e.transpose() * self.tree_mass_matrix(q) * p.e;
-        // One factorisation for every column of `H⁻¹`.
-        let ldlt = crate::solve::Ldlt::factor(&h, T::zero())
+        // `forward_dynamics_at`'s solve, with its `E`, `H_tree` and factorisation kept for the
+        // derivatives and `H⁻¹`.
+        check_finite("q", q)?;
+        check_finite("qd", qda)?;
+        check_finite("tau", tau)?;
+        let e = self.velocity_map(q)?;
+        let h_tree = self.tree_mass_matrix(q);
+        let ldlt = Ldlt::factor(&(e.transpose() * h_tree * e), T::zero())
             .map_err(|pivot| DynamicsError::NotPositiveDefinite { pivot })?;
+        let s = actuated_rows::<T, N, D, A>(&e, &Self::ACTUATED);
+        let qd = e * qda;
+        let gamma = acceleration_bias(self, &Self::PARTITION, q, &qd)?;
+        let b = e.transpose() * self.tree_inverse_dynamics(q, &qd, &gamma);
+        let qdda = ldlt.solve(&(s.transpose() * tau - b));
+        check_finite("qdd", &qdda)?;
+        let p = parts(self, q, e, &h_tree, qda, &qdda)?;
         let mut minv = SMatrix::<T, D, D>::zeros();
         for k in 0..D {
             let mut ek = SVector::<T, D>::zeros();
@@ -187,14 +192,14 @@ pub trait ClosedDerivatives<T: Real, const N: usize, const D: usize, const L: us
         let minv = (minv + minv.transpose()) * T::lit(0.5);
         let mut rhs = -p.dq;
         for k in 0..D {
-            let ds = rows::<T, N, D, A>(&p.de[k], &Self::ACTUATED);
+            let ds = actuated_rows::<T, N, D, A>(&p.de[k], &Self::ACTUATED);
             let col = rhs.column(k) + ds.transpose() * tau;
             rhs.set_column(k, &col);
         }
         let (a, v) = (minv * rhs, -(minv * p.dqd));
-        finite("dqdd_dq", &a)?;
-        finite("dqdd_dqd", &v)?;
-        finite("minv", &minv)?;
+        check_finite("dqdd_dq", &a)?;
+        check_finite("dqdd_dqd", &v)?;
+        check_finite("minv", &minv)?;
         Ok((a, v, minv))
     }
 }
@@ -206,27 +211,13 @@ where
 {
 }
 
-fn rows<T: Real, const N: usize, const D: usize, const A: usize>(
-    e: &SMatrix<T, N, D>,
-    idx: &[usize; A],
-) -> SMatrix<T, A, D> {
-    SMatrix::from_fn(|r, c| e[(idx[r], c)])
-}
-
-fn finite<T: Real, const R: usize, const C: usize>(
-    argument: &'static str,
-    m: &SMatrix<T, R, C>,
-) -> Result<(), DynamicsError> {
-    match m.iter().position(|x| !x.is_finite()) {
-        None => Ok(()),
-        Some(index) => Err(DynamicsError::NonFinite { argument, index }),
-    }
-}
-
-/// The chain rule of the [module](self) docs: `E`, every `δ_k E`, `∂Q/∂θa` and `∂Q/∂θ̇a`.
+/// The chain rule of the [module](self) docs: `E` (given, computed at the closed `q`), every
+/// `δ_k E`, `Q`, `∂Q/∂θa` and `∂Q/∂θ̇a`; `h` is `H_tree(q)`.
 fn parts<M, T, const N: usize, const D: usize, const L: usize, const A: usize>(
     m: &M,
     q: &SVector<T, N>,
+    e: SMatrix<T, N, D>,
+    h: &SMatrix<T, N, N>,
     qda: &SVector<T, D>,
     qdda: &SVector<T, D>,
 ) -> Result<Parts<T, N, D>, DynamicsError>
@@ -234,17 +225,14 @@ where
     T: Real,
     M: ClosedMechanism<T, N, D, L, A> + DerivativeKernels<T, N, L> + ?Sized,
 {
-    check_finite("q", q)?;
     check_finite("qd", qda)?;
     check_finite("qdd", qdda)?;
     let part = M::PARTITION;
-    let e = m.velocity_map(q)?;
     let qd = e * qda;
     let gamma = acceleration_bias(m, &part, q, &qd)?;
     let qdd = e * qdda + gamma;
     let tau = m.tree_inverse_dynamics(q, &qd, &qdd);
     let (t_q, t_qd) = m.tree_inverse_dynamics_derivatives(q, &qd, &qdd);
-    let h = m.tree_mass_matrix(q);
     let db = m.loop_bias_derivative(q, &qd);
     let jac = m.loop_jacobian(q);
     let phi_p = SMatrix::<T, L, L>::from_fn(|r, c| jac[(r, part.dependent[c])]);
@@ -280,8 +268,8 @@ where
         let dgamma_v = lift(&(-(phi2(&qd, &u) * two)))?;
         dqd.set_column(k, &(e.transpose() * (t_qd * u + h * dgamma_v)));
     }
-    finite("dq", &dq)?;
-    finite("dqd", &dqd)?;
+    check_finite("dq", &dq)?;
+    check_finite("dqd", &dqd)?;
     Ok(Parts {
         e,
         q: e.transpose() * tau,

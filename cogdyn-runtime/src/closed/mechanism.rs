@@ -447,7 +447,7 @@ pub trait ClosedMechanism<T: Real, const N: usize, const D: usize, const L: usiz
 }
 
 /// The `A` rows of `E` at the given tree indices.
-fn actuated_rows<T: Real, const N: usize, const D: usize, const A: usize>(
+pub(super) fn actuated_rows<T: Real, const N: usize, const D: usize, const A: usize>(
     e: &SMatrix<T, N, D>,
     rows: &[usize; A],
 ) -> SMatrix<T, A, D> {
