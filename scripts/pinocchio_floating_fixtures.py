@@ -56,7 +56,9 @@ i.e. constant base-frame twist and joint rates), integ = integrate(q, 0.1 v) (nq
 integrates on SE(3), i.e. exp6 of the base twist, not R3 x SO(3)), diff = difference(q, integ)
 (nv), dtau_dq, dtau_dv (computeRNEADerivatives(q, v, a)), ddq_dq, ddq_dv, Minv
 (computeABADerivatives(q, v, tau_in)), all nv x nv; the q derivatives are with respect to the
-tangent perturbation dq in q' = integrate(q, dq) (checked here by finite differences).
+tangent perturbation dq in q' = integrate(q, dq) (checked here by finite differences);
+C = computeCoriolisMatrix(q, v) (nv x nv; checked: C v = nle - g, and dM/dt - 2C skew with dM/dt
+the central difference of crba along integrate(q, t v)).
 
 Spherical joints (JointModelSpherical): two models built joint by joint in Python (no URDF: a
 URDF has no ball joint), with the numbers of SPHERICAL_MODELS below; the script prints the
@@ -402,6 +404,7 @@ def write(name, model, frames, source, root_link, contact_frames=None,
         close(ddq_dv, fd, 1e-6, f"{name} ddq_dv vs finite differences")
         out += [("dtau_dq", dtau_dq), ("dtau_dv", dtau_dv), ("ddq_dq", ddq_dq),
                 ("ddq_dv", ddq_dv), ("Minv", minv)]
+        out.append(("C", coriolis(model, q, v, m, nle, g)))
 
         if contact_frames:
             if s == 0:
@@ -525,6 +528,24 @@ def spherical_model(spec):
     return model, dsl
 
 
+def coriolis(model, q, v, m, nle, g):
+    """computeCoriolisMatrix(q, v), checked: C v = nle - g, and Mdot - 2C skew-symmetric with
+    Mdot the central difference of crba along the motion integrate(q, t v)."""
+    import numpy as np
+    import pinocchio as pin
+
+    c = np.array(pin.computeCoriolisMatrix(model, model.createData(), q, v))
+    close(c @ v, nle - g, 1e-10, "C v vs nle - g")
+    h = 1e-6
+    mm = []
+    for t in (-h, h):
+        x = np.array(pin.crba(model, model.createData(), pin.integrate(model, q, t * v)))
+        mm.append(np.triu(x) + np.triu(x, 1).T)
+    mdot = (mm[1] - mm[0]) / (2 * h)
+    close(mdot - 2 * c + (mdot - 2 * c).T, np.zeros_like(c), 1e-6, "Mdot - 2C skew")
+    return c
+
+
 def random_q_any(rng, model):
     """Uniform joints in +-pi, positions in [-1, 1]^3, normalised Gaussian quaternions."""
     import numpy as np
@@ -638,6 +659,7 @@ def write_spherical(name, spec):
         close(ddq_dq, fd, 1e-6, f"{name} ddq_dq vs finite differences")
         out += [("dtau_dq", dtau_dq), ("dtau_dv", dtau_dv), ("ddq_dq", ddq_dq),
                 ("ddq_dv", ddq_dv), ("Minv", minv)]
+        out.append(("C", coriolis(model, q, v, m, nle, g)))
         for key, val in out:
             rows.append([str(s), key] + [num(x) for x in np.asarray(val).reshape(-1)])
     path = os.path.join(ROOT, "tests", "fixtures", "pinocchio", name + ".csv")

@@ -12,6 +12,10 @@
 //!   projection of the tree derivatives; the second- and third-order loop terms are checked by
 //!   the differences.)
 //!
+//! The closed Coriolis matrix (`coriolis_matrix_at`) is checked by its two defining identities
+//! (`C_a θ̇a` = the velocity part of the bias; `Ḣ_a − 2 C_a` skew, `Ḣ_a` differenced along the
+//! manifold), against `½ ∂B/∂θ̇a` by differences, and against the closed form's symbolic one.
+//!
 //! Mechanisms: planar four-bar (1 DOF), five-bar (2), redundantly actuated four-bar (2
 //! actuators, 1 DOF), slider-crank (a prismatic joint), a spatial seven-axis loop (1 DOF), the
 //! same loop closed by a spherical joint (3 DOF) and the four-bar on a turntable about x (2 DOF,
@@ -206,6 +210,89 @@ where
     worst
 }
 
+/// The closed Coriolis matrix `C_a` of `m` at random motions around `q0`: `C_a θ̇a` against
+/// `bias_at − gravity_torques_at`, `C_a` against `½ ∂B/∂θ̇a` (differences; the Christoffel form
+/// is the only one that is), and `Ḣ_a − 2 C_a` skew-symmetric with `Ḣ_a` the difference of
+/// `mass_matrix_at` along the motion on the manifold. Returns the largest relative error.
+fn check_coriolis<M, const N: usize, const D: usize, const L: usize, const A: usize>(
+    m: &M,
+    q0: SVector<f64, N>,
+    seed: u64,
+) -> f64
+where
+    M: ClosedDerivatives<f64, N, D, L, A>,
+{
+    let mut rng = Rng(seed);
+    let part = M::PARTITION;
+    let qa0 = SVector::<f64, D>::from_fn(|k, _| q0[part.independent[k]]);
+    let mut worst = 0.0f64;
+    let h = 5e-4;
+    for _ in 0..4 {
+        let qa = qa0 + rng.vector::<D>(0.1);
+        let mut q = q0;
+        m.solve_from(&qa, &mut q).expect("closes near q0");
+        let qda = rng.vector::<D>(1.5);
+        let c = m.coriolis_matrix_at(&q, &qda).unwrap();
+        let b = m.bias_at(&q, &qda).unwrap() - m.gravity_torques_at(&q).unwrap();
+        let f0 = b.amax().max(1e-3);
+        worst = worst.max(close(&(c * qda), &b, 1e-12, f0, "C_a θ̇a"));
+        let fd = stencil(&mut |d| m.bias_at(&q, &(qda + d)).unwrap(), h) * 0.5;
+        worst = worst.max(close(&c, &fd, 1e-9, f0, "C_a vs ½ ∂B/∂θ̇a"));
+        // Ḣ_a along θa(t) = θa + t θ̇a, each point closed again from `q`.
+        let along = |t: f64| {
+            let mut w = q;
+            let qt = m.solve_from(&(qa + qda * t), &mut w).expect("closes").q;
+            m.mass_matrix_at(&qt).unwrap()
+        };
+        let hdot = ((along(-2.0 * h) - along(2.0 * h)) + (along(h) - along(-h)) * 8.0) / (12.0 * h);
+        let k = hdot - c * 2.0;
+        let scale = k.amax().max(f0);
+        let skew = (k + k.transpose()).amax() / scale;
+        assert!(skew < 1e-9, "Ḣ_a − 2 C_a is not skew: {skew:e}\n{k}");
+        assert!(k.amax() > 1e-6 * f0 || D == 1, "a trivially skew test");
+        worst = worst.max(skew);
+    }
+    worst
+}
+
+#[test]
+fn closed_coriolis_matrices_keep_both_identities() {
+    let th = 1.1f64;
+    let e1 = check_coriolis(&FourBar::new(), SVector::from([th, -th, th]), 11);
+    let mut five = FiveBar::new();
+    let (left, right) = (120f64.to_radians(), 60f64.to_radians());
+    let guess = SVector::from([left, -1.19873, right, 1.19873]);
+    let q5 = five
+        .assemble(&SVector::from([left, right]), &guess)
+        .unwrap()
+        .q;
+    five.assembly_mode = q5;
+    let e2 = check_coriolis(&five, q5, 12);
+    let red = RedundantFourBar::new();
+    let qr = red
+        .assemble(&Vector1::new(1.4), &SVector::from([1.2, -1.0, 1.4]))
+        .unwrap()
+        .q;
+    let e3 = check_coriolis(&red, qr, 13);
+    let sc = SliderCrank::new();
+    let qs = sc
+        .assemble(&Vector1::new(0.7), &SVector::from([0.7, -0.9, 0.24]))
+        .unwrap()
+        .q;
+    let e4 = check_coriolis(&sc, qs, 14);
+    let q0 = SVector::<f64, 6>::zeros();
+    let e5 = check_coriolis(&SpatialLoop::new(), q0, 15);
+    let e6 = check_coriolis(&SpatialLoopSpherical::new(), q0, 16);
+    let e7 = check_coriolis(
+        &TurntableFourBar::new(),
+        SVector::from([0.4, 1.0, -1.0, 1.0]),
+        17,
+    );
+    println!(
+        "closed Coriolis, largest relative error: four-bar {e1:.1e}, five-bar {e2:.1e}, redundant four-bar {e3:.1e}, slider-crank {e4:.1e}, seven-axis loop {e5:.1e}, spherical closure {e6:.1e}, turntable {e7:.1e}"
+    );
+}
+
 #[test]
 fn planar_loops_match_differences_along_the_manifold() {
     let th = 1.1f64;
@@ -288,6 +375,9 @@ fn implicit_four_bar_matches_its_closed_form() {
         worst = worst.max(close(&ia, &ea, 1e-12, f0, "∂θ̈a/∂θa"));
         worst = worst.max(close(&iv, &ev, 1e-12, f0, "∂θ̈a/∂θ̇a"));
         worst = worst.max(close(&im, &em, 1e-12, 0.0, "H⁻¹"));
+        let ic = implicit.coriolis_matrix_at(&q, &qda).unwrap();
+        let ec = explicit.coriolis_matrix(&qa, &qda);
+        worst = worst.max(close(&ic, &ec, 1e-12, f0, "C_a"));
     }
     println!("implicit vs closed-form parallelogram: largest relative difference {worst:.1e}");
 }

@@ -108,7 +108,7 @@ impl Fixture {
         };
         for st in &mut self.states {
             for (key, x) in st.iter_mut() {
-                let square = ["M", "dtau_dq", "dtau_dv", "ddq_dq", "ddq_dv", "Minv"];
+                let square = ["M", "dtau_dq", "dtau_dv", "ddq_dq", "ddq_dv", "Minv", "C"];
                 *x = if square.contains(&key.as_str()) {
                     (0..nv)
                         .flat_map(|i| pv.iter().map(move |&j| (i, j)))
@@ -205,6 +205,8 @@ macro_rules! compare {
             check(&row_major(&fq), get(st, "ddq_dq"), &what("ddq_dq"));
             check(&row_major(&fv), get(st, "ddq_dv"), &what("ddq_dv"));
             check(&row_major(&minv), get(st, "Minv"), &what("Minv"));
+            // Pinocchio's computeCoriolisMatrix (the spatial-algebra form, Ḣ − 2C skew).
+            check(&row_major(&m.coriolis_matrix(&q, &v)), get(st, "C"), &what("C"));
             // The regressor against τ, with Pinocchio's inertial parameters.
             let y = m.regressor(&q, &v, &a);
             check((y * m.inertial_parameters()).as_slice(), get(st, "tau"), &what("Y π"));

@@ -163,6 +163,7 @@ macro_rules! compare {
             note("ddq_dq", check(&row_major(&fq), get(st, "ddq_dq"), &w("ddq_dq")));
             note("ddq_dv", check(&row_major(&fv), get(st, "ddq_dv"), &w("ddq_dv")));
             note("Minv", check(&row_major(&minv), get(st, "Minv"), &w("Minv")));
+            note("C", check(&row_major(&m.coriolis_matrix(&q, &v)), get(st, "C"), &w("C")));
             let y = m.regressor(&q, &v, &a);
             note("Y pi vs tau", check((y * m.inertial_parameters()).as_slice(), get(st, "tau"), &w("Y π")));
             let dq = v * 0.1;

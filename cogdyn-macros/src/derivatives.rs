@@ -32,9 +32,10 @@ pub struct Inputs<'a> {
     pub grav: &'a [NodeId],
     pub q: &'a [Direction],
     pub qd: &'a [NodeId],
-    /// Whether to emit `coriolis_matrix`: only where `q̇` are the coordinates' true rates. A
-    /// floating base's body-frame twist is not (its `½ ∂B/∂v` has `C v = B − g` but not
-    /// `Ḣ − 2C` skew-symmetric), so it has none yet.
+    /// Whether to emit the Christoffel `coriolis_matrix` `½ ∂B/∂q̇`: only where `q̇` are the
+    /// coordinates' true rates. A floating base's body-frame twist is not (its `½ ∂B/∂v` has
+    /// `C v = B − g` but not `Ḣ − 2C` skew-symmetric): the spatial back end emits the
+    /// spatial-algebra form there instead.
     pub coriolis: bool,
 }
 
@@ -109,23 +110,40 @@ fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
     }
     let dc = jacobian(g, x.bias, x.qd);
     let coriolis: Vec<NodeId> = dc.into_iter().map(|d| g.scale(0.5, d)).collect();
-    out.push(
-        Kernel::new(
-            "coriolis_matrix",
-            Args::QQd,
-            coriolis,
-            Shape::Matrix(n, n),
-            vec![
-                "Coriolis matrix `C(q, q̇)` in the Christoffel form, `C_ij = Σ_k Γ_ijk q̇_k` with".into(),
-                "`Γ_ijk = ½ (∂H_ij/∂q_k + ∂H_ik/∂q_j − ∂H_jk/∂q_i)`: `C q̇` is the velocity part of the".into(),
-                "bias (`bias − gravity_torques`) and `Ḣ − 2C` is skew-symmetric.".into(),
-                String::new(),
-                "Computed as `½ ∂B/∂q̇`: the velocity part of `B` is `Σ_jk Γ_ijk q̇_j q̇_k`, and `Γ_ijk` is".into(),
-                "symmetric in `j, k`.".into(),
-            ],
-        ),
-    );
+    out.push(Kernel::new(
+        "coriolis_matrix",
+        Args::QQd,
+        coriolis,
+        Shape::Matrix(n, n),
+        coriolis_doc(false),
+    ));
     out
+}
+
+/// The doc lines of `coriolis_matrix`: the Christoffel form `½ ∂B/∂q̇` (`spatial = false`), or
+/// the spatial-algebra form of a floating base or ball joints (`cogdyn-macros`'
+/// `spatial::coriolis`).
+pub fn coriolis_doc(spatial: bool) -> Vec<String> {
+    if !spatial {
+        return vec![
+            "Coriolis matrix `C(q, q̇)` in the Christoffel form, `C_ij = Σ_k Γ_ijk q̇_k` with".into(),
+            "`Γ_ijk = ½ (∂H_ij/∂q_k + ∂H_ik/∂q_j − ∂H_jk/∂q_i)`: `C q̇` is the velocity part of the".into(),
+            "bias (`bias − gravity_torques`) and `Ḣ − 2C` is skew-symmetric.".into(),
+            String::new(),
+            "Computed as `½ ∂B/∂q̇`: the velocity part of `B` is `Σ_jk Γ_ijk q̇_j q̇_k`, and `Γ_ijk` is".into(),
+            "symmetric in `j, k`.".into(),
+        ];
+    }
+    vec![
+        "Coriolis matrix `C(q, v)`: `C v` is the velocity part of the bias (`bias − gravity_torques`)".into(),
+        "and `Ḣ − 2C` is skew-symmetric (`Ḣ` along the motion, `q ⊕ t v`).".into(),
+        String::new(),
+        "`C = Σ_k J_kᵀ (I_k J̇_k + B_k J_k)`, `B_k = ½ ((v_k ×*) I_k − I_k (v_k ×) + (I_k v_k) ×̄*)` (world".into(),
+        "frame, `v_k = J_k v` body `k`'s spatial velocity, `I_k` its spatial inertia), as Pinocchio's".into(),
+        "`computeCoriolisMatrix`. A floating base's body-frame twist and a ball joint's child-frame".into(),
+        "rate are not rates of coordinates, so the Christoffel form `½ ∂B/∂v` would have the first".into(),
+        "property but not the second. Evaluated with the composites `Σ_{k ⪰ d} I_k`, `Σ_{k ⪰ d} B_k`.".into(),
+    ]
 }
 
 /// The kernel `inverse_dynamics_derivatives` alone, which is also what a closed mechanism's

@@ -642,6 +642,19 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         let (kernels, real) = crate::derivatives::emit(&mut g, |g| &mut g.s.g, &inputs);
         methods.extend(kernels);
         real_methods.extend(real);
+        if m.manifold() {
+            // Body-frame twists and child-frame rates are not rates of coordinates: the
+            // spatial-algebra form, not `½ ∂B/∂v`.
+            let c = g.s.coriolis_spatial();
+            let k = crate::emit::Kernel::new(
+                "coriolis_matrix",
+                crate::emit::Args::QQd,
+                c,
+                crate::emit::Shape::Matrix(n, n),
+                crate::derivatives::coriolis_doc(true),
+            );
+            methods.extend(emit::method(&mut g, k));
+        }
     } else if m.derivatives {
         // The cut tree's `∂τ/∂q, ∂τ/∂q̇` (renamed `tree_…` below); the closed mechanism's
         // derivatives are `cogdyn::closed::ClosedDerivatives`'s chain rule through the loops.

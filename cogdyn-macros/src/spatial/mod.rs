@@ -100,6 +100,7 @@
 
 mod build;
 mod codegen;
+mod coriolis;
 mod kin;
 mod link_frame;
 mod model;

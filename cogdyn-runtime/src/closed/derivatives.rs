@@ -36,6 +36,18 @@
 //! δτ = W⁻¹ δS λ + W⁻¹ S G⁻¹ (δQ − δSᵀ τ − Sᵀ W⁻¹ δS λ).
 //! ```
 //!
+//! # The Coriolis matrix
+//! `θa` are coordinates of the closed mechanism, so its Coriolis matrix in the Christoffel form
+//! is `½ ∂B/∂θ̇a = ½ ∂Q/∂θ̇a` (`B` the closed bias; `Q` depends on `θ̇a` only through it):
+//!
+//! ```text
+//! C_a = Eᵀ C_tree E + Eᵀ H_tree Ė,   C_tree = ½ ∂τ_tree/∂θ̇,   Φp (Ė e_k)_p = −Φ''(θ̇, E_k),
+//! ```
+//!
+//! with `Ė = d/dt E` along the motion (so `Ė θ̇a = γ`). Then `C_a θ̇a = Eᵀ (C_tree θ̇ + H_tree γ)`,
+//! the velocity part of `B`, and `Ḣ_a − 2 C_a = Ėᵀ H_tree E − Eᵀ H_tree Ė + Eᵀ (Ḣ_tree − 2 C_tree) E`
+//! is skew-symmetric.
+//!
 //! Forward dynamics `θ̈a = H⁻¹ (Sᵀ τ − B)` satisfies `Q(θa, θ̇a, θ̈a) = Sᵀ τ`, so
 //! `∂θ̈a/∂θa_k = H⁻¹ (δSᵀ τ − ∂Q/∂θa_k)` and `∂θ̈a/∂θ̇a = −H⁻¹ ∂Q/∂θ̇a`, both at that `θ̈a`
 //! (`∂θ̈a/∂τ = H⁻¹ Sᵀ`).
@@ -201,6 +213,47 @@ pub trait ClosedDerivatives<T: Real, const N: usize, const D: usize, const L: us
         check_finite("dqdd_dqd", &v)?;
         check_finite("minv", &minv)?;
         Ok((a, v, minv))
+    }
+    /// The Coriolis matrix `C_a(θa, θ̇a)` of the closed mechanism in its independent
+    /// coordinates, Christoffel form, at a closed `q`: `C_a θ̇a` is the velocity part of
+    /// [`bias_at`](ClosedMechanism::bias_at) (`bias_at − gravity_torques_at`) and `Ḣ_a − 2 C_a`
+    /// is skew-symmetric, `H_a` being [`mass_matrix_at`](ClosedMechanism::mass_matrix_at).
+    /// `C_a = Eᵀ C_tree E + Eᵀ H_tree Ė` (see the [module](self) docs), with the cut tree's
+    /// `C_tree = ½ ∂τ_tree/∂θ̇` from `tree_inverse_dynamics_derivatives`.
+    ///
+    /// # Errors
+    /// `SingularConstraint` when `Φp` is singular at `q`; `NonFinite` (`"q"`, `"qd"`) for a
+    /// NaN/∞ input, and naming `"coriolis"` for a result that overflows.
+    fn coriolis_matrix_at(
+        &self,
+        q: &SVector<T, N>,
+        qda: &SVector<T, D>,
+    ) -> Result<SMatrix<T, D, D>, DynamicsError> {
+        check_finite("q", q)?;
+        check_finite("qd", qda)?;
+        let part = Self::PARTITION;
+        let e = self.velocity_map(q)?;
+        let qd = e * qda;
+        let (_, t_qd) = self.tree_inverse_dynamics_derivatives(q, &qd, &SVector::zeros());
+        let h = self.tree_mass_matrix(q);
+        let jac = self.loop_jacobian(q);
+        let phi_p = SMatrix::<T, L, L>::from_fn(|r, c| jac[(r, part.dependent[c])]);
+        let quarter = T::lit(0.25);
+        let half = T::lit(0.5);
+        let mut c = SMatrix::<T, D, D>::zeros();
+        for k in 0..D {
+            let ek = e.column(k).into_owned();
+            // Φ''(θ̇, E_k) by polarization of the loop bias.
+            let phi2 = (self.loop_bias(q, &(qd + ek)) - self.loop_bias(q, &(qd - ek))) * quarter;
+            let x = solve_lu(&phi_p, &(-phi2)).ok_or(DynamicsError::SingularConstraint)?;
+            let mut edot_k = SVector::<T, N>::zeros();
+            for (r, &i) in part.dependent.iter().enumerate() {
+                edot_k[i] = x[r];
+            }
+            c.set_column(k, &(e.transpose() * (t_qd * ek * half + h * edot_k)));
+        }
+        check_finite("coriolis", &c)?;
+        Ok(c)
     }
 }
 
