@@ -790,3 +790,88 @@ fn spatial_four_bar_in_f32() {
         assert!((a - b as f64).abs() <= 1e-4 * (1.0 + a.abs()), "{a} vs {b}");
     }
 }
+
+cog_mechanism! {
+    /// A parallelogram with a redundant third bar: crank A, rocker D and bar E, all 0.2 m, on
+    /// the ground at x = 0, 0.3, 0.6, the coupler joining their tips. Two loops, four in-plane
+    /// rows, but only three independent where the loops close: 1 degree of freedom.
+    pub struct DoubleParallelogram;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, -g, 0.0];
+    link crank   { mass: 0.5, inertia: [1.0e-4, 2.0e-3, 2.0e-3], cog: [0.01, 0.1, 0.0] }
+    link coupler { mass: 0.9, inertia: [1.0e-4, 3.0e-3, 3.0e-3], cog: [0.3, 0.02, 0.0] }
+    link rocker  { mass: 0.4, inertia: [1.0e-4, 1.5e-3, 1.5e-3], cog: [0.0, 0.1, 0.0] }
+    link third   { mass: 0.3, inertia: [1.0e-4, 1.2e-3, 1.2e-3], cog: [-0.01, 0.12, 0.0] }
+    joint A: revolute { parent: ground, child: crank, axis: [0.0, 0.0, 1.0] }
+    joint B: revolute { parent: crank, child: coupler, xyz: [0.0, 0.2, 0.0], axis: [0.0, 0.0, 1.0] }
+    joint D: revolute { parent: ground, child: rocker, xyz: [0.3, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
+    joint E: revolute { parent: ground, child: third, xyz: [0.6, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    loop C1: revolute { parent: coupler, child: rocker, xyz: [0.3, 0.0, 0.0], child_xyz: [0.0, 0.2, 0.0], axis: [0.0, 0.0, 1.0] }
+    loop C2: revolute { parent: coupler, child: third, xyz: [0.6, 0.0, 0.0], child_xyz: [0.0, 0.2, 0.0], axis: [0.0, 0.0, 1.0] }
+}
+
+cog_mechanism! {
+    /// The same linkage in closed form (planar language): every bar turns with the rocker,
+    /// the coupler translates (`follows`), so no loop is solved.
+    pub struct DoubleParallelogramClosedForm;
+    param g = 9.81;
+    gravity: [0.0, -g];
+    link crank   { mass: 0.5, inertia: 2.0e-3, cog: [0.01, 0.1] }
+    link coupler { mass: 0.9, inertia: 3.0e-3, cog: [0.3, 0.02] }
+    link rocker  { mass: 0.4, inertia: 1.5e-3, cog: [0.0, 0.1] }
+    link third   { mass: 0.3, inertia: 1.2e-3, cog: [-0.01, 0.12] }
+    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0], follows: D }
+    joint B: revolute { parent: crank, child: coupler, at: [0.0, 0.2], follows: -D }
+    joint D: revolute { parent: ground, child: rocker, at: [0.3, 0.0], active }
+    joint E: revolute { parent: ground, child: third, at: [0.6, 0.0], follows: D }
+}
+
+/// An over-constrained linkage: the macro finds the loops' rank where they close (3 of 4 rows),
+/// and the closed mechanism in its one coordinate reproduces the closed form.
+#[test]
+fn a_redundant_bar_leaves_one_degree_of_freedom() {
+    assert_eq!(DoubleParallelogram::<f64>::DOF, 1);
+    assert_eq!(
+        DoubleParallelogram::<f64>::LOOP_ROWS,
+        ["C1: x gap", "C1: y gap", "C2: x gap"]
+    );
+    let m = DoubleParallelogram::new();
+    let reference = DoubleParallelogramClosedForm::new();
+    let mut warm = SVector::<f64, 4>::zeros();
+    let mut worst = 0.0f64;
+    for k in 0..12 {
+        let th = -1.2 + 0.21 * f64::from(k);
+        let (qa, qda, qdda) = (
+            Vector1::new(th),
+            Vector1::new(1.5 - 0.2 * f64::from(k)),
+            Vector1::new(-2.0 + 0.37 * f64::from(k)),
+        );
+        let q = m.solve_from(&qa, &mut warm).unwrap().q;
+        // The parallelogram: every bar at θ, the coupler level (both loops closed).
+        assert!((q - SVector::from([th, -th, th, th])).amax() < 1e-12, "{q}");
+        let pairs = [
+            (m.mass_matrix_at(&q).unwrap()[0], reference.mass_matrix(&qa)[0]),
+            (m.bias_at(&q, &qda).unwrap()[0], reference.bias(&qa, &qda)[0]),
+            (m.gravity_torques_at(&q).unwrap()[0], reference.gravity_torques(&qa)[0]),
+            (
+                m.inverse_dynamics_at(&q, &qda, &qdda).unwrap()[0],
+                reference.inverse_dynamics(&qa, &qda, &qdda)[0],
+            ),
+            (
+                m.forward_dynamics_at(&q, &qda, &Vector1::new(0.7)).unwrap()[0],
+                reference.forward_dynamics(&qa, &qda, &Vector1::new(0.7)).unwrap()[0],
+            ),
+            (
+                m.kinetic_energy_at(&q, &qda).unwrap() + m.tree_potential_energy(&q),
+                reference.kinetic_energy(&qa, &qda) + reference.potential_energy(&qa),
+            ),
+        ];
+        for (i, (a, b)) in pairs.iter().enumerate() {
+            let err = (a - b).abs() / b.abs().max(1e-3);
+            assert!(err < 1e-10, "quantity {i} at θ = {th}: {a} vs {b}");
+            worst = worst.max(err);
+        }
+    }
+    eprintln!("double parallelogram vs closed form: largest relative difference {worst:.1e}");
+}

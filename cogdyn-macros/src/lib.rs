@@ -29,6 +29,7 @@ mod frontend;
 #[cfg(test)]
 mod fuzz_tests;
 mod model;
+mod rank;
 mod spatial;
 mod sym;
 mod value;

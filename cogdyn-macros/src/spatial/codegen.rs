@@ -211,6 +211,10 @@ struct Closed {
     labels: Vec<String>,
     /// The `LOOP_ROWS` row of each entry of `loop_alignment`.
     flip_rows: Vec<usize>,
+    /// Rows dropped as dependent on the kept ones where the loops close.
+    dropped: Vec<String>,
+    /// `(closed, tried, checked)` of the rank test.
+    rank_samples: (usize, usize, bool),
     dof: usize,
     independent: Vec<usize>,
     actuated: Vec<usize>,
@@ -384,6 +388,8 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
         kernels,
         flip_rows: ls.alignment.iter().map(|a| a.0).collect(),
         labels: ls.rows.into_iter().map(|r| r.0).collect(),
+        dropped: ls.dropped,
+        rank_samples: ls.closed,
         dof,
         independent,
         actuated,
@@ -1104,6 +1110,8 @@ fn assemble(
                         if c.dof == 1 { "" } else { "s" },
                         c.labels.iter().map(|x| format!("`{x}`")).collect::<Vec<_>>().join(", ")
                     ),
+                    String::new(),
+                    crate::rank::doc_sentence(c.rank_samples, l, &c.dropped),
                 ]);
             }
             lines

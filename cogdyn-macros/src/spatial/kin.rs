@@ -1425,6 +1425,11 @@ pub struct LoopSym {
     /// child's joint frame rotated by half a turn: `a` is each `e_k·c_k` of the two joint
     /// frames, −1 (or 0) there. Checks that are constant in `θ` are dropped.
     pub alignment: Vec<(usize, NodeId)>,
+    /// Labels of the rows dropped as dependent on the kept ones where the loops close
+    /// ([`crate::rank::assembled_rank`]).
+    pub dropped: Vec<String>,
+    /// The rank test: `(closed, tried, checked)` configurations ([`crate::rank::Rank`]).
+    pub closed: (usize, usize, bool),
 }
 
 /// Two unit vectors perpendicular to the unit vector `a` (and to each other).
@@ -1657,6 +1662,8 @@ impl Symbolic {
             jac: Vec::new(),
             bias: Vec::new(),
             alignment: Vec::new(),
+            dropped: Vec::new(),
+            closed: (0, 0, false),
         };
         // Relative to the mechanism's scale: the largest row value or Jacobian entry at each
         // sample (rounding in an identically vanishing row grows with the lengths involved).
@@ -1683,6 +1690,19 @@ impl Symbolic {
             out.jac.push(jac);
             out.bias.push(bias);
         }
+        // Rows that depend on the others wherever the loops close (over-constrained linkages).
+        let coords: Vec<NodeId> = self.coords.iter().map(|c| c.q).collect();
+        let fixed: Vec<(NodeId, f64)> = (self.params.iter().copied())
+            .zip(param_defaults.iter().copied())
+            .collect();
+        let rows: Vec<NodeId> = out.rows.iter().map(|r| r.1).collect();
+        let rank = crate::rank::assembled_rank(&self.g, &rows, &out.jac, &coords, &fixed);
+        for &r in rank.dropped.iter().rev() {
+            out.dropped.insert(0, out.rows.remove(r).0);
+            out.jac.remove(r);
+            out.bias.remove(r);
+        }
+        out.closed = (rank.closed, rank.tried, rank.checked);
         for (name, a) in alignment {
             let values: Vec<f64> = samples.iter().map(|v| self.g.eval(a, v)).collect();
             if values.iter().all(|x| (x - values[0]).abs() < 1e-12) {
