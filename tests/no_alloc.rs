@@ -1,7 +1,8 @@
 //! The hot path does not touch the heap: a counting global allocator shows zero allocations in
 //! the generated inverse and forward dynamics of a tree, the closed-loop `solve` +
 //! `inverse_dynamics_at` / `forward_dynamics_at`, and one step of each integrator (also through
-//! the closed loop's `Mechanism` impl, which re-solves the passive joints at every stage).
+//! the closed loop's `Mechanism` impl, which re-solves the passive joints at every stage, and
+//! with `Tracking::control`'s closure of the assembled stage state).
 //!
 //! `checked_entry_points_reject_non_finite_inputs` shows the `*_checked` entry points of the
 //! generated types (tree and closed loop, `f64` and `f32`) return `NonFinite` naming the
@@ -257,6 +258,16 @@ fn closed_loop_integrator_steps_do_not_allocate() {
     let sim = linkage.tracking(linkage.assembly_mode);
     let (s, n) = allocations(|| rk4_step(&sim, hold, &state, 1e-3));
     assert_eq!(n, 0, "five-bar RK4 step, warm-started");
+    assert!(s.is_ok());
+    // A control closure of the assembled stage state (one solve per stage, shared with forward
+    // dynamics): a spring on the passive elbow, a time-dependent torque.
+    let assembled = sim.control(|s| {
+        let mut spring = SVector::<f64, 4>::zeros();
+        spring[1] = -0.1 * (s.q[1] + 1.2) - 0.01 * s.qd[1];
+        Vector2::new(0.05 * s.t.sin(), -0.05) + s.independent_force(&spring)
+    });
+    let (s, n) = allocations(|| rk4_step(&sim, assembled, &state, 1e-3));
+    assert_eq!(n, 0, "five-bar RK4 step, Tracking::control");
     assert!(s.is_ok());
 }
 

@@ -19,6 +19,21 @@
 //! required items (their kernels, constants and fields) and get every closed-loop method from it.
 //! The types hold no hidden state; [`Tracking`] is the caller's warm start for a simulation.
 //!
+//! # Applied forces in a simulation
+//! Forces enter a closed-loop simulation in two ways, both on the assembled state of every tree
+//! joint:
+//!
+//! - [`Element`](crate::forces::Element)s (springs, friction, `ForceFn` closures of `(θ, θ̇)`)
+//!   through [`Tracking::with_forces`], on the tree coordinates, part of the dynamics (inverse
+//!   dynamics and energies include them);
+//! - the integrator's control closure through [`Tracking::control`], which receives each
+//!   stage's [`JointState`]: the time `t`, `θa`, `θ̇a`, every tree joint's `θ` and
+//!   `θ̇ = E θ̇a`, and `E` for the Jacobians `J E` of points and frames. It returns the
+//!   generalized force on `θa` (`JointState::independent_force` maps a tree force `Q` to `Eᵀ Q`),
+//!   or an error that ends the integration. The stage's loops are closed and `E` factorised
+//!   once, for the closure and for forward dynamics: the tracker reuses its last solve at the
+//!   same `θa`.
+//!
 //! Everything is fixed-size and on the stack; nothing panics for finite inputs.
 
 use nalgebra::{SMatrix, SVector};
@@ -28,7 +43,7 @@ use crate::{DynamicsError, Real};
 mod derivatives;
 mod mechanism;
 pub use derivatives::{ClosedDerivatives, DerivativeKernels};
-pub use mechanism::{ClosedMechanism, Tracking, TreeKernels, Via};
+pub use mechanism::{ClosedMechanism, JointState, Tracking, TreeKernels, Via};
 
 /// The generated loop kernels of a tree with `N` coordinates and `L` loop-constraint rows.
 pub trait LoopKernels<T: Real, const N: usize, const L: usize> {

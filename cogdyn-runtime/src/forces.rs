@@ -516,6 +516,9 @@ element_tuple!(A 0, B 1, C 2, D 3);
 /// [`Tracking::with_forces`](crate::closed::Tracking::with_forces), `θ, θ̇` are every tree
 /// joint's, assembled). An error ends forward dynamics, and so the integration, with it; the
 /// infallible paths (`inverse_dynamics`, `bias`) see NaN entries instead. It stores no energy.
+/// It does not see the time: a force that depends on `t` belongs in the integrator's control
+/// closure (for a closed loop [`Tracking::control`](crate::closed::Tracking::control), which
+/// receives the assembled state with the time).
 #[derive(Clone, Copy, Debug)]
 pub struct ForceFn<F>(pub F);
 

@@ -80,7 +80,11 @@
 //! joints is the job of the [`Mechanism`] impl. Pass
 //! [`ClosedMechanism::tracking`](crate::closed::ClosedMechanism::tracking) to warm-start every
 //! solve from the previous stage's (the generated type itself solves each call from its
-//! `assembly_mode`, which is deterministic but walks there every time).
+//! `assembly_mode`, which is deterministic but walks there every time). Its
+//! [`control`](crate::closed::Tracking::control) makes the control closure from a closure of the
+//! stage's assembled [`JointState`](crate::closed::JointState) (time, `θa`, `θ̇a`, every tree
+//! joint's `θ` and `θ̇`, the velocity map), solved once per stage for the closure and forward
+//! dynamics together.
 
 use core::cmp::Ordering;
 

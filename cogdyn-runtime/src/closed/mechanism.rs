@@ -11,6 +11,7 @@ use super::{
     null_space_projector, solve_lu, velocity_map,
 };
 use crate::forces::Element;
+use crate::integrate::{ControlOutput, at_time};
 use crate::{DynamicsError, Mechanism, Real, check_finite, solve_spd};
 
 /// The generated kernels of the cut tree (`N` coordinates `θ`) that a closed mechanism's dynamics
@@ -181,6 +182,7 @@ pub trait ClosedMechanism<T: Real, const N: usize, const D: usize, const L: usiz
         Tracking {
             mechanism: self,
             configuration: Cell::new(q0),
+            last: Cell::new(None),
             elements: (),
         }
     }
@@ -603,9 +605,31 @@ where
 /// far from the last one (the state at the start of a simulation, after the simulation has
 /// run) may close the loops in another assembly mode; evaluate such states before, or with the
 /// mechanism's own stateless methods. Read the last closed tree configuration with
-/// [`configuration`](Self::configuration); inside an integrator's control closure that is the
-/// previous stage's (the closure runs before the stage's loop solve): call
-/// [`joint_state`](Self::joint_state) there for the current one.
+/// [`configuration`](Self::configuration).
+///
+/// # The state of a stage, solved once
+/// The tracker keeps its last solve together with the `θa` it was solved for, and the velocity
+/// map `E` there once computed: a call at exactly the same `θa` (every entry `==`, with the
+/// same sign of zero; bitwise for `f32` and `f64`) reuses them instead of solving again: it
+/// returns that solve's configuration, with 0 iterations (what a warm start from it would
+/// return, bit for bit, whenever the solve met `loop_options.tolerance`; with a tolerance below
+/// rounding, the configuration it stopped at). So within one integrator stage, where the
+/// control closure and forward dynamics see the same `θa`, the loops are closed and `Φp`
+/// factorised once:
+///
+/// - [`control`](Self::control) turns a closure of the stage's [`JointState`] (time, `θa`,
+///   `θ̇a`, the assembled `θ` and `θ̇ = E θ̇a` of every tree joint, and `E` itself for point and
+///   frame Jacobians `J E`) into an integrator's control closure; it may return an error, which
+///   ends the integration;
+/// - [`assembled`](Self::assembled) is that state for one call, and
+///   [`joint_state`](Self::joint_state) its `(θ, θ̇)`: inside a control closure both are the
+///   stage's own solve, which forward dynamics then reuses (and after them
+///   [`configuration`](Self::configuration) is the stage's too).
+///
+/// A scalar whose `==` compares part of its value only (forward-mode dual numbers compare their
+/// real part) should not share a tracker between inputs that differ in the rest; use
+/// [`set_configuration`](Self::set_configuration), which forgets the last solve, or the
+/// mechanism's stateless methods.
 ///
 /// The [`Mechanism`] methods' `τ` is the generalized force on `θa` (`Sᵀ τ_act` for actuator
 /// torques). If the loops cannot be closed, the infallible methods return NaN entries; the
@@ -616,7 +640,73 @@ where
 pub struct Tracking<'a, M, T: Copy, const N: usize, const L: usize, const A: usize, E = ()> {
     mechanism: &'a M,
     configuration: Cell<SVector<T, N>>,
+    /// The last solve, for reuse at the same `θa`.
+    last: Cell<Option<Solved<T, N>>>,
     elements: E,
+}
+
+/// A [`Tracking`]'s last loop solve.
+#[derive(Clone, Copy, Debug)]
+struct Solved<T: Copy, const N: usize> {
+    /// The closed configuration: its independent entries are the `θa` it was solved for
+    /// ([`assemble`] copies them in and changes only the dependent ones).
+    q: SVector<T, N>,
+    /// `max |Φ_k|` at `q`.
+    residual: T,
+    /// The number `D` of independent coordinates of the solve.
+    dof: usize,
+    /// `E` at `q` once computed, in the first `dof` columns (`D ≤ N`; stored `N × N` because the
+    /// tracker's type does not name `D`).
+    map: Option<SMatrix<T, N, N>>,
+}
+
+/// `a` and `b` are the same value: equal, with the same sign (so `0.0` and `−0.0` differ; for
+/// `f32` and `f64` this is equality of the bits of finite values).
+#[inline]
+fn same_value<T: Real>(a: T, b: T) -> bool {
+    a == b && a.is_sign_negative() == b.is_sign_negative()
+}
+
+/// The state of a closed mechanism at one integrator stage, assembled: what the closure of
+/// [`Tracking::control`] receives, and [`Tracking::assembled`] returns.
+///
+/// `q` and `qd` are every tree joint's (the generated type's inherent `JOINT_NAMES` order,
+/// the order of its tree kernels `tree_point_*`, `tree_frame_*`), with the loops closed and
+/// `θ̇ = E θ̇a`. A quantity whose Jacobian in the tree coordinates is `J` has the Jacobian
+/// [`jacobian`](Self::jacobian)` = J E` in `θa`; a generalized force `Q` on the tree
+/// coordinates (a spring on a passive joint, `Jᵀ f` of a point force) acts on `θa` as
+/// [`independent_force`](Self::independent_force)` = Eᵀ Q`, which is what a control closure
+/// returns.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointState<T, const N: usize, const D: usize> {
+    /// The stage time.
+    pub t: T,
+    /// The independent coordinates `θa`.
+    pub qa: SVector<T, D>,
+    /// Their rates `θ̇a`.
+    pub qda: SVector<T, D>,
+    /// The tree coordinates `θ`, loops closed.
+    pub q: SVector<T, N>,
+    /// The tree rates `θ̇ = E θ̇a`.
+    pub qd: SVector<T, N>,
+    /// The velocity map `E = ∂θ/∂θa` at `q`.
+    pub velocity_map: SMatrix<T, N, D>,
+}
+
+impl<T: Real, const N: usize, const D: usize> JointState<T, N, D> {
+    /// `J E`: the Jacobian in `θa` of a quantity whose Jacobian in the tree coordinates is `j`
+    /// (its rate is `j · qd`).
+    #[inline]
+    pub fn jacobian<const R: usize>(&self, j: &SMatrix<T, R, N>) -> SMatrix<T, R, D> {
+        j * self.velocity_map
+    }
+
+    /// `Eᵀ Q`: the generalized force on `θa` of a generalized force `Q` on the tree
+    /// coordinates (virtual work: `Q · θ̇ = Eᵀ Q · θ̇a`).
+    #[inline]
+    pub fn independent_force(&self, f: &SVector<T, N>) -> SVector<T, D> {
+        self.velocity_map.tr_mul(f)
+    }
 }
 
 impl<'a, M, T: Real, const N: usize, const L: usize, const A: usize, E>
@@ -627,9 +717,11 @@ impl<'a, M, T: Real, const N: usize, const L: usize, const A: usize, E>
         self.configuration.get()
     }
 
-    /// Restarts the warm start from `q` (for example to change the assembly mode).
+    /// Restarts the warm start from `q` (for example to change the assembly mode), and forgets
+    /// the last solve.
     pub fn set_configuration(&self, q: SVector<T, N>) {
         self.configuration.set(q);
+        self.last.set(None);
     }
 
     /// The mechanism.
@@ -650,11 +742,14 @@ impl<'a, M, T: Real, const N: usize, const L: usize, const A: usize, E>
         Tracking {
             mechanism: self.mechanism,
             configuration: self.configuration,
+            last: self.last,
             elements,
         }
     }
 
     /// Closes the loops for `qa` warm-started from the last configuration, and keeps the result.
+    /// At the `θa` of the last solve, returns that solve's configuration (0 iterations) without
+    /// solving again.
     ///
     /// # Errors
     /// As [`ClosedMechanism::assemble`]; the kept configuration is unchanged on error.
@@ -662,13 +757,87 @@ impl<'a, M, T: Real, const N: usize, const L: usize, const A: usize, E>
     where
         M: ClosedMechanism<T, N, D, L, A>,
     {
+        let (s, iterations) = self.solved(qa)?;
+        Ok(Assembly {
+            q: s.q,
+            iterations,
+            residual: s.residual,
+        })
+    }
+
+    /// The last solve if it was at exactly `qa`.
+    fn last_at<const D: usize>(&self, qa: &SVector<T, D>) -> Option<Solved<T, N>>
+    where
+        M: ClosedMechanism<T, N, D, L, A>,
+    {
+        let s = self.last.get()?;
+        let same = s.dof == D
+            && M::PARTITION
+                .independent
+                .iter()
+                .zip(qa.iter())
+                .all(|(&i, &x)| s.q.get(i).is_some_and(|&y| same_value(x, y)));
+        same.then_some(s)
+    }
+
+    /// The solve at `qa`: the last one if it was there, else a new one (kept), with its Newton
+    /// iterations.
+    fn solved<const D: usize>(
+        &self,
+        qa: &SVector<T, D>,
+    ) -> Result<(Solved<T, N>, usize), DynamicsError>
+    where
+        M: ClosedMechanism<T, N, D, L, A>,
+    {
+        if let Some(s) = self.last_at(qa) {
+            return Ok((s, 0));
+        }
         let mut q = self.configuration.get();
         let asm = self.mechanism.solve_from(qa, &mut q)?;
         self.configuration.set(q);
-        Ok(asm)
+        let s = Solved {
+            q: asm.q,
+            residual: asm.residual,
+            dof: D,
+            map: None,
+        };
+        self.last.set(Some(s));
+        Ok((s, asm.iterations))
     }
 
-    /// The assembled state `(θ, θ̇ = E θ̇a)` of every tree joint for `(θa, θ̇a)`, warm-started.
+    /// The closed configuration at `qa` and the velocity map there, each computed at most once
+    /// per `θa`.
+    #[allow(clippy::type_complexity)]
+    fn solved_map<const D: usize>(
+        &self,
+        qa: &SVector<T, D>,
+    ) -> Result<(SVector<T, N>, SMatrix<T, N, D>), DynamicsError>
+    where
+        M: ClosedMechanism<T, N, D, L, A>,
+    {
+        let (mut s, _) = self.solved(qa)?;
+        if D <= N
+            && let Some(map) = &s.map
+        {
+            return Ok((s.q, SMatrix::from_fn(|r, c| map[(r, c)])));
+        }
+        let e = self.mechanism.velocity_map(&s.q)?;
+        if D <= N {
+            let mut map = SMatrix::<T, N, N>::zeros();
+            for c in 0..D {
+                for r in 0..N {
+                    map[(r, c)] = e[(r, c)];
+                }
+            }
+            s.map = Some(map);
+            self.last.set(Some(s));
+        }
+        Ok((s.q, e))
+    }
+
+    /// The assembled state `(θ, θ̇ = E θ̇a)` of every tree joint for `(θa, θ̇a)`, warm-started;
+    /// at the `θa` of the last solve (in a control closure: the stage's), from that solve and
+    /// its velocity map.
     ///
     /// # Errors
     /// As [`solve`](Self::solve); `SingularConstraint` at a dead centre.
@@ -680,8 +849,76 @@ impl<'a, M, T: Real, const N: usize, const L: usize, const A: usize, E>
     where
         M: ClosedMechanism<T, N, D, L, A>,
     {
-        let q = self.solve(qa)?.q;
-        Ok((q, self.mechanism.velocity_map(&q)? * qda))
+        let (q, e) = self.solved_map(qa)?;
+        Ok((q, e * qda))
+    }
+
+    /// The [`JointState`] at time `t` for `(θa, θ̇a)`: the loops closed (warm-started, or the last
+    /// solve if it was at this `θa`), `E` and `θ̇ = E θ̇a`. The solve and `E` are kept, so
+    /// forward dynamics at the same `θa` does not compute them again.
+    ///
+    /// # Errors
+    /// `NonFinite` (`"q"`, `"qd"` with the entry of `θa`, `θ̇a`, or `"qd"` with the tree joint
+    /// whose rate `E θ̇a` overflows), and as [`solve`](Self::solve); `SingularConstraint` at a
+    /// dead centre.
+    pub fn assembled<const D: usize>(
+        &self,
+        t: T,
+        qa: &SVector<T, D>,
+        qda: &SVector<T, D>,
+    ) -> Result<JointState<T, N, D>, DynamicsError>
+    where
+        M: ClosedMechanism<T, N, D, L, A>,
+    {
+        check_finite("q", qa)?;
+        check_finite("qd", qda)?;
+        let (q, e) = self.solved_map(qa)?;
+        let qd = e * qda;
+        check_finite("qd", &qd)?;
+        Ok(JointState {
+            t,
+            qa: *qa,
+            qda: *qda,
+            q,
+            qd,
+            velocity_map: e,
+        })
+    }
+
+    /// An integrator's control closure `(t, θa, θ̇a) ↦ τ` from a closure `f` of the stage's
+    /// assembled [`JointState`]; `f` returns the generalized force on `θa` (a `τ`, or a
+    /// `Result` to stop the integration, as any [`ControlOutput`]).
+    ///
+    /// At each stage the loops are closed and `E` computed once, for `f` and for this tracker's
+    /// forward dynamics, which the integrator calls next at the same `θa` (pass this tracker to
+    /// the integrator). An error of `f` ends the integration with that error, unchanged; the
+    /// tracker's own (the loops cannot be closed, a dead centre) ends it too, a non-finite one
+    /// as [`DynamicsError::NonFiniteAt`] with the stage time, as does a NaN or ∞ in the `τ`
+    /// that `f` returns. Nothing allocates.
+    ///
+    /// ```text
+    /// let sim = linkage.tracking(q0);
+    /// let motor = sim.control(|s| {
+    ///     // A motor torque on θa, a spring on the passive joint 1 from the assembled state.
+    ///     let mut spring = SVector::zeros();
+    ///     spring[1] = -k * (s.q[1] - rest) - c * s.qd[1];
+    ///     Vector1::new(a * (w * s.t).sin()) + s.independent_force(&spring)
+    /// });
+    /// let end = rk4(&sim, motor, start, 1e-3, 1000)?;
+    /// ```
+    pub fn control<const D: usize, C, F>(
+        &self,
+        mut f: F,
+    ) -> impl FnMut(T, &SVector<T, D>, &SVector<T, D>) -> Result<SVector<T, D>, DynamicsError>
+    where
+        M: ClosedMechanism<T, N, D, L, A>,
+        F: FnMut(&JointState<T, N, D>) -> C,
+        C: ControlOutput<T, D>,
+    {
+        move |t, qa, qda| {
+            let state = self.assembled(t, qa, qda).map_err(|e| at_time(e, t))?;
+            f(&state).into_torque()
+        }
     }
 
     /// `Eᵀ Q(θ, E θ̇a)`: the elements' generalized force on `θa` at a closed `q`.
@@ -773,11 +1010,11 @@ where
         check_finite("q", q)?;
         check_finite("qd", qd)?;
         check_finite("tau", tau)?;
-        let a = self.solve(q)?;
-        // One velocity map for the elements and the dynamics.
-        let e = self.mechanism.velocity_map(&a.q)?;
-        let f = self.applied_with(&e, &a.q, qd)?;
-        forward_with(self.mechanism, &e, &a.q, qd, &(tau + f))
+        // One solve and velocity map for the elements and the dynamics (and the control
+        // closure, when it asked for the same `θa`).
+        let (q_tree, e) = self.solved_map(q)?;
+        let f = self.applied_with(&e, &q_tree, qd)?;
+        forward_with(self.mechanism, &e, &q_tree, qd, &(tau + f))
     }
 
     fn kinetic_energy(&self, q: &SVector<T, D>, qd: &SVector<T, D>) -> T {
@@ -802,20 +1039,21 @@ where
         check_finite("q", q)?;
         check_finite("qd", qd)?;
         check_finite("qdd", qdd)?;
-        let a = self.solve(q)?;
-        if E::NONE {
-            return self.mechanism.via_inverse_dynamics(Ok(a), qd, qdd);
-        }
         // One velocity map for the elements and the dynamics.
-        let e = self.mechanism.velocity_map(&a.q)?;
-        let f = self.applied_with(&e, &a.q, qd)?;
-        let (qd_tree, qdd_tree) = motion_with(self.mechanism, &e, &a.q, qd, qdd)?;
-        let tau = e.tr_mul(
-            &self
-                .mechanism
-                .tree_inverse_dynamics(&a.q, &qd_tree, &qdd_tree),
-        );
-        Ok(tau - f)
+        let (q_tree, e) = self.solved_map(q)?;
+        let tree_forces = |e: &SMatrix<T, N, D>| {
+            let (qd_tree, qdd_tree) = motion_with(self.mechanism, e, &q_tree, qd, qdd)?;
+            Ok::<_, DynamicsError>(
+                self.mechanism
+                    .tree_inverse_dynamics(&q_tree, &qd_tree, &qdd_tree),
+            )
+        };
+        if E::NONE {
+            // `generalized_forces_at`'s arithmetic.
+            return Ok(e.transpose() * tree_forces(&e)?);
+        }
+        let f = self.applied_with(&e, &q_tree, qd)?;
+        Ok(e.tr_mul(&tree_forces(&e)?) - f)
     }
 
     fn forward_dynamics_checked(
