@@ -604,15 +604,57 @@ fn errors_of_the_callback_end_the_integration() {
         Err(DynamicsError::SingularConstraint)
     );
     assert_eq!(calls.get(), 0);
-    // And outside the workspace (θD = 0 with the loops opened): `LoopNotClosed` from the first
-    // stage's solve.
-    let sim = m.tracking(SVector::from([1.0, 2.0, 0.0]));
-    let r = sim.assembled(0.0, &Vector1::new(f64::NAN), &Vector1::new(0.0));
+    // `assembled` called directly checks its inputs before solving: a NaN is `NonFinite`
+    // naming it (the integrators never pass one: they report a NaN state at its stage time),
+    // and leaves the warm start as it was.
+    let sim = m.tracking(parallelogram(th0));
+    m.take();
+    let (qa, nan) = (Vector1::new(th0), Vector1::new(f64::NAN));
+    let non_finite = |argument| Err(DynamicsError::NonFinite { argument, index: 0 });
+    assert_eq!(sim.assembled(0.0, &nan, &qa).map(|_| ()), non_finite("q"));
+    assert_eq!(sim.assembled(0.0, &qa, &nan).map(|_| ()), non_finite("qd"));
     assert_eq!(
-        r.map(|_| ()),
-        Err(DynamicsError::NonFinite {
-            argument: "q",
-            index: 0
-        })
+        (m.take(), sim.configuration()),
+        ([0; 4], parallelogram(th0))
     );
+    assert!(sim.assembled(0.0, &qa, &qa).is_ok());
+}
+
+/// A call at the `θa` of the last solve reuses it without calling a loop kernel, and returns
+/// what a fresh warm start from that solution returns (the old behaviour) bit for bit; another
+/// `θa`, or `set_configuration`, solves again.
+#[test]
+fn a_repeated_theta_a_reuses_the_solve_bit_for_bit() {
+    let th0 = deg(-40.0);
+    let m = four_bar(th0);
+    let sim = m.tracking(parallelogram(th0 + 0.01));
+    let (qa, qda) = (Vector1::new(th0 - 0.02), Vector1::new(0.7));
+    let first = sim.solve(&qa).unwrap();
+    let (q1, qd1) = sim.joint_state(&qa, &qda).unwrap();
+    assert!(first.iterations > 0);
+    assert_eq!(m.take()[..2], [1, 1]);
+    let again = sim.solve(&qa).unwrap();
+    let (q2, qd2) = sim.joint_state(&qa, &qda).unwrap();
+    let s = sim.assembled(0.5, &qa, &qda).unwrap();
+    assert_eq!(m.take(), [0; 4], "no kernel calls");
+    let fresh = m.tracking(first.q);
+    let reference = fresh.solve(&qa).unwrap();
+    assert_eq!((again, q2, qd2), (reference, q1, qd1));
+    assert_eq!(reference.iterations, 0);
+    assert_eq!(
+        (s.q, s.qd, s.velocity_map),
+        (q1, qd1, m.velocity_map(&q1).unwrap())
+    );
+    // −0.0 is not 0.0, another θa is another solve, and set_configuration forgets.
+    m.take();
+    let zero = m.tracking(parallelogram(0.3));
+    let _ = zero.solve(&Vector1::new(0.3));
+    let _ = zero.solve(&Vector1::new(0.3 + 1e-16));
+    sim.set_configuration(first.q);
+    let _ = sim.solve(&qa);
+    assert_eq!(m.take()[0], 3);
+    let flat = m.tracking(parallelogram(0.0));
+    let _ = flat.solve(&Vector1::new(0.0));
+    let _ = flat.solve(&Vector1::new(-0.0));
+    assert_eq!(m.take()[0], 2);
 }
