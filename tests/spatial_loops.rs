@@ -851,16 +851,27 @@ fn a_redundant_bar_leaves_one_degree_of_freedom() {
         // The parallelogram: every bar at θ, the coupler level (both loops closed).
         assert!((q - SVector::from([th, -th, th, th])).amax() < 1e-12, "{q}");
         let pairs = [
-            (m.mass_matrix_at(&q).unwrap()[0], reference.mass_matrix(&qa)[0]),
-            (m.bias_at(&q, &qda).unwrap()[0], reference.bias(&qa, &qda)[0]),
-            (m.gravity_torques_at(&q).unwrap()[0], reference.gravity_torques(&qa)[0]),
+            (
+                m.mass_matrix_at(&q).unwrap()[0],
+                reference.mass_matrix(&qa)[0],
+            ),
+            (
+                m.bias_at(&q, &qda).unwrap()[0],
+                reference.bias(&qa, &qda)[0],
+            ),
+            (
+                m.gravity_torques_at(&q).unwrap()[0],
+                reference.gravity_torques(&qa)[0],
+            ),
             (
                 m.inverse_dynamics_at(&q, &qda, &qdda).unwrap()[0],
                 reference.inverse_dynamics(&qa, &qda, &qdda)[0],
             ),
             (
                 m.forward_dynamics_at(&q, &qda, &Vector1::new(0.7)).unwrap()[0],
-                reference.forward_dynamics(&qa, &qda, &Vector1::new(0.7)).unwrap()[0],
+                reference
+                    .forward_dynamics(&qa, &qda, &Vector1::new(0.7))
+                    .unwrap()[0],
             ),
             (
                 m.kinetic_energy_at(&q, &qda).unwrap() + m.tree_potential_energy(&q),

@@ -61,14 +61,17 @@ pub fn assembled_rank(
         .chain(jac.iter().flatten().copied())
         .collect();
     let eval = |q: &[f64]| -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
-        let mut values: Vec<(NodeId, f64)> = coords.iter().copied().zip(q.iter().copied()).collect();
+        let mut values: Vec<(NodeId, f64)> =
+            coords.iter().copied().zip(q.iter().copied()).collect();
         values.extend_from_slice(fixed);
         let v = g.eval_many(&flat, &values);
         if !v.iter().all(|x| x.is_finite()) {
             return None;
         }
         let r = v[..l].to_vec();
-        let j = (0..l).map(|i| v[l + i * n..l + (i + 1) * n].to_vec()).collect();
+        let j = (0..l)
+            .map(|i| v[l + i * n..l + (i + 1) * n].to_vec())
+            .collect();
         Some((r, j))
     };
     let mut seed: u64 = 0x2545_F491_4F6C_DD1D;
@@ -88,7 +91,8 @@ pub fn assembled_rank(
     // (rank, Jacobian rows) of every closed configuration that is regular: closing the loops
     // again from two small random displacements gives the same rank (at a dead centre it
     // does not: the nearby closed configurations have a larger rank).
-    let mut regular: Vec<(usize, Vec<Vec<f64>>, Vec<Vec<Vec<f64>>>)> = Vec::new();
+    type Jacobian = Vec<Vec<f64>>;
+    let mut regular: Vec<(usize, Jacobian, Vec<Jacobian>)> = Vec::new();
     let mut closed = 0;
     let tried = starts.len();
     for start in starts {
@@ -137,8 +141,8 @@ pub fn assembled_rank(
                 ..all
             };
         }
-        for r in 0..l {
-            if !kept.contains(&r) && !depends(&basis, &j1[r]) {
+        for (r, row) in j1.iter().enumerate() {
+            if !kept.contains(&r) && !depends(&basis, row) {
                 kept.push(r);
             }
         }
@@ -223,13 +227,13 @@ fn close(
                 continue;
             };
             let trial: Vec<f64> = q.iter().zip(&d).map(|(x, dx)| x + dx).collect();
-            if let Some((r1, j1)) = eval(&trial) {
-                if norm(&r1) < f0 {
-                    (q, r, j) = (trial, r1, j1);
-                    mu = (mu * 0.3).max(1e-12);
-                    stepped = true;
-                    break;
-                }
+            if let Some((r1, j1)) = eval(&trial)
+                && norm(&r1) < f0
+            {
+                (q, r, j) = (trial, r1, j1);
+                mu = (mu * 0.3).max(1e-12);
+                stepped = true;
+                break;
             }
             mu *= 10.0;
         }
@@ -246,7 +250,7 @@ fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Option<Vec<f64>> {
     let n = b.len();
     for c in 0..n {
         let p = (c..n).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))?;
-        if !(a[p][c].abs() > 0.0) || !a[p][c].is_finite() {
+        if a[p][c] == 0.0 || !a[p][c].is_finite() {
             return None;
         }
         a.swap(c, p);
@@ -325,10 +329,16 @@ mod tests {
         assert!(depends(&[vec![1.0, 0.0], vec![0.0, 2.0]], &[3.0, 4.0]));
         assert!(!depends(&[vec![1.0, 1.0]], &[1.0, 1.0 + 1e-6]));
         assert!(depends(&[], &[0.0, 0.0]));
-        assert_eq!(independent_rows(&[vec![1.0, 2.0], vec![2.0, 4.0], vec![0.0, 1.0]]), [0, 2]);
+        assert_eq!(
+            independent_rows(&[vec![1.0, 2.0], vec![2.0, 4.0], vec![0.0, 1.0]]),
+            [0, 2]
+        );
         let x = solve(vec![vec![2.0, 1.0], vec![1.0, 3.0]], vec![3.0, 5.0]).unwrap();
         assert!((x[0] - 0.8).abs() < 1e-15 && (x[1] - 1.4).abs() < 1e-15);
-        assert_eq!(solve(vec![vec![1.0, 2.0], vec![2.0, 4.0]], vec![1.0, 1.0]), None);
+        assert_eq!(
+            solve(vec![vec![1.0, 2.0], vec![2.0, 4.0]], vec![1.0, 1.0]),
+            None
+        );
     }
 
     /// A planar double parallelogram written by hand: crank `a`, rocker `d` and a third bar `e`

@@ -222,8 +222,8 @@ struct Closed {
 
 /// Symbolic loop rows, mobility and the loop kernels (see [`kin::Symbolic::loops`]).
 ///
-/// Degrees of freedom = tree coordinates − kept rows (no redundant constraint assumed); the
-/// independent coordinates are those named `independent` (exactly `DOF`), else the first `DOF`
+/// Degrees of freedom = tree coordinates − kept rows (rows that vanish identically, and rows
+/// dependent on the others where the loops close, dropped); the independent coordinates are those named `independent` (exactly `DOF`), else the first `DOF`
 /// actuated ones.
 fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
     let m = g.m;
@@ -234,6 +234,8 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
     let last = m.loops.last().expect("closed mechanisms have loops");
     let s = |k: usize| if k == 1 { "" } else { "s" };
     if l >= n {
+        // Immobile even with the redundant rows dropped: the count of every row says why.
+        let l = l + ls.dropped.len();
         return Err(syn::Error::new(
             last.span,
             format!(

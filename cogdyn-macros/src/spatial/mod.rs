@@ -77,7 +77,9 @@
 //!   with all axes parallel, the out-of-plane rows of a revolute loop constrain nothing, and
 //!   the mechanism is the planar one. `LOOP_ROWS` names the kept rows (the entries of
 //!   `constraint_forces_at`).
-//! - Degrees of freedom = tree coordinates − kept rows (no further redundancy is assumed); the
+//!   Rows that depend on the others wherever the loops close (over-constrained linkages) are
+//!   dropped too: [`crate::rank`] closes the loops numerically and takes the rank there.
+//! - Degrees of freedom = tree coordinates − kept rows; the
 //!   independent coordinates `θa` are the joints marked `independent` (exactly `DOF`), else
 //!   the first `DOF` joints marked `active` (coordinate order), and the actuators are every
 //!   `active` joint (none: a passive mechanism). Without `independent`, fewer actuators than
