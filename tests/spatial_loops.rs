@@ -827,8 +827,25 @@ cog_mechanism! {
     joint E: revolute { parent: ground, child: third, at: [0.6, 0.0], follows: D }
 }
 
+cog_mechanism! {
+    /// The double parallelogram in the planar language, closed at run time.
+    pub struct PlanarDoubleParallelogram;
+    param g = 9.81;
+    gravity: [0.0, -g];
+    link crank   { mass: 0.5, inertia: 2.0e-3, cog: [0.01, 0.1] }
+    link coupler { mass: 0.9, inertia: 3.0e-3, cog: [0.3, 0.02] }
+    link rocker  { mass: 0.4, inertia: 1.5e-3, cog: [0.0, 0.1] }
+    link third   { mass: 0.3, inertia: 1.2e-3, cog: [-0.01, 0.12] }
+    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
+    joint B: revolute { parent: crank, child: coupler, at: [0.0, 0.2] }
+    joint D: revolute { parent: ground, child: rocker, at: [0.3, 0.0], active }
+    joint E: revolute { parent: ground, child: third, at: [0.6, 0.0] }
+    loop C1: revolute { parent: coupler, child: rocker, at: [0.3, 0.0], child_at: [0.0, 0.2] }
+    loop C2: revolute { parent: coupler, child: third, at: [0.6, 0.0], child_at: [0.0, 0.2] }
+}
+
 /// An over-constrained linkage: the macro finds the loops' rank where they close (3 of 4 rows),
-/// and the closed mechanism in its one coordinate reproduces the closed form.
+/// and the closed mechanism in its one coordinate reproduces the closed form, in both languages.
 #[test]
 fn a_redundant_bar_leaves_one_degree_of_freedom() {
     assert_eq!(DoubleParallelogram::<f64>::DOF, 1);
@@ -836,7 +853,70 @@ fn a_redundant_bar_leaves_one_degree_of_freedom() {
         DoubleParallelogram::<f64>::LOOP_ROWS,
         ["C1: x gap", "C1: y gap", "C2: x gap"]
     );
-    let m = DoubleParallelogram::new();
+    assert_eq!(PlanarDoubleParallelogram::<f64>::DOF, 1);
+    assert_eq!(
+        PlanarDoubleParallelogram::<f64>::LOOP_ROWS,
+        ["C1: x gap", "C1: y gap", "C2: x gap"]
+    );
+    let worst = redundant_bar(&DoubleParallelogram::new());
+    let planar = redundant_bar(&PlanarDoubleParallelogram::new());
+    eprintln!(
+        "double parallelogram vs closed form: largest relative difference {worst:.1e} (spatial), {planar:.1e} (planar)"
+    );
+}
+
+/// From guesses all round, every solve of the double parallelogram either closes both loops
+/// (its redundant row too) or reports that it reached the other branch; it does reach it.
+#[test]
+fn a_solve_off_the_redundant_branch_is_an_error() {
+    let (spatial, planar) = (DoubleParallelogram::new(), PlanarDoubleParallelogram::new());
+    assert_eq!(
+        DoubleParallelogram::<f64>::REDUNDANT_LOOP_ROWS,
+        ["C2: y gap"]
+    );
+    assert_eq!(
+        PlanarDoubleParallelogram::<f64>::REDUNDANT_LOOP_ROWS,
+        ["C2: y gap"]
+    );
+    let mut counts = [0usize; 3];
+    for k in 0..40 {
+        let th = 0.9;
+        let a = -3.0 + 0.15 * f64::from(k);
+        let guess = SVector::from([a, -0.7 * a, th, 1.3 - a]);
+        for (result, redundant) in [
+            (spatial.assemble(&Vector1::new(th), &guess), 0),
+            (planar.assemble(&Vector1::new(th), &guess), 1),
+        ] {
+            match result {
+                Ok(asm) => {
+                    let r = if redundant == 0 {
+                        spatial.loop_redundant_residual(&asm.q)[0]
+                    } else {
+                        planar.loop_redundant_residual(&asm.q)[0]
+                    };
+                    assert!(
+                        r.abs() < 1e-9,
+                        "Ok with the redundant row open: {r:e} at {}",
+                        asm.q
+                    );
+                    counts[0] += 1;
+                }
+                Err(cogdyn::DynamicsError::RedundantRowNotClosed { row: 0, residual }) => {
+                    assert!(residual > 1e-3, "{residual:e}");
+                    counts[1] += 1;
+                }
+                Err(_) => counts[2] += 1,
+            }
+        }
+    }
+    eprintln!(
+        "double parallelogram solves: {} closed, {} off the branch, {} other errors",
+        counts[0], counts[1], counts[2]
+    );
+    assert!(counts[0] > 0 && counts[1] > 0, "{counts:?}");
+}
+
+fn redundant_bar<M: ClosedMechanism<f64, 4, 1, 3, 1>>(m: &M) -> f64 {
     let reference = DoubleParallelogramClosedForm::new();
     let mut warm = SVector::<f64, 4>::zeros();
     let mut worst = 0.0f64;
@@ -884,5 +964,5 @@ fn a_redundant_bar_leaves_one_degree_of_freedom() {
             worst = worst.max(err);
         }
     }
-    eprintln!("double parallelogram vs closed form: largest relative difference {worst:.1e}");
+    worst
 }

@@ -268,38 +268,61 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
     if let Some((_, parent_joint)) = &tree {
         check_loop_spans(cx, &joints, &loops, parent_joint);
     }
+    // The mechanism as resolved so far (every item valid, mobility not yet decided): the rank
+    // of run-time loops where they close needs its kinematics.
+    let resolved = (cx.error_count() == 0)
+        .then(|| {
+            let (topo, parent_joint) = tree.clone()?;
+            Some(Mechanism {
+                attrs: crate::frontend::options::forwarded(&def.attrs),
+                max_statements,
+                derivatives,
+                vis: def.vis.to_token_stream(),
+                name: crate::frontend::naming::name(&def.name),
+                name_span: def.name.span(),
+                params: params.params.clone(),
+                gravity: gravity.clone().unwrap_or_else(zero2),
+                links: links.iter().cloned().collect::<Option<_>>()?,
+                joints: (joints.iter())
+                    .map(|j| j.as_ref().and_then(|j| j.model.clone()))
+                    .collect::<Option<_>>()?,
+                topo,
+                parent_joint,
+                loops: (loops.iter())
+                    .map(|l| l.as_ref().and_then(|l| l.model.clone()))
+                    .collect::<Option<_>>()?,
+                closure: Closure::Tree,
+                dof: 0,
+                independent: Vec::new(),
+                redundant_rows: Vec::new(),
+                loop_rank: None,
+            })
+        })
+        .flatten();
+    let rank = resolved
+        .as_ref()
+        .filter(|m| !m.loops.is_empty() && m.joints.iter().all(|j| j.follows.is_none()))
+        .map(|m| {
+            crate::codegen::loop_rank(&Mechanism {
+                closure: Closure::Implicit,
+                ..m.clone()
+            })
+        });
+    let redundant = rank.as_ref().map_or(Vec::new(), |r| r.dropped.clone());
     // Pass 4: mobility. It needs only the declarations, so it runs even after other errors.
-    let mobility = check_mobility(cx, &decls);
+    let mobility = check_mobility(cx, &decls, redundant.len());
     check_generated_names(cx, &decls);
     if cx.error_count() > 0 {
         return None;
     }
-    let (topo, parent_joint) = tree?;
     let (closure, dof, independent) = mobility?;
-    let attrs = crate::frontend::options::forwarded(&def.attrs);
     Some(Mechanism {
-        attrs,
-        max_statements,
-        derivatives,
-        vis: def.vis.to_token_stream(),
-        name: crate::frontend::naming::name(&def.name),
-        name_span: def.name.span(),
-        params: params.params,
-        gravity: gravity.unwrap_or_else(zero2),
-        links: links.into_iter().collect::<Option<_>>()?,
-        joints: joints
-            .into_iter()
-            .map(|j| j.and_then(|j| j.model))
-            .collect::<Option<_>>()?,
-        topo,
-        parent_joint,
-        loops: loops
-            .into_iter()
-            .map(|l| l.and_then(|l| l.model))
-            .collect::<Option<_>>()?,
         closure,
         dof,
         independent,
+        redundant_rows: redundant,
+        loop_rank: rank,
+        ..resolved?
     })
 }
 
@@ -1755,15 +1778,20 @@ fn check_loop_spans(
 /// - no loops and no `follows`: [`Closure::Tree`], every joint is a coordinate;
 /// - some `follows`: [`Closure::Explicit`]; with loops, one `follows` per constrained direction
 ///   (2 per loop joint); dof = joints − `follows`, the joints without `follows` independent;
-/// - loops without `follows`: [`Closure::Implicit`]; dof = joints − 2·loops (Grübler's planar
-///   count, assuming no redundant constraint); the joints marked `independent` are the
+/// - loops without `follows`: [`Closure::Implicit`]; dof = joints − 2·loops + `redundant`
+///   (Grübler's planar count, less the rows that depend on the others where the loops close,
+///   found by [`crate::rank`] on the resolved mechanism); the joints marked `independent` are the
 ///   independent coordinates (exactly `dof` of them; the actuators, `active`, may then be any
 ///   number, none for a passive mechanism), else the first `dof` active joints, so there must be
 ///   at least `dof` of them.
 ///
 /// Counts only the declarations, so it runs alongside other errors; `None` (with an error
 /// reported, here or before) when the counts are unreliable or the mechanism cannot move.
-fn check_mobility(cx: &Ctxt, decls: &Decls) -> Option<(Closure, usize, Vec<usize>)> {
+fn check_mobility(
+    cx: &Ctxt,
+    decls: &Decls,
+    redundant: usize,
+) -> Option<(Closure, usize, Vec<usize>)> {
     let bodies = decls.joints.iter().chain(&decls.loops);
     let unreliable = decls.recovered.joint
         || decls.recovered.loops
@@ -1795,11 +1823,23 @@ fn check_mobility(cx: &Ctxt, decls: &Decls) -> Option<(Closure, usize, Vec<usize
         return None;
     }
     let constraints = if closure == Closure::Implicit {
-        2 * loops
+        2 * loops - redundant.min(2 * loops)
     } else {
         follows
     };
+    // How the constraints were counted, for the messages.
+    let counted = if redundant > 0 {
+        format!("2 × {loops} loop constraints, {redundant} of them redundant where the loops close")
+    } else {
+        format!("2 × {loops} loop constraints")
+    };
     let Some(dof) = n.checked_sub(constraints).filter(|&d| d > 0) else {
+        // Immobile even without the redundant rows: every row counted.
+        let constraints = if closure == Closure::Implicit {
+            2 * loops
+        } else {
+            follows
+        };
         let dof = n as isize - constraints as isize;
         let dof = if dof < 0 {
             format!("−{}", -dof)
@@ -1868,7 +1908,7 @@ fn check_mobility(cx: &Ctxt, decls: &Decls) -> Option<(Closure, usize, Vec<usize
                         key,
                         format!(
                             "the mechanism has {dof} degree{} of freedom ({n} joint coordinate{} \
-                             − 2 × {loops} loop constraints) but {} joint{} marked `independent`; \
+                             − {counted}) but {} joint{} marked `independent`; \
                              mark exactly {dof}",
                             s(dof),
                             s(n),

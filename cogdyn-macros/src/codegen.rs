@@ -296,22 +296,30 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     let independent_names = m.independent.iter().map(|&j| m.joints[j].name.as_str());
     // What each row of `loop_residual` (and entry of `constraint_forces_at`) is.
     let loop_rows = (!m.loops.is_empty()).then(|| {
-        let labels: Vec<String> = m
-            .loops
-            .iter()
-            .flat_map(|lj| {
-                let rows = match lj.kind {
-                    JointKind::Revolute => ["x gap", "y gap"],
-                    JointKind::Prismatic { .. } => ["offset across the axis", "relative angle"],
-                };
-                rows.map(|r| format!("{}: {r}", lj.name))
-            })
+        let labels: Vec<String> = loop_labels(m)
+            .into_iter()
+            .enumerate()
+            .filter(|(r, _)| !m.redundant_rows.contains(r))
+            .map(|(_, l)| l)
             .collect();
         let l = labels.len();
+        let redundant: Vec<String> = (m.redundant_rows.iter())
+            .map(|&r| loop_labels(m)[r].clone())
+            .collect();
+        let k = redundant.len();
+        let redundant = (k > 0).then(|| {
+            quote! {
+                /// The loop rows dropped as redundant where the loops close (an over-constrained
+                /// linkage): `loop_redundant_residual`; `DynamicsError::RedundantRowNotClosed::row`
+                /// indexes it.
+                pub const REDUNDANT_LOOP_ROWS: [&'static str; #k] = [#(#redundant),*];
+            }
+        });
         quote! {
             /// What each loop-constraint row (of `loop_residual`, and entry of
             /// `constraint_forces_at`) is; `DynamicsError::LoopNotClosed::row` indexes it.
             pub const LOOP_ROWS: [&'static str; #l] = [#(#labels),*];
+            #redundant
         }
     });
 
@@ -464,6 +472,9 @@ pub struct ClosedSpec<'a> {
     /// Per entry of the generated `loop_alignment` kernel (none: no such kernel), the
     /// `LOOP_ROWS` row reported when that entry is not positive (`LoopKernels::loop_flipped`).
     pub flip_rows: Vec<usize>,
+    /// Rows of the generated `loop_redundant_residual` (none: no such kernel;
+    /// `LoopKernels::loop_redundant`).
+    pub redundant_rows: usize,
     /// Inertial parameters `P` of the cut tree's `tree_inertial_parameters`, when it is
     /// generated (`derivatives`, the default, or runtime inertial parameters); `tree_regressor`
     /// comes with `derivatives`.
@@ -520,6 +531,32 @@ pub fn closed_fields(n: usize, n_act: usize) -> (TokenStream, TokenStream) {
     )
 }
 
+/// Every loop row's label (2 per loop joint, in order), redundant ones included.
+fn loop_labels(m: &Mechanism) -> Vec<String> {
+    m.loops
+        .iter()
+        .flat_map(|lj| {
+            let rows = match lj.kind {
+                JointKind::Revolute => ["x gap", "y gap"],
+                JointKind::Prismatic { .. } => ["offset across the axis", "relative angle"],
+            };
+            rows.map(|r| format!("{}: {r}", lj.name))
+        })
+        .collect()
+}
+
+/// The rank of a run-time closure's loop rows where the loops close ([`crate::rank`]), on the
+/// cut tree's symbolic rows (2 per loop joint, in order); `m.closure` must be implicit.
+pub fn loop_rank(m: &Mechanism) -> crate::rank::Rank {
+    let names = Names::new(m);
+    let sym = Symbolic::build(m, &names);
+    let coords: Vec<NodeId> = sym.coords.iter().map(|c| c.q).collect();
+    let fixed: Vec<(NodeId, f64)> = (sym.params.iter().copied())
+        .zip(m.params.iter().map(|p| p.default))
+        .collect();
+    crate::rank::assembled_rank(&sym.g, &sym.loop_rows, &sym.loop_jac, &[], &coords, &fixed)
+}
+
 /// The planar mechanism's [`ClosedSpec`].
 fn planar_spec<'a>(g: &Gen<'a>) -> ClosedSpec<'a> {
     let m = g.m;
@@ -528,7 +565,7 @@ fn planar_spec<'a>(g: &Gen<'a>) -> ClosedSpec<'a> {
         name: &m.name,
         n,
         d: m.dof,
-        l: 2 * m.loops.len(),
+        l: 2 * m.loops.len() - m.redundant_rows.len(),
         independent: &m.independent,
         actuated: (0..n).filter(|&j| m.joints[j].active).collect(),
         n_links: m.links.len(),
@@ -554,6 +591,7 @@ fn planar_spec<'a>(g: &Gen<'a>) -> ClosedSpec<'a> {
             .collect(),
         // Planar loop joints turn about parallel axes: they cannot close turned over.
         flip_rows: Vec::new(),
+        redundant_rows: m.redundant_rows.len(),
         regressor_params: g.regressor_params,
         derivatives: m.derivatives,
     }
@@ -698,6 +736,20 @@ pub fn closed_mechanism_impl(spec: &ClosedSpec) -> TokenStream {
             }
         }
     };
+    let redundant = if spec.redundant_rows == 0 {
+        TokenStream::new()
+    } else {
+        let k = 0..spec.redundant_rows;
+        quote! {
+            #[inline]
+            fn loop_redundant(&self, q: &#vn, bound: T) -> ::core::option::Option<(usize, T)> {
+                let r = #name::loop_redundant_residual(self, q);
+                // `!(|r| <= bound)`: a NaN is not closed either.
+                #( if !(r[#k].abs() <= bound) { return ::core::option::Option::Some((#k, r[#k].abs())); } )*
+                ::core::option::Option::None
+            }
+        }
+    };
     let derivative_kernels = if spec.derivatives {
         let mn = quote!(::cogdyn::nalgebra::SMatrix<T, #n, #n>);
         quote! {
@@ -730,6 +782,7 @@ pub fn closed_mechanism_impl(spec: &ClosedSpec) -> TokenStream {
                 #name::loop_bias(self, q, qd)
             }
             #flipped
+            #redundant
         }
 
         #derivative_kernels
@@ -855,24 +908,15 @@ fn loop_kernels(g: &mut Gen) -> TokenStream {
     let mut k = g.kernel("loop_residual", &rows);
     g.take_helpers(&mut k);
     let mut lines = vec![
-        "Loop-closure residual `Φ(θ)`, two rows per loop joint (zero when the loops are closed):"
+        "Loop-closure residual `Φ(θ)`, two rows per loop joint less the redundant ones (zero when the loops are closed):"
             .to_string(),
         String::new(),
     ];
-    for (r, &e) in rows.iter().enumerate() {
-        let lj = &m.loops[r / 2];
-        let what = match (&lj.kind, r % 2) {
-            (JointKind::Revolute, 0) => "x gap",
-            (JointKind::Revolute, _) => "y gap",
-            (JointKind::Prismatic { .. }, 0) => "offset across the axis",
-            (JointKind::Prismatic { .. }, _) => "relative angle",
-        };
-        lines.push(format!(
-            "- `Φ{}` ({}, {what}) `= {}`",
-            r + 1,
-            lj.name,
-            g.formula(e)
-        ));
+    let all_labels = loop_labels(m);
+    let (kept_labels, redundant_labels): (Vec<_>, Vec<_>) =
+        (all_labels.iter().enumerate()).partition(|(r, _)| !m.redundant_rows.contains(r));
+    for (r, (&e, (_, label))) in rows.iter().zip(&kept_labels).enumerate() {
+        lines.push(format!("- `Φ{}` ({label}) `= {}`", r + 1, g.formula(e)));
     }
     let doc = doc_lines(&lines);
     let (body, outs) = (&k.body, vector(&k.outputs));
@@ -919,6 +963,30 @@ fn loop_kernels(g: &mut Gen) -> TokenStream {
         #[allow(unused_variables)]
         pub fn loop_bias(&self, q: &#vec_n, qd: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #l> { #body #outs }
     });
+    let redundant = g.sym.loop_redundant.clone();
+    if !redundant.is_empty() {
+        let k_rows = redundant.len();
+        let mut k = g.kernel("loop_redundant_residual", &redundant);
+        g.take_helpers(&mut k);
+        let mut lines = vec![
+            "The loop rows dropped as redundant (`REDUNDANT_LOOP_ROWS`): they depend on the kept rows where".to_string(),
+            "the loops close, so they vanish with them on that branch; `assemble` checks them".to_string(),
+            "(`DynamicsError::RedundantRowNotClosed`).".to_string(),
+            String::new(),
+        ];
+        for (&e, (_, label)) in redundant.iter().zip(&redundant_labels) {
+            lines.push(format!("- {label} `= {}`", g.formula(e)));
+        }
+        lines.extend([String::new(), cost_line(&k.ops)]);
+        let doc = doc_lines(&lines);
+        let (body, outs) = (&k.body, vector(&k.outputs));
+        out.extend(quote! {
+            #doc
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn loop_redundant_residual(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #k_rows> { #body #outs }
+        });
+    }
     if g.m.derivatives {
         let qs: Vec<NodeId> = g.sym.coords.iter().map(|c| c.q).collect();
         let flat = crate::derivatives::loop_bias_derivative(&mut g.sym.g, &bias, &qs);
@@ -960,14 +1028,20 @@ fn summary(g: &Gen) -> String {
             m.links.len(),
             m.dof
         ),
-        Closure::Implicit => format!(
-            "A planar closed-loop mechanism of {} links and {} loop joint(s), cut into a tree with \
-             coordinates `θ = [{all}]`; {} degrees of freedom `θa = [{independent}]`. The `tree_*` \
-             kernels are the cut tree's; the loops are closed at run time (`solve`, `assemble`).",
-            m.links.len(),
-            m.loops.len(),
-            m.dof
-        ),
+        Closure::Implicit => {
+            let labels = loop_labels(m);
+            format!(
+                "A planar closed-loop mechanism of {} links and {} loop joint(s), cut into a tree with \
+                 coordinates `θ = [{all}]`; {} degrees of freedom `θa = [{independent}]`. The `tree_*` \
+                 kernels are the cut tree's; the loops are closed at run time (`solve`, `assemble`). {}",
+                m.links.len(),
+                m.loops.len(),
+                m.dof,
+                m.loop_rank
+                    .as_ref()
+                    .map_or_else(String::new, |r| crate::rank::doc_sentence(r, &labels))
+            )
+        }
     }
 }
 

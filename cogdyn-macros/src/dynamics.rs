@@ -61,6 +61,9 @@ pub struct Symbolic {
     pub points: Vec<PointSym>,
     /// Loop-closure residual `Φ`, two rows per loop joint.
     pub loop_rows: Vec<NodeId>,
+    /// The loop rows left out of `loop_rows` as redundant (`Mechanism::redundant_rows`), for
+    /// the run-time check that the solve stayed on their branch.
+    pub loop_redundant: Vec<NodeId>,
     /// `Φ_θ`, row-major.
     pub loop_jac: Vec<Vec<NodeId>>,
     /// `(d/dt Φ_θ) θ̇`.
@@ -153,6 +156,7 @@ impl Symbolic {
             gravity: [zero, zero],
             points: Vec::new(),
             loop_rows: Vec::new(),
+            loop_redundant: Vec::new(),
             loop_jac: Vec::new(),
             loop_bias: Vec::new(),
             base_coords: Vec::new(),
@@ -337,6 +341,12 @@ impl Symbolic {
                 }
             };
             for r in rows {
+                // Rows dependent on the others where the loops close are left out.
+                let index = self.loop_rows.len() + self.loop_redundant.len();
+                if m.redundant_rows.contains(&index) {
+                    self.loop_redundant.push(r);
+                    continue;
+                }
                 let jac = self.jacobian_row(r);
                 let bias = self.jdot_qd(&jac);
                 self.loop_rows.push(r);

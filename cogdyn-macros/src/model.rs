@@ -135,9 +135,14 @@ pub struct Mechanism {
     pub loops: Vec<LoopJoint>,
     pub closure: Closure,
     /// Degrees of freedom: tree joints − `follows` joints (explicit), or tree joints − 2·loops
-    /// (implicit, Grübler's count for planar loops; the macro assumes no redundant constraint).
+    /// plus the redundant rows (implicit: Grübler's count for planar loops, less the rows that
+    /// depend on the others where the loops close).
     pub dof: usize,
     /// Independent coordinates (joint indices, ascending), `dof` of them: the joints without
     /// `follows` (explicit and tree), or the first `dof` active joints (implicit).
     pub independent: Vec<usize>,
+    /// Implicit closure: the loop rows (2 per loop joint, in order) dropped as dependent on the
+    /// others where the loops close ([`crate::rank`]), and what the rank test found.
+    pub redundant_rows: Vec<usize>,
+    pub loop_rank: Option<crate::rank::Rank>,
 }

@@ -20,7 +20,7 @@
 use crate::sym::{Graph, NodeId};
 
 /// What [`assembled_rank`] found.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Rank {
     /// Indices of the rows kept (ascending).
     pub kept: Vec<usize>,
@@ -30,17 +30,23 @@ pub struct Rank {
     pub closed: usize,
     /// How many configurations were tried.
     pub tried: usize,
-    /// Whether a regular closed configuration decided the rows (else every row is kept).
+    /// The rank at each regular closed configuration found (isolated ones left out).
+    pub ranks: Vec<usize>,
+    /// Whether they decided the rows: at least one, all of the same rank (else every row is
+    /// kept).
     pub checked: bool,
 }
 
 /// The loops' rank at closed configurations (see the module docs): `rows` are `Φ`, `jac` its
-/// rows of `∂Φ/∂θ` over `coords`; `fixed` gives every other variable a value (parameters at
-/// their defaults). With no configuration closing the loops, every row is kept.
+/// rows of `∂Φ/∂θ` over `coords`; a closed configuration counts only where every `valid`
+/// expression exceeds ½ (a spatial slide or weld not closed turned over); `fixed` gives every
+/// other variable a value (parameters at their defaults). With no configuration closing the
+/// loops, every row is kept.
 pub fn assembled_rank(
     g: &Graph,
     rows: &[NodeId],
     jac: &[Vec<NodeId>],
+    valid: &[NodeId],
     coords: &[NodeId],
     fixed: &[(NodeId, f64)],
 ) -> Rank {
@@ -50,6 +56,7 @@ pub fn assembled_rank(
         dropped: Vec::new(),
         closed: 0,
         tried: 0,
+        ranks: Vec::new(),
         checked: false,
     };
     if l == 0 || n == 0 {
@@ -74,6 +81,15 @@ pub fn assembled_rank(
             .collect();
         Some((r, j))
     };
+    let valid_at = |q: &[f64]| -> bool {
+        if valid.is_empty() {
+            return true;
+        }
+        let mut values: Vec<(NodeId, f64)> =
+            coords.iter().copied().zip(q.iter().copied()).collect();
+        values.extend_from_slice(fixed);
+        g.eval_many(valid, &values).iter().all(|&a| a > 0.5)
+    };
     let mut seed: u64 = 0x2545_F491_4F6C_DD1D;
     let mut starts: Vec<Vec<f64>> = vec![vec![0.0; n]];
     for _ in 0..7 {
@@ -96,7 +112,7 @@ pub fn assembled_rank(
     let mut closed = 0;
     let tried = starts.len();
     for start in starts {
-        let Some(q) = close(&eval, start) else {
+        let Some(q) = close(&eval, start).filter(|q| valid_at(q)) else {
             continue;
         };
         let Some((_, j)) = eval(&q) else { continue };
@@ -113,37 +129,43 @@ pub fn assembled_rank(
                     x + 1e-3 * (((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0)
                 })
                 .collect();
-            if let Some((_, j1)) = close(&eval, moved).and_then(|q1| eval(&q1)) {
+            if let Some((_, j1)) = close(&eval, moved)
+                .filter(|q1| valid_at(q1))
+                .and_then(|q1| eval(&q1))
+            {
                 near.push(j1);
             }
         }
-        if near.len() == 2 && near.iter().all(|j1| independent_rows(j1).len() == rank) {
+        // An isolated closure (rank = every coordinate) is no branch the mechanism moves on.
+        if rank < n && near.len() == 2 && near.iter().all(|j1| independent_rows(j1).len() == rank) {
             regular.push((rank, j, near));
         }
     }
-    // The component of largest mobility (smallest rank): an over-constrained linkage may also
-    // close at isolated configurations, where every row is independent.
-    let Some((_, j, near)) = regular.into_iter().min_by_key(|(rank, _, _)| *rank) else {
-        return Rank {
-            closed,
-            tried,
-            ..all
-        };
+    let ranks: Vec<usize> = regular.iter().map(|r| r.0).collect();
+    let undecided = Rank {
+        closed,
+        tried,
+        ranks: ranks.clone(),
+        ..all.clone()
     };
-    let mut kept = independent_rows(&j);
-    // The kept rows must stay independent nearby, and the others dependent on them.
-    for j1 in &near {
-        let basis: Vec<Vec<f64>> = kept.iter().map(|&k| j1[k].clone()).collect();
-        if independent_rows(&basis).len() < kept.len() {
-            return Rank {
-                closed,
-                tried,
-                ..all
-            };
-        }
-        for (r, row) in j1.iter().enumerate() {
-            if !kept.contains(&r) && !depends(&basis, row) {
-                kept.push(r);
+    // Every branch found must agree: equal link lengths can give a folded branch of larger
+    // mobility than the intended one, and then nothing is dropped.
+    if regular.is_empty() || ranks.iter().any(|&r| r != ranks[0]) {
+        return undecided;
+    }
+    let mut kept = independent_rows(&regular[0].1);
+    // The kept rows must stay independent at every closure found and near it, and the others
+    // depend on them there.
+    for (_, j, near) in &regular {
+        for j1 in std::iter::once(j).chain(near) {
+            let basis: Vec<Vec<f64>> = kept.iter().map(|&k| j1[k].clone()).collect();
+            if independent_rows(&basis).len() < kept.len() {
+                return undecided;
+            }
+            for (r, row) in j1.iter().enumerate() {
+                if !kept.contains(&r) && !depends(&basis, row) {
+                    kept.push(r);
+                }
             }
         }
     }
@@ -153,32 +175,43 @@ pub fn assembled_rank(
         kept,
         closed,
         tried,
+        ranks,
         checked: true,
     }
 }
 
-/// The generated docs' sentence on the rank found: `samples` = `(closed, tried, checked)`, `rank` the
-/// rows kept, `dropped` the labels of the rows dropped.
-pub fn doc_sentence(samples: (usize, usize, bool), rank: usize, dropped: &[String]) -> String {
-    let (closed, tried, checked) = samples;
-    if !checked {
+/// The generated docs' sentence on the rank found; `labels` names every row.
+pub fn doc_sentence(r: &Rank, labels: &[String]) -> String {
+    let dropped: Vec<String> = r
+        .dropped
+        .iter()
+        .map(|&k| format!("`{}`", labels[k]))
+        .collect();
+    if !r.checked {
+        if r.ranks.len() > 1 {
+            return format!(
+                "Rank: not decided where the loops close: the regular closed configurations the macro found have ranks {:?} (branches of different mobility), so every row above is kept.",
+                r.ranks
+            );
+        }
         return format!(
-            "Rank: not checked where the loops close ({closed} of the {tried} configurations the macro tried closed them, none at a regular configuration); the rows above are taken as independent."
+            "Rank: not checked where the loops close ({} of the {} configurations the macro tried closed them, none at a regular configuration of a moving branch); the rows above are taken as independent.",
+            r.closed, r.tried
         );
     }
     let mut out = format!(
-        "Rank of `Φ_θ` where the loops close: {rank}, found by the macro at a regular closed configuration ({closed} of the {tried} configurations it tried closed the loops)"
+        "Rank of `Φ_θ` where the loops close: {}, the same at the {} regular closed configuration(s) the macro found ({} of the {} it tried closed the loops)",
+        r.kept.len(),
+        r.ranks.len(),
+        r.closed,
+        r.tried
     );
     if dropped.is_empty() {
         out.push_str(": no row is redundant.");
     } else {
         out.push_str(&format!(
-            "; dropped as dependent on the kept rows there (an over-constrained linkage): {}.",
-            dropped
-                .iter()
-                .map(|x| format!("`{x}`"))
-                .collect::<Vec<_>>()
-                .join(", ")
+            "; dropped as dependent on the kept rows there (an over-constrained linkage; the runtime checks them after every solve, `DynamicsError::RedundantRowNotClosed`): {}.",
+            dropped.join(", ")
         ));
     }
     out
@@ -369,12 +402,12 @@ mod tests {
             .iter()
             .map(|&r| q.iter().map(|&x| g.diff(r, x)).collect())
             .collect();
-        let rank = assembled_rank(&g, &rows, &jac, &q, &[]);
+        let rank = assembled_rank(&g, &rows, &jac, &[], &q, &[]);
         assert!(rank.closed >= 1, "{rank:?}");
         assert_eq!(rank.kept.len(), 3, "{rank:?}");
         assert_eq!(rank.dropped.len(), 1, "{rank:?}");
         // A single four-bar: full rank.
-        let rank = assembled_rank(&g, &rows[..2], &jac[..2], &q[..3], &[(q[3], 0.0)]);
+        let rank = assembled_rank(&g, &rows[..2], &jac[..2], &[], &q[..3], &[(q[3], 0.0)]);
         assert_eq!((rank.kept, rank.dropped), (vec![0, 1], vec![]));
     }
 }

@@ -66,6 +66,16 @@ pub trait LoopKernels<T: Real, const N: usize, const L: usize> {
         let _ = q;
         None
     }
+    /// At a root `q` of `Φ`: `Some((row, |Φ_row|))` for the first row the macro dropped as
+    /// redundant (an over-constrained linkage's rows that depend on the others where the loops
+    /// close; `REDUNDANT_LOOP_ROWS[row]` names it) whose value exceeds `bound`: the root is on
+    /// another branch, where that row is not implied by the kept ones. [`assemble`] rejects
+    /// such a root with [`DynamicsError::RedundantRowNotClosed`]. The default, for mechanisms
+    /// without redundant rows, is `None`.
+    fn loop_redundant(&self, q: &SVector<T, N>, bound: T) -> Option<(usize, T)> {
+        let _ = (q, bound);
+        None
+    }
 }
 
 /// Which tree coordinates are independent (`D`) and which are dependent (`L = N − D`).
@@ -245,13 +255,26 @@ where
     }
     let mut r = kernels.loop_residual(&q);
     let mut err = max_abs(&r);
-    let done = |q: SVector<T, N>, iterations: usize, residual: T| match kernels.loop_flipped(&q) {
-        Some(row) => Err(DynamicsError::LoopFlipped { row }),
-        None => Ok(Assembly {
+    // The rows dropped as redundant are implied by the kept ones to first order where they
+    // were dropped: they must vanish to about `√tolerance` (not `tolerance`: near a singular
+    // configuration the implied row closes less exactly); off the branch they are of the order
+    // of the links.
+    let bound = opts.tolerance.sqrt().max(opts.tolerance * T::lit(100.0));
+    let done = |q: SVector<T, N>, iterations: usize, residual: T| {
+        if let Some(row) = kernels.loop_flipped(&q) {
+            return Err(DynamicsError::LoopFlipped { row });
+        }
+        if let Some((row, value)) = kernels.loop_redundant(&q, bound) {
+            return Err(DynamicsError::RedundantRowNotClosed {
+                row,
+                residual: nalgebra::try_convert::<T, f64>(value).unwrap_or(f64::NAN),
+            });
+        }
+        Ok(Assembly {
             q,
             iterations,
             residual,
-        }),
+        })
     };
     let failed = |iterations: usize, residual: T, r: &SVector<T, L>| {
         Err(DynamicsError::LoopNotClosed {

@@ -79,6 +79,18 @@ pub enum DynamicsError {
         /// A row of the flipped loop: `LOOP_ROWS[row]` of the generated type names the loop.
         row: usize,
     },
+    /// The loop solve closed the kept rows (`LOOP_ROWS`) of an over-constrained linkage, but a
+    /// row the macro dropped as redundant does not vanish there (`LoopKernels::loop_redundant`):
+    /// the solve left the branch on which that row depends on the others (near a singular
+    /// configuration, such as a parallelogram through its collinear position, it may reach an
+    /// anti-parallelogram). Not an assembly of the mechanism as defined; start the solve closer
+    /// to the intended assembly, or take smaller steps.
+    RedundantRowNotClosed {
+        /// The dropped row: `REDUNDANT_LOOP_ROWS[row]` of the generated type names it.
+        row: usize,
+        /// `|Φ_row|` there (metres or radians, converted to `f64`).
+        residual: f64,
+    },
     /// The constraint Jacobian of the dependent joints `Φ_p` is singular here (a dead-centre or
     /// change-point configuration): the dependent velocities are not determined. Also the
     /// error of [`contact_dynamics`](crate::floating::contact_dynamics) when the contact rows `J`
@@ -137,6 +149,12 @@ impl fmt::Display for DynamicsError {
                 f,
                 "the loop solve reached a configuration with the loop joint of loop row {row} \
                  closed half a turn round; start closer to the assembly"
+            ),
+            Self::RedundantRowNotClosed { row, residual } => write!(
+                f,
+                "the loop solve closed the kept loop rows, but redundant row {row} is not closed \
+                 (|Φ| = {residual:e}): the solve left the over-constrained branch; start closer \
+                 to the assembly"
             ),
             Self::SingularConstraint => f.write_str(
                 "the constraints are singular (loop constraints at a dead centre for the dependent \

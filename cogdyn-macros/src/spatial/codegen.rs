@@ -211,10 +211,9 @@ struct Closed {
     labels: Vec<String>,
     /// The `LOOP_ROWS` row of each entry of `loop_alignment`.
     flip_rows: Vec<usize>,
-    /// Rows dropped as dependent on the kept ones where the loops close.
-    dropped: Vec<String>,
-    /// `(closed, tried, checked)` of the rank test.
-    rank_samples: (usize, usize, bool),
+    /// The rank test, and every row's label before it dropped some.
+    rank: crate::rank::Rank,
+    all_labels: Vec<String>,
     dof: usize,
     independent: Vec<usize>,
     actuated: Vec<usize>,
@@ -235,7 +234,7 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
     let s = |k: usize| if k == 1 { "" } else { "s" };
     if l >= n {
         // Immobile even with the redundant rows dropped: the count of every row says why.
-        let l = l + ls.dropped.len();
+        let l = l + ls.rank.dropped.len();
         return Err(syn::Error::new(
             last.span,
             format!(
@@ -324,6 +323,28 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
         #[allow(unused_variables)]
         pub fn loop_jacobian(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SMatrix<T, #l, #n> { #body #outs }
     });
+    if !ls.dropped_rows.is_empty() {
+        let k_rows = ls.dropped_rows.len();
+        let k = g.kernel("loop_redundant_residual", &ls.dropped_rows);
+        let mut lines = vec![
+            "The loop rows dropped as redundant (`REDUNDANT_LOOP_ROWS`): they depend on the kept rows where".to_string(),
+            "the loops close, so they vanish with them on that branch; `assemble` checks them".to_string(),
+            "(`DynamicsError::RedundantRowNotClosed`).".to_string(),
+            String::new(),
+        ];
+        for &r in &ls.rank.dropped {
+            lines.push(format!("- {}", ls.all_labels[r]));
+        }
+        lines.extend([String::new(), cost_line(&k.ops)]);
+        let doc = doc_lines(&lines);
+        let (body, outs) = (&k.body, vector(&k.outputs));
+        kernels.extend(quote! {
+            #doc
+            #[inline]
+            #[allow(unused_variables)]
+            pub fn loop_redundant_residual(&self, q: &#vec_n) -> ::cogdyn::nalgebra::SVector<T, #k_rows> { #body #outs }
+        });
+    }
     let k = g.kernel("loop_bias", &ls.bias);
     let doc = doc_lines(&[
         "`(d/dt Φ_θ) θ̇`: with it, `Φ̈ = Φ_θ θ̈ + (d/dt Φ_θ) θ̇ = 0` gives the dependent accelerations.".to_string(),
@@ -390,8 +411,8 @@ fn closed(g: &mut Gen) -> Result<Closed, syn::Error> {
         kernels,
         flip_rows: ls.alignment.iter().map(|a| a.0).collect(),
         labels: ls.rows.into_iter().map(|r| r.0).collect(),
-        dropped: ls.dropped,
-        rank_samples: ls.closed,
+        rank: ls.rank,
+        all_labels: ls.all_labels,
         dof,
         independent,
         actuated,
@@ -1113,7 +1134,7 @@ fn assemble(
                         c.labels.iter().map(|x| format!("`{x}`")).collect::<Vec<_>>().join(", ")
                     ),
                     String::new(),
-                    crate::rank::doc_sentence(c.rank_samples, l, &c.dropped),
+                    crate::rank::doc_sentence(&c.rank, &c.all_labels),
                 ]);
             }
             lines
@@ -1260,6 +1281,7 @@ fn assemble(
                 flip_rows: c.flip_rows.clone(),
                 regressor_params: g.regressor_params,
                 derivatives: m.derivatives,
+                redundant_rows: c.rank.dropped.len(),
             };
             let api = crate::codegen::closed_api(&spec);
             let imp = crate::codegen::closed_mechanism_impl(&spec);
@@ -1267,6 +1289,17 @@ fn assemble(
             let independent_names = c.independent.iter().map(|&k| m.coordinates[k].as_str());
             let active = m.active.iter();
             let labels = c.labels.iter();
+            let redundant: Vec<&String> =
+                c.rank.dropped.iter().map(|&r| &c.all_labels[r]).collect();
+            let k = redundant.len();
+            let redundant = (k > 0).then(|| {
+                quote! {
+                    /// The loop rows dropped as redundant where the loops close (an
+                    /// over-constrained linkage): `loop_redundant_residual`;
+                    /// `DynamicsError::RedundantRowNotClosed::row` indexes it.
+                    pub const REDUNDANT_LOOP_ROWS: [&'static str; #k] = [#(#redundant),*];
+                }
+            });
             let [tree, tree_real] = prefix_methods([methods, real_methods.clone()]);
             let kernels = c.kernels;
             (
@@ -1285,6 +1318,7 @@ fn assemble(
                     /// What each loop-constraint row (of `loop_residual`, and entry of
                     /// `constraint_forces_at`) is; `DynamicsError::LoopNotClosed::row` indexes it.
                     pub const LOOP_ROWS: [&'static str; #l] = [#(#labels),*];
+                    #redundant
                 },
                 imp,
             )

@@ -1425,11 +1425,12 @@ pub struct LoopSym {
     /// child's joint frame rotated by half a turn: `a` is each `e_k·c_k` of the two joint
     /// frames, −1 (or 0) there. Checks that are constant in `θ` are dropped.
     pub alignment: Vec<(usize, NodeId)>,
-    /// Labels of the rows dropped as dependent on the kept ones where the loops close
-    /// ([`crate::rank::assembled_rank`]).
-    pub dropped: Vec<String>,
-    /// The rank test: `(closed, tried, checked)` configurations ([`crate::rank::Rank`]).
-    pub closed: (usize, usize, bool),
+    /// What the rank test found ([`crate::rank::assembled_rank`]): its `dropped` rows index
+    /// `all_labels`, the rows before it dropped them.
+    pub rank: crate::rank::Rank,
+    pub all_labels: Vec<String>,
+    /// The dropped rows' `Φ_r`, for the run-time check that a solve stayed on their branch.
+    pub dropped_rows: Vec<NodeId>,
 }
 
 /// Two unit vectors perpendicular to the unit vector `a` (and to each other).
@@ -1662,8 +1663,9 @@ impl Symbolic {
             jac: Vec::new(),
             bias: Vec::new(),
             alignment: Vec::new(),
-            dropped: Vec::new(),
-            closed: (0, 0, false),
+            rank: crate::rank::Rank::default(),
+            all_labels: Vec::new(),
+            dropped_rows: Vec::new(),
         };
         // Relative to the mechanism's scale: the largest row value or Jacobian entry at each
         // sample (rounding in an identically vanishing row grows with the lengths involved).
@@ -1696,13 +1698,16 @@ impl Symbolic {
             .zip(param_defaults.iter().copied())
             .collect();
         let rows: Vec<NodeId> = out.rows.iter().map(|r| r.1).collect();
-        let rank = crate::rank::assembled_rank(&self.g, &rows, &out.jac, &coords, &fixed);
+        // A slide or weld closed turned over is no assembly: its alignments must be positive.
+        let valid: Vec<NodeId> = alignment.iter().map(|a| a.1).collect();
+        let rank = crate::rank::assembled_rank(&self.g, &rows, &out.jac, &valid, &coords, &fixed);
+        out.all_labels = out.rows.iter().map(|r| r.0.clone()).collect();
         for &r in rank.dropped.iter().rev() {
-            out.dropped.insert(0, out.rows.remove(r).0);
+            out.dropped_rows.insert(0, out.rows.remove(r).1);
             out.jac.remove(r);
             out.bias.remove(r);
         }
-        out.closed = (rank.closed, rank.tried, rank.checked);
+        out.rank = rank;
         for (name, a) in alignment {
             let values: Vec<f64> = samples.iter().map(|v| self.g.eval(a, v)).collect();
             if values.iter().all(|x| (x - values[0]).abs() < 1e-12) {

@@ -273,6 +273,14 @@ fn error_messages() {
         "the loop solve reached a configuration with the loop joint of loop row 2 closed half \
          a turn round; start closer to the assembly"
     );
+    assert_eq!(
+        show(DynamicsError::RedundantRowNotClosed {
+            row: 0,
+            residual: 0.25,
+        }),
+        "the loop solve closed the kept loop rows, but redundant row 0 is not closed \
+         (|Φ| = 2.5e-1): the solve left the over-constrained branch; start closer to the assembly"
+    );
     assert!(show(DynamicsError::StepSizeUnderflow).contains("minimum step"));
     assert!(show(DynamicsError::MaxStepsExceeded { steps: 7 }).contains("7 steps"));
     let boxed: std::boxed::Box<dyn core::error::Error> =
