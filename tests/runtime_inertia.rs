@@ -452,3 +452,97 @@ fn closed_loops_use_the_runtime_parameters() {
         );
     }
 }
+
+/// A floating base with a ball joint and a revolute joint below it, with the link lines given.
+macro_rules! floating3 {
+    ($(#[$attr:meta])* $name:ident { $($links:tt)* }) => {
+        cog_mechanism! {
+            $(#[$attr])*
+            pub struct $name;
+            spatial;
+            gravity: [0.0, 0.0, -9.81];
+            $($links)*
+            joint root: free { child: torso }
+            joint shoulder: spherical { parent: torso, child: arm, xyz: [0.1, 0.2, 0.3], rpy: [0.2, -0.1, 0.4] }
+            joint elbow: revolute { parent: arm, child: hand, xyz: [0.0, 0.0, -0.25], axis: [0.0, 0.6, 0.8] }
+        }
+    };
+}
+
+floating3! {
+    /// Runtime parameters on a floating base with a ball joint.
+    #[cogdyn(inertial_parameters = runtime)]
+    FloatingRuntime {
+        link torso { mass: 3.0, inertia: [0.05, 0.002, -0.003, 0.06, 0.001, 0.04], cog: [0.02, -0.01, 0.05] }
+        link arm { mass: 0.8, inertia: [0.004, 0.0003, 0.0001, 0.005, -0.0002, 0.002], cog: [0.0, 0.1, 0.02] }
+        link hand { mass: 0.4, inertia: [0.001, 0.0002, 0.0, 0.0012, 0.0, 0.0009], cog: [0.03, 0.0, -0.05] }
+    }
+}
+
+floating3! {
+    /// The same tree with other constant mass properties.
+    FloatingOther {
+        link torso { mass: 4.5, inertia: [0.07, -0.004, 0.001, 0.05, 0.002, 0.06], cog: [-0.03, 0.02, 0.08] }
+        link arm { mass: 1.1, inertia: [0.006, 0.0001, -0.0003, 0.004, 0.0002, 0.003], cog: [0.02, 0.12, -0.01] }
+        link hand { mass: 0.25, inertia: [0.0008, 0.0, 0.0001, 0.0011, -0.0001, 0.0007], cog: [0.0, 0.02, -0.08] }
+    }
+}
+
+/// The floating base and the ball joint go through the runtime field too: given the other
+/// mechanism's parameters, every dynamics kernel, the tangent-space derivatives and the
+/// spatial-algebra Coriolis matrix are that mechanism's.
+#[test]
+fn a_floating_base_uses_the_runtime_parameters() {
+    let other = FloatingOther::new();
+    let mut rt = FloatingRuntime::new();
+    rt.inertial_parameters = other.inertial_parameters().into();
+    assert_eq!(rt.check_inertial_parameters(), Ok(()));
+    let mut rng = Rng(31);
+    for _ in 0..4 {
+        // Position, a unit base quaternion, a unit ball-joint quaternion, the elbow angle.
+        let mut q = SVector::<f64, 12>::zeros();
+        let p = rng.vector::<3>(1.0);
+        let (u, w) = (
+            rng.vector::<4>(1.0).normalize(),
+            rng.vector::<4>(1.0).normalize(),
+        );
+        q.fixed_rows_mut::<3>(0).copy_from(&p);
+        q.fixed_rows_mut::<4>(3).copy_from(&u);
+        q.fixed_rows_mut::<4>(7).copy_from(&w);
+        q[11] = rng.vector::<1>(3.0)[0];
+        let (v, a) = (rng.vector::<10>(2.0), rng.vector::<10>(3.0));
+        let h = other.mass_matrix(&q);
+        assert!((rt.mass_matrix(&q) - FloatingRuntime::new().mass_matrix(&q)).amax() > 1e-2);
+        assert_close(&rt.mass_matrix(&q), &h, 1e-12, "H");
+        assert_close(&rt.bias(&q, &v), &other.bias(&q, &v), 1e-12, "B");
+        assert_close(
+            &rt.inverse_dynamics(&q, &v, &a),
+            &other.inverse_dynamics(&q, &v, &a),
+            1e-12,
+            "τ",
+        );
+        assert_close(
+            &rt.coriolis_matrix(&q, &v),
+            &other.coriolis_matrix(&q, &v),
+            1e-12,
+            "C",
+        );
+        let (dq, dv) = rt.inverse_dynamics_derivatives(&q, &v, &a);
+        let (eq, ev) = other.inverse_dynamics_derivatives(&q, &v, &a);
+        assert_close(&dq, &eq, 1e-12, "∂τ/∂q");
+        assert_close(&dv, &ev, 1e-12, "∂τ/∂v");
+        assert_close(
+            &rt.forward_dynamics(&q, &v, &a).unwrap(),
+            &other.forward_dynamics(&q, &v, &a).unwrap(),
+            1e-11,
+            "forward dynamics",
+        );
+        let y = rt.regressor(&q, &v, &a);
+        assert_close(
+            &(y * rt.inertial_parameters()),
+            &other.inverse_dynamics(&q, &v, &a),
+            1e-12,
+            "Y π",
+        );
+    }
+}
