@@ -272,42 +272,21 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
     // of run-time loops where they close needs its kinematics.
     let resolved = (cx.error_count() == 0)
         .then(|| {
-            let (topo, parent_joint) = tree.clone()?;
-            Some(Mechanism {
-                attrs: crate::frontend::options::forwarded(&def.attrs),
+            Resolved {
+                def,
                 max_statements,
                 derivatives,
-                vis: def.vis.to_token_stream(),
-                name: crate::frontend::naming::name(&def.name),
-                name_span: def.name.span(),
-                params: params.params.clone(),
-                gravity: gravity.clone().unwrap_or_else(zero2),
-                links: links.iter().cloned().collect::<Option<_>>()?,
-                joints: (joints.iter())
-                    .map(|j| j.as_ref().and_then(|j| j.model.clone()))
-                    .collect::<Option<_>>()?,
-                topo,
-                parent_joint,
-                loops: (loops.iter())
-                    .map(|l| l.as_ref().and_then(|l| l.model.clone()))
-                    .collect::<Option<_>>()?,
-                closure: Closure::Tree,
-                dof: 0,
-                independent: Vec::new(),
-                redundant_rows: Vec::new(),
-                loop_rank: None,
-            })
+                params: &params.params,
+                gravity: gravity.clone(),
+                links: &links,
+                joints: &joints,
+                loops: &loops,
+                tree: tree.clone(),
+            }
+            .mechanism()
         })
         .flatten();
-    let rank = resolved
-        .as_ref()
-        .filter(|m| !m.loops.is_empty() && m.joints.iter().all(|j| j.follows.is_none()))
-        .map(|m| {
-            crate::codegen::loop_rank(&Mechanism {
-                closure: Closure::Implicit,
-                ..m.clone()
-            })
-        });
+    let rank = resolved.as_ref().and_then(run_time_loop_rank);
     let redundant = rank.as_ref().map_or(Vec::new(), |r| r.dropped.clone());
     // Pass 4: mobility. It needs only the declarations, so it runs even after other errors.
     let mobility = check_mobility(cx, &decls, redundant.len());
@@ -323,6 +302,63 @@ fn check_in(cx: &Ctxt, def: &ast::Definition) -> Option<Mechanism> {
         redundant_rows: redundant,
         loop_rank: rank,
         ..resolved?
+    })
+}
+
+/// What the passes resolved, before mobility is decided.
+struct Resolved<'a> {
+    def: &'a ast::Definition,
+    max_statements: usize,
+    derivatives: bool,
+    params: &'a [model::Param],
+    gravity: Option<Vec2>,
+    links: &'a [Option<model::Link>],
+    joints: &'a [Option<JointOut>],
+    loops: &'a [Option<LoopOut>],
+    tree: Option<(Vec<usize>, Vec<usize>)>,
+}
+
+impl Resolved<'_> {
+    /// The mechanism, as a tree (`closure`, `dof` and `independent` not decided yet), if every
+    /// item resolved.
+    fn mechanism(self) -> Option<Mechanism> {
+        let (topo, parent_joint) = self.tree?;
+        Some(Mechanism {
+            attrs: crate::frontend::options::forwarded(&self.def.attrs),
+            max_statements: self.max_statements,
+            derivatives: self.derivatives,
+            vis: self.def.vis.to_token_stream(),
+            name: crate::frontend::naming::name(&self.def.name),
+            name_span: self.def.name.span(),
+            params: self.params.to_vec(),
+            gravity: self.gravity.unwrap_or_else(zero2),
+            links: self.links.iter().cloned().collect::<Option<_>>()?,
+            joints: (self.joints.iter())
+                .map(|j| j.as_ref().and_then(|j| j.model.clone()))
+                .collect::<Option<_>>()?,
+            topo,
+            parent_joint,
+            loops: (self.loops.iter())
+                .map(|l| l.as_ref().and_then(|l| l.model.clone()))
+                .collect::<Option<_>>()?,
+            closure: Closure::Tree,
+            dof: 0,
+            independent: Vec::new(),
+            redundant_rows: Vec::new(),
+            loop_rank: None,
+        })
+    }
+}
+
+/// The rank of loops closed at run time where they close ([`crate::rank`]), for a mechanism
+/// with loops and no `follows`.
+fn run_time_loop_rank(m: &Mechanism) -> Option<crate::rank::Rank> {
+    let implicit = !m.loops.is_empty() && m.joints.iter().all(|j| j.follows.is_none());
+    implicit.then(|| {
+        crate::codegen::loop_rank(&Mechanism {
+            closure: Closure::Implicit,
+            ..m.clone()
+        })
     })
 }
 
