@@ -419,7 +419,7 @@ fn a_four_bar_on_a_turntable_about_x() {
     let table = TurntableFourBar::new();
     let (start, end) = (60f64.to_radians(), 120f64.to_radians());
     let mut worst = 0.0f64;
-    for psi in [0.0, 0.4, -1.1, 2.5] {
+    for psi in [0.0f64, 0.4, -1.1, 2.5] {
         let mut planar = FourBar::new();
         planar.g = 9.81 * f64::cos(psi);
         let mut warm_p = Vector3::new(start, -start, start);
@@ -965,4 +965,92 @@ fn redundant_bar<M: ClosedMechanism<f64, 4, 1, 3, 1>>(m: &M) -> f64 {
         }
     }
     worst
+}
+
+cog_mechanism! {
+    /// The turntable four-bar with the table turning about a skew axis: the loop's plane tilts
+    /// out of every world plane as the table turns.
+    pub struct SkewTurntableFourBar;
+    spatial;
+    param g = 9.81;
+    gravity: [0.0, -g, 0.0];
+    link table   { mass: 2.0, inertia: [0.05, 0.04, 0.03], cog: [0.1, 0.02, 0.0] }
+    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+    joint T: revolute { parent: ground, child: table, axis: [0.36, 0.48, 0.8], active }
+    joint A: revolute { parent: table, child: crank, axis: [0.0, 0.0, 1.0] }
+    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+    joint D: revolute { parent: table, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
+    loop C: revolute {
+        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
+        axis: [0.0, 0.0, 1.0]
+    }
+}
+
+cog_mechanism! {
+    /// The planar four-bar under any in-plane gravity.
+    pub struct FourBarInPlaneGravity;
+    param gx = 0.0;
+    param gy = -9.81;
+    gravity: [gx, gy];
+    link crank   { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link coupler { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    link rocker  { mass: 0.628, inertia: 2.11e-3, cog: [0.10, 0.0] }
+    joint A: revolute { parent: ground, child: crank, at: [0.0, 0.0] }
+    joint B: revolute { parent: crank, child: coupler, at: [0.20, 0.0] }
+    joint D: revolute { parent: ground, child: rocker, at: [0.20, 0.0], active }
+    loop C: revolute { parent: coupler, child: rocker, at: [0.20, 0.0], child_at: [0.20, 0.0] }
+}
+
+/// About a skew axis too, the turntable four-bar has 2 degrees of freedom, and held at a table
+/// angle ψ its torque at D is the planar four-bar's under the in-plane part of gravity,
+/// `R(a, ψ)ᵀ g` (Rodrigues) projected on the table's xy plane.
+#[test]
+fn a_four_bar_on_a_turntable_about_a_skew_axis() {
+    assert_eq!(SkewTurntableFourBar::<f64>::DOF, 2);
+    assert_eq!(
+        SkewTurntableFourBar::<f64>::LOOP_ROWS,
+        ["C: x gap", "C: y gap"]
+    );
+    let table = SkewTurntableFourBar::new();
+    let axis = [0.36, 0.48, 0.8];
+    let (start, end) = (60f64.to_radians(), 120f64.to_radians());
+    let mut worst = 0.0f64;
+    for psi in [0.0f64, 0.4, -1.1, 2.5] {
+        // R(a, ψ)ᵀ g with g = (0, −9.81, 0): Rodrigues with −ψ.
+        let (s, c) = (-psi).sin_cos();
+        let g = [0.0, -9.81, 0.0];
+        let dot: f64 = (0..3).map(|k| axis[k] * g[k]).sum();
+        let cross = [
+            axis[1] * g[2] - axis[2] * g[1],
+            axis[2] * g[0] - axis[0] * g[2],
+            axis[0] * g[1] - axis[1] * g[0],
+        ];
+        let local: Vec<f64> = (0..3)
+            .map(|k| g[k] * c + cross[k] * s + axis[k] * dot * (1.0 - c))
+            .collect();
+        let mut planar = FourBarInPlaneGravity::new();
+        (planar.gx, planar.gy) = (local[0], local[1]);
+        let mut warm_p = Vector3::new(start, -start, start);
+        let mut warm_t = Vector4::new(psi, start, -start, start);
+        for i in 0..=20 {
+            let (th, dth, ddth) = quintic(start, end, 1.0, i as f64 * 0.05);
+            let qp = planar.solve_from(&Vector1::new(th), &mut warm_p).unwrap().q;
+            let qt = table
+                .solve_from(&Vector2::new(psi, th), &mut warm_t)
+                .unwrap()
+                .q;
+            assert!((qt.fixed_rows::<3>(1) - qp).amax() <= 1e-11, "{qt} vs {qp}");
+            let want = planar
+                .inverse_dynamics_at(&qp, &Vector1::new(dth), &Vector1::new(ddth))
+                .unwrap()[0];
+            let got = table
+                .inverse_dynamics_at(&qt, &Vector2::new(0.0, dth), &Vector2::new(0.0, ddth))
+                .unwrap();
+            worst = worst.max((got[1] - want).abs() / (1.0 + want.abs()));
+        }
+    }
+    eprintln!("skew turntable: τD vs the planar four-bar under in-plane gravity, {worst:.1e}");
+    assert!(worst <= 1e-10, "τD vs the planar four-bar: {worst:e}");
 }
