@@ -622,9 +622,9 @@ impl<T: ::cogdyn::SimdReal> TwoLink<T> {
     }
     #[doc = " `(∂τ/∂q, ∂τ/∂q\u{307})` of `inverse_dynamics` at `(q, q\u{307}, q\u{308})`: entry `(i, k)` is `∂τ_i/∂q_k`"]
     #[doc = " (for a floating base, in the tangent space: along `q ⊕ δ e_k`, as Pinocchio's)"]
-    #[doc = " (`∂τ/∂q\u{308}` is `mass_matrix`). Forward-mode derivatives of the same expressions as"]
-    #[doc = " `inverse_dynamics`, sharing its sines and kinematics; a coordinate reaches only the"]
-    #[doc = " bodies it moves."]
+    #[doc = " (`∂τ/∂q\u{308}` is `mass_matrix`)."]
+    #[doc = " Forward-mode derivatives of the same expressions as `inverse_dynamics`, sharing its"]
+    #[doc = " sines and kinematics; a coordinate reaches only the bodies it moves."]
     #[doc = " "]
     #[doc = " Cost: 30 additions, 58 multiplications, 0 divisions, 2 trigonometric and 0 square-root calls."]
     #[inline]

@@ -1131,6 +1131,7 @@ fn methods(g: &mut Gen) -> TokenStream {
             q: &q,
             qd: &qd,
             coriolis: true,
+            closed_form: None,
         };
         let (kernels, real) = crate::derivatives::emit(g, |g| &mut g.sym.g, &inputs);
         out.extend(kernels);
@@ -1148,6 +1149,7 @@ fn methods(g: &mut Gen) -> TokenStream {
             q: &q,
             qd: &qd,
             coriolis: false,
+            closed_form: None,
         };
         let k = crate::derivatives::inverse_dynamics_derivatives(&mut g.sym.g, &inputs);
         out.extend(emit::method(g, k));

@@ -37,6 +37,11 @@ pub struct Inputs<'a> {
     /// `C v = B − g` but not `Ḣ − 2C` skew-symmetric): the spatial back end emits the
     /// spatial-algebra form there instead.
     pub coriolis: bool,
+    /// A closed form of `(∂τ/∂q, ∂τ/∂q̇)` (row-major, one matrix after the other) that a back end
+    /// can build from its own structure (the spatial one: [`crate::spatial`]'s world-frame
+    /// spatial algebra); the kernel emits whichever of it and the forward-mode derivatives of
+    /// `τ` executes fewer operations.
+    pub closed_form: Option<Vec<NodeId>>,
 }
 
 /// `[(x, 1)]` per variable: the directions of plain coordinates.
@@ -153,6 +158,32 @@ pub fn inverse_dynamics_derivatives(g: &mut Graph, x: &Inputs) -> Kernel {
     let n = x.tau.len();
     let mut both = directional_jacobian(g, x.tau, x.q);
     both.extend(jacobian(g, x.tau, x.qd));
+    let ops = |g: &Graph, e: &[NodeId]| {
+        crate::sym::emit(g, e, &crate::sym::EmitOptions::default())
+            .ops
+            .total()
+    };
+    let mut how = vec![
+        "Forward-mode derivatives of the same expressions as `inverse_dynamics`, sharing its"
+            .to_string(),
+        "sines and kinematics; a coordinate reaches only the bodies it moves.".to_string(),
+    ];
+    if let Some(closed) = &x.closed_form {
+        let (forward, spatial) = (ops(g, &both), ops(g, closed));
+        let counts = format!(
+            "(about {forward} operations by forward mode, {spatial} by world-frame spatial algebra:"
+        );
+        if spatial < forward {
+            both.clone_from(closed);
+            how = vec![
+                "World-frame spatial algebra in closed form, the analytical structure of Pinocchio's".into(),
+                "`computeRNEADerivatives` unrolled (`cogdyn-macros`' `spatial::rnea_derivatives`)".into(),
+                format!("{counts} the cheaper is emitted)."),
+            ];
+        } else {
+            how.push(format!("{counts} the cheaper is emitted)."));
+        }
+    }
     Kernel::new(
         "inverse_dynamics_derivatives",
         Args::QQdQdd,
@@ -162,12 +193,11 @@ pub fn inverse_dynamics_derivatives(g: &mut Graph, x: &Inputs) -> Kernel {
             "`(∂τ/∂q, ∂τ/∂q̇)` of `inverse_dynamics` at `(q, q̇, q̈)`: entry `(i, k)` is `∂τ_i/∂q_k`"
                 .into(),
             "(for a floating base, in the tangent space: along `q ⊕ δ e_k`, as Pinocchio's)".into(),
-            "(`∂τ/∂q̈` is `mass_matrix`). Forward-mode derivatives of the same expressions as"
-                .into(),
-            "`inverse_dynamics`, sharing its sines and kinematics; a coordinate reaches only the"
-                .into(),
-            "bodies it moves.".into(),
-        ],
+            "(`∂τ/∂q̈` is `mass_matrix`).".into(),
+        ]
+        .into_iter()
+        .chain(how)
+        .collect(),
     )
 }
 

@@ -660,6 +660,8 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
     if m.loops.is_empty() && m.derivatives {
         let q = g.s.tangent_directions();
         let qd = g.s.velocity_symbols();
+        let (dq, dqd) = g.s.rnea_derivatives_spatial();
+        let closed: Vec<NodeId> = dq.into_iter().chain(dqd).collect();
         let inputs = crate::derivatives::Inputs {
             tau: &tau,
             bias: &bias,
@@ -667,6 +669,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             q: &q,
             qd: &qd,
             coriolis: !m.manifold(),
+            closed_form: Some(closed),
         };
         let (kernels, real) = crate::derivatives::emit(&mut g, |g| &mut g.s.g, &inputs);
         methods.extend(kernels);
@@ -689,6 +692,8 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
         // derivatives are `cogdyn::closed::ClosedDerivatives`'s chain rule through the loops.
         let q = g.s.tangent_directions();
         let qd = g.s.velocity_symbols();
+        let (dq, dqd) = g.s.rnea_derivatives_spatial();
+        let closed: Vec<NodeId> = dq.into_iter().chain(dqd).collect();
         let inputs = crate::derivatives::Inputs {
             tau: &tau,
             bias: &bias,
@@ -696,6 +701,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             q: &q,
             qd: &qd,
             coriolis: false,
+            closed_form: Some(closed),
         };
         let k = crate::derivatives::inverse_dynamics_derivatives(&mut g.s.g, &inputs);
         methods.extend(emit::method(&mut g, k));

@@ -34,13 +34,13 @@ use super::kin::{Symbolic, V3};
 use super::model::JointKind;
 use crate::sym::NodeId;
 
-type V6 = [NodeId; 6];
-type M6 = [[NodeId; 6]; 6];
+pub(super) type V6 = [NodeId; 6];
+pub(super) type M6 = [[NodeId; 6]; 6];
 
 impl Symbolic {
     /// The columns `S_s` (world, `[ω; v_O]`) of body `k`'s joint, one per slot, with the slot's
     /// rate (`v_b = v_parent + Σ_s S_s rate_s`).
-    fn slot_columns(&mut self, k: usize) -> Vec<(V6, NodeId)> {
+    pub(super) fn slot_columns(&mut self, k: usize) -> Vec<(V6, NodeId)> {
         let zero = self.g.zero();
         let b = self.bodies[k].clone();
         // `[e; p × e]`: a rotation about the axis `e` through the body origin `p`.
@@ -160,7 +160,7 @@ impl Symbolic {
     /// Body `k`'s spatial inertia about the world origin, world axes:
     /// `[[I_O, [h]×], [[h]×ᵀ, m 1]]` with `h = m c` and `I_O = R I_C Rᵀ + m (|c|² 1 − c cᵀ)`.
     #[allow(clippy::needless_range_loop)] // a symmetric 3 × 3 by index
-    fn spatial_inertia(&mut self, k: usize) -> M6 {
+    pub(super) fn spatial_inertia(&mut self, k: usize) -> M6 {
         let b = self.bodies[k].clone();
         let zero = self.g.zero();
         // `R I_C Rᵀ`, upper triangle, mirrored.
@@ -202,7 +202,7 @@ impl Symbolic {
 
     /// `B = ½ ((v ×*) I − I (v ×) + (I v) ×̄*)` of one body, as `½ (M + Mᵀ + F)` with
     /// `M = (v ×*) I` (so `Mᵀ = −I (v ×)`, `I` being symmetric) and `F x = x ×* (I v)`.
-    fn body_coriolis(&mut self, i6: &M6, v: &V6) -> M6 {
+    pub(super) fn body_coriolis(&mut self, i6: &M6, v: &V6) -> M6 {
         let zero = self.g.zero();
         let w = [v[0], v[1], v[2]];
         let lin = [v[3], v[4], v[5]];
@@ -249,14 +249,14 @@ impl Symbolic {
     }
 
     /// `[a]×`.
-    fn skew(&mut self, a: &V3) -> [[NodeId; 3]; 3] {
+    pub(super) fn skew(&mut self, a: &V3) -> [[NodeId; 3]; 3] {
         let zero = self.g.zero();
         let n = a.map(|x| self.g.neg(x));
         [[zero, n[2], a[1]], [a[2], zero, n[0]], [n[1], a[0], zero]]
     }
 
     /// `a × b` of motions `[ω; v]`: `[ω_a × ω_b; ω_a × v_b + v_a × ω_b]`.
-    fn motion_cross(&mut self, a: &V6, b: &V6) -> V6 {
+    pub(super) fn motion_cross(&mut self, a: &V6, b: &V6) -> V6 {
         let (wa, va) = ([a[0], a[1], a[2]], [a[3], a[4], a[5]]);
         let (wb, vb) = ([b[0], b[1], b[2]], [b[3], b[4], b[5]]);
         let w = self.cross(&wa, &wb);
@@ -267,7 +267,7 @@ impl Symbolic {
     }
 
     /// `A x`, or `Aᵀ x` when `transpose`.
-    fn mat6_vec(&mut self, a: &M6, x: &V6, transpose: bool) -> V6 {
+    pub(super) fn mat6_vec(&mut self, a: &M6, x: &V6, transpose: bool) -> V6 {
         [0, 1, 2, 3, 4, 5].map(|r| {
             let terms: Vec<NodeId> = (0..6)
                 .map(|c| {
@@ -279,26 +279,27 @@ impl Symbolic {
         })
     }
 
-    fn dot6(&mut self, a: &V6, b: &V6) -> NodeId {
+    pub(super) fn dot6(&mut self, a: &V6, b: &V6) -> NodeId {
         let terms: Vec<NodeId> = (0..6).map(|r| self.g.mul(a[r], b[r])).collect();
         self.g.sum(&terms)
     }
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::super::kin::Symbolic;
     use crate::sym::NodeId;
     use quote::quote;
 
-    fn build(input: proc_macro2::TokenStream) -> Symbolic {
+    pub(in crate::spatial) fn build(input: proc_macro2::TokenStream) -> Symbolic {
         let parsed: super::super::parse::Input = syn::parse2(input).unwrap();
         let m = super::super::build::build(&parsed).unwrap_or_else(|e| panic!("{e}"));
         Symbolic::build(&m)
     }
 
-    /// A state: coordinates, base pose and twist, ball-joint quaternions and rates.
-    fn state(s: &Symbolic, seed: f64) -> Vec<(NodeId, f64)> {
+    /// A state from `seed`: coordinates, rates and accelerations, base pose, twist and its
+    /// rate, ball-joint quaternions, rates and their rates.
+    pub(in crate::spatial) fn state(s: &Symbolic, seed: f64) -> Vec<(NodeId, f64)> {
         let unit = |v: [f64; 4]| {
             let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
             v.map(|x| x / norm)
@@ -308,6 +309,7 @@ mod tests {
             let k = k as f64;
             values.push((c.q, (0.4 - 0.37 * k + seed).sin() * 2.5));
             values.push((c.qd, (-0.6 + 0.29 * k - seed).cos() * 1.5));
+            values.push((c.qdd, (0.3 + 0.71 * k + 2.0 * seed).sin() * 3.0));
         }
         if let Some(b) = &s.base {
             for k in 0..3 {
@@ -315,6 +317,8 @@ mod tests {
                 values.push((b.pos[k as usize], 0.4 - 0.3 * k + seed));
                 values.push((b.lin[k as usize], 0.7 - 0.5 * k - seed));
                 values.push((b.ang[k as usize], -0.4 + 0.45 * k + 0.5 * seed));
+                values.push((b.lin_dot[k as usize], 1.1 - 0.8 * k + seed));
+                values.push((b.ang_dot[k as usize], -0.9 + 0.6 * k - seed));
             }
             values.extend(
                 b.quat
@@ -333,6 +337,7 @@ mod tests {
             );
             for k in 0..3 {
                 values.push((sp.w[k], 0.5 - 0.4 * k as f64 + f));
+                values.push((sp.w_dot[k], -1.5 + 0.9 * k as f64 - f));
             }
         }
         values
@@ -350,6 +355,45 @@ mod tests {
             h[j * n + i] = e;
         }
         h
+    }
+
+    /// Skewed axes, a prismatic joint along a skewed axis, a branch.
+    pub(in crate::spatial) fn fixed_tree() -> proc_macro2::TokenStream {
+        quote! {
+            pub struct T;
+            spatial;
+            gravity: [0.3, -1.2, -9.81];
+            link torso { mass: 3.0, inertia: [0.05, 0.002, -0.003, 0.06, 0.001, 0.04], cog: [0.02, -0.01, 0.05] }
+            link arm { mass: 0.8, inertia: [0.004, 0.005, 0.002], cog: [0.0, 0.1, 0.02] }
+            link slide { mass: 0.4, inertia: [0.001, 0.0002, 0.0, 0.0012, 0.0, 0.0009], cog: [0.03, 0.0, 0.01] }
+            link leg { mass: 1.1, inertia: [0.006, 0.007, 0.003], cog: [0.0, 0.0, -0.15] }
+            joint root: revolute { parent: ground, child: torso, xyz: [0.0, 0.0, 0.5], axis: [0.0, 0.6, 0.8] }
+            joint shoulder: revolute { parent: torso, child: arm, xyz: [0.1, 0.2, 0.3], rpy: [0.2, -0.1, 0.4], axis: [1.0, 0.0, 0.0] }
+            joint extend: prismatic { parent: arm, child: slide, xyz: [0.0, 0.2, 0.0], axis: [0.36, 0.48, 0.8] }
+            joint hip: revolute { parent: torso, child: leg, xyz: [0.0, -0.1, -0.2], rpy: [0.0, PI / 2.0, 0.0], axis: [0.0, 0.6, 0.8] }
+        }
+    }
+
+    /// A torso on `root` (a free joint or a revolute one) with two ball joints, a prismatic
+    /// joint and a revolute one.
+    pub(in crate::spatial) fn ball_tree(
+        root: proc_macro2::TokenStream,
+    ) -> proc_macro2::TokenStream {
+        quote! {
+            pub struct T;
+            spatial;
+            gravity: [0.3, -1.2, -9.81];
+            link torso { mass: 3.0, inertia: [0.05, 0.002, -0.003, 0.06, 0.001, 0.04], cog: [0.02, -0.01, 0.05] }
+            link arm { mass: 0.8, inertia: [0.004, 0.0003, 0.0001, 0.005, -0.0002, 0.002], cog: [0.0, 0.1, 0.02] }
+            link slide { mass: 0.4, inertia: [0.001, 0.0002, 0.0, 0.0012, 0.0, 0.0009], cog: [0.03, 0.0, 0.01] }
+            link leg { mass: 1.1, inertia: [0.006, 0.007, 0.003], cog: [0.0, 0.0, -0.15] }
+            link foot { mass: 0.3, inertia: [0.001, 0.002, 0.0015], cog: [0.05, 0.0, -0.02] }
+            #root
+            joint shoulder: spherical { parent: torso, child: arm, xyz: [0.1, 0.2, 0.3], rpy: [0.2, -0.1, 0.4] }
+            joint extend: prismatic { parent: arm, child: slide, xyz: [0.0, 0.2, 0.0], axis: [0.36, 0.48, 0.8] }
+            joint hip: spherical { parent: torso, child: leg, xyz: [0.0, -0.1, -0.2], rpy: [0.0, PI / 2.0, 0.0] }
+            joint ankle: revolute { parent: leg, child: foot, xyz: [0.0, 0.0, -0.3], axis: [0.0, 1.0, 0.0] }
+        }
     }
 
     /// `C v = B − g`, and `Ḣ − 2C` skew-symmetric with `Ḣ = Σ_k (∂H/∂δ_k) v_k` along the
@@ -407,19 +451,7 @@ mod tests {
     fn fixed_base_equals_the_christoffel_form() {
         // Skewed axes, a prismatic joint, a branch: the Christoffel form `½ ∂B/∂q̇` is unique
         // for holonomic coordinates, and the spatial form must equal it entry by entry.
-        let mut s = build(quote! {
-            pub struct T;
-            spatial;
-            gravity: [0.3, -1.2, -9.81];
-            link torso { mass: 3.0, inertia: [0.05, 0.002, -0.003, 0.06, 0.001, 0.04], cog: [0.02, -0.01, 0.05] }
-            link arm { mass: 0.8, inertia: [0.004, 0.005, 0.002], cog: [0.0, 0.1, 0.02] }
-            link slide { mass: 0.4, inertia: [0.001, 0.0002, 0.0, 0.0012, 0.0, 0.0009], cog: [0.03, 0.0, 0.01] }
-            link leg { mass: 1.1, inertia: [0.006, 0.007, 0.003], cog: [0.0, 0.0, -0.15] }
-            joint root: revolute { parent: ground, child: torso, xyz: [0.0, 0.0, 0.5], axis: [0.0, 0.6, 0.8] }
-            joint shoulder: revolute { parent: torso, child: arm, xyz: [0.1, 0.2, 0.3], rpy: [0.2, -0.1, 0.4], axis: [1.0, 0.0, 0.0] }
-            joint extend: prismatic { parent: arm, child: slide, xyz: [0.0, 0.2, 0.0], axis: [0.36, 0.48, 0.8] }
-            joint hip: revolute { parent: torso, child: leg, xyz: [0.0, -0.1, -0.2], rpy: [0.0, PI / 2.0, 0.0], axis: [0.0, 0.6, 0.8] }
-        });
+        let mut s = build(fixed_tree());
         let n = s.nv();
         let c = s.coriolis_spatial();
         let b = s.rnea(true, false, true, &[]);
@@ -454,21 +486,7 @@ mod tests {
             } else {
                 quote!(joint root: revolute { parent: ground, child: torso, xyz: [0.0, 0.0, 0.5], axis: [0.0, 0.6, 0.8] })
             };
-            let mut s = build(quote! {
-                pub struct T;
-                spatial;
-                gravity: [0.3, -1.2, -9.81];
-                link torso { mass: 3.0, inertia: [0.05, 0.002, -0.003, 0.06, 0.001, 0.04], cog: [0.02, -0.01, 0.05] }
-                link arm { mass: 0.8, inertia: [0.004, 0.0003, 0.0001, 0.005, -0.0002, 0.002], cog: [0.0, 0.1, 0.02] }
-                link slide { mass: 0.4, inertia: [0.001, 0.0002, 0.0, 0.0012, 0.0, 0.0009], cog: [0.03, 0.0, 0.01] }
-                link leg { mass: 1.1, inertia: [0.006, 0.007, 0.003], cog: [0.0, 0.0, -0.15] }
-                link foot { mass: 0.3, inertia: [0.001, 0.002, 0.0015], cog: [0.05, 0.0, -0.02] }
-                #root
-                joint shoulder: spherical { parent: torso, child: arm, xyz: [0.1, 0.2, 0.3], rpy: [0.2, -0.1, 0.4] }
-                joint extend: prismatic { parent: arm, child: slide, xyz: [0.0, 0.2, 0.0], axis: [0.36, 0.48, 0.8] }
-                joint hip: spherical { parent: torso, child: leg, xyz: [0.0, -0.1, -0.2], rpy: [0.0, PI / 2.0, 0.0] }
-                joint ankle: revolute { parent: leg, child: foot, xyz: [0.0, 0.0, -0.3], axis: [0.0, 1.0, 0.0] }
-            });
+            let mut s = build(ball_tree(root));
             check_identities(&mut s, &[0.0, 0.45, -0.8]);
             // The holonomic Christoffel form `½ ∂B/∂v` does not pass: the identity test can
             // tell the two apart (body-frame twists and child-frame rates are not the rates

@@ -107,6 +107,7 @@ mod kin;
 mod link_frame;
 mod model;
 mod parse;
+mod rnea_derivatives;
 mod urdf;
 mod xml;
 
