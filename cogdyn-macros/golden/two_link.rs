@@ -938,12 +938,13 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
         let (h, b) = self.mass_matrix_and_bias(q, qd);
         self.solve_mass_matrix(&h, &(tau - b))
     }
-    #[doc = r" `H(q)⁻¹`, column by column from `solve_mass_matrix` (the `Lᵀ D L` solve over `H`'s"]
-    #[doc = r" structure), symmetrised."]
+    #[doc = r" `H(q)⁻¹`: one `Lᵀ D L` factorisation over `H`'s structure (as `solve_mass_matrix`),"]
+    #[doc = r" then one substitution per column, symmetrised (above the statement budget, one"]
+    #[doc = r" `solve_mass_matrix` per column)."]
     #[doc = r""]
     #[doc = r" # Errors"]
     #[doc = r" As `solve_mass_matrix`: `NotPositiveDefinite` for an `H` that is not (e.g. a"]
-    #[doc = r" non-finite `q`), `NonFinite` when the inverse overflows."]
+    #[doc = r" non-finite `q`); `NonFinite` when the inverse overflows."]
     #[inline]
     pub fn mass_matrix_inverse(
         &self,
@@ -957,13 +958,41 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
         &self,
         h: &::cogdyn::nalgebra::SMatrix<T, 2, 2>,
     ) -> ::core::result::Result<::cogdyn::nalgebra::SMatrix<T, 2, 2>, ::cogdyn::DynamicsError> {
+        let a1_1 = h[(0, 0)];
+        let a2_1 = h[(1, 0)];
+        let a2_2 = h[(1, 1)];
+        let d2 = a2_2;
+        if !(d2 > T::lit(0.0) && d2.is_finite()) {
+            return ::core::result::Result::Err(::cogdyn::DynamicsError::NotPositiveDefinite {
+                pivot: 1,
+            });
+        }
+        let r2 = T::lit(1.0) / d2;
+        let l2_1 = a2_1 * r2;
+        let a1_1 = a1_1 - l2_1 * a2_1;
+        let d1 = a1_1;
+        if !(d1 > T::lit(0.0) && d1.is_finite()) {
+            return ::core::result::Result::Err(::cogdyn::DynamicsError::NotPositiveDefinite {
+                pivot: 0,
+            });
+        }
+        let r1 = T::lit(1.0) / d1;
         let mut inv = <::cogdyn::nalgebra::SMatrix<T, 2, 2>>::zeros();
         for k in 0..2 {
-            let mut e = <::cogdyn::nalgebra::SVector<T, 2>>::zeros();
-            e[k] = T::lit(1.0);
-            let x = self.solve_mass_matrix(h, &e)?;
-            inv.set_column(k, &x);
+            let mut rhs = <::cogdyn::nalgebra::SVector<T, 2>>::zeros();
+            rhs[k] = T::lit(1.0);
+            let y2 = rhs[1];
+            let y1 = rhs[0] - l2_1 * y2;
+            let x1 = y1 * r1;
+            let x2 = y2 * r2 - l2_1 * x1;
+            inv.set_column(
+                k,
+                &::cogdyn::nalgebra::SMatrix::<T, 2, 1>::from_array_storage(
+                    ::cogdyn::nalgebra::ArrayStorage([[x1, x2]]),
+                ),
+            );
         }
+        ::cogdyn::check_finite("mass_matrix_inverse", &inv)?;
         Ok((inv + inv.transpose()) * T::lit(0.5))
     }
     #[doc = r" `(∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ = H⁻¹)` of `forward_dynamics` at `(q, q̇, τ)`: with"]

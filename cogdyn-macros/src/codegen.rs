@@ -1132,6 +1132,8 @@ fn methods(g: &mut Gen) -> TokenStream {
             qd: &qd,
             coriolis: true,
             closed_form: None,
+            nonzero: &nonzero,
+            max_statements,
         };
         let (kernels, real) = crate::derivatives::emit(g, |g| &mut g.sym.g, &inputs);
         out.extend(kernels);
@@ -1150,6 +1152,8 @@ fn methods(g: &mut Gen) -> TokenStream {
             qd: &qd,
             coriolis: false,
             closed_form: None,
+            nonzero: &nonzero,
+            max_statements,
         };
         let k = crate::derivatives::inverse_dynamics_derivatives(&mut g.sym.g, &inputs);
         out.extend(emit::method(g, k));

@@ -42,6 +42,10 @@ pub struct Inputs<'a> {
     /// spatial algebra); the kernel emits whichever of it and the forward-mode derivatives of
     /// `τ` executes fewer operations.
     pub closed_form: Option<Vec<NodeId>>,
+    /// The entries of `H`'s upper triangle that are not structurally zero (as given to
+    /// [`crate::emit::forward_dynamics`]) and the statement budget: `H⁻¹`'s factorisation.
+    pub nonzero: &'a [(usize, usize)],
+    pub max_statements: usize,
 }
 
 /// `[(x, 1)]` per variable: the directions of plain coordinates.
@@ -60,7 +64,7 @@ pub fn emit<B: Backend>(
     for k in kernels(graph(b), x) {
         out.extend(crate::emit::method(b, k));
     }
-    (out, real_methods(b, x.tau.len()))
+    (out, real_methods(b, x))
 }
 
 /// `[d e_i/dδ_k]` along tangent directions, row-major.
@@ -219,7 +223,8 @@ pub fn loop_bias_derivative_doc() -> Vec<String> {
 /// `mass_matrix_inverse` and `forward_dynamics_derivatives` (real scalars: they solve and
 /// branch), from the kernels above and `mass_matrix`, `mass_matrix_and_bias`,
 /// `solve_mass_matrix`.
-fn real_methods(b: &impl Backend, n: usize) -> TokenStream {
+fn real_methods(b: &impl Backend, x: &Inputs) -> TokenStream {
+    let n = x.tau.len();
     let vec_n = b.coordinates_type();
     let vec_q = b.configuration_type();
     let mat = quote!(::cogdyn::nalgebra::SMatrix<T, #n, #n>);
@@ -235,31 +240,22 @@ fn real_methods(b: &impl Backend, n: usize) -> TokenStream {
     ]
     .map(|f| b.fn_ident(f));
     let inverse_of = quote::format_ident!("__inverse_of_mass_matrix");
+    let inverse = crate::emit::spd_inverse(n, x.nonzero, x.max_statements, &solve);
     quote! {
-        /// `H(q)⁻¹`, column by column from `solve_mass_matrix` (the `Lᵀ D L` solve over `H`'s
-        /// structure), symmetrised.
+        /// `H(q)⁻¹`: one `Lᵀ D L` factorisation over `H`'s structure (as `solve_mass_matrix`),
+        /// then one substitution per column, symmetrised (above the statement budget, one
+        /// `solve_mass_matrix` per column).
         ///
         /// # Errors
         /// As `solve_mass_matrix`: `NotPositiveDefinite` for an `H` that is not (e.g. a
-        /// non-finite `q`), `NonFinite` when the inverse overflows.
+        /// non-finite `q`); `NonFinite` when the inverse overflows.
         #[inline]
         pub fn #inv(&self, q: &#vec_q) -> #res<#mat, #err> {
             let h = self.#mm(q);
             self.#inverse_of(&h)
         }
 
-        #[inline]
-        fn #inverse_of(&self, h: &#mat) -> #res<#mat, #err> {
-            let mut inv = <#mat>::zeros();
-            for k in 0..#n {
-                let mut e = <#vec_n>::zeros();
-                e[k] = T::lit(1.0);
-                let x = self.#solve(h, &e)?;
-                inv.set_column(k, &x);
-            }
-            // Rounding leaves the two triangles a few ulps apart; `H⁻¹` is symmetric.
-            Ok((inv + inv.transpose()) * T::lit(0.5))
-        }
+        #inverse
 
         /// `(∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ = H⁻¹)` of `forward_dynamics` at `(q, q̇, τ)`: with
         /// `q̈ = FD(q, q̇, τ)`, differentiating `τ = ID(q, q̇, q̈)` gives

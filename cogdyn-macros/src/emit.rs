@@ -476,6 +476,70 @@ fn ltdl_factor(n: usize, pattern: &mut Pattern, ops: &mut OpCount) -> TokenStrea
     body
 }
 
+/// The private `__inverse_of_mass_matrix(h)` behind `mass_matrix_inverse` and
+/// `forward_dynamics_derivatives`: `H⁻¹` from one `L D Lᵀ` factorisation over `H`'s structure
+/// (the unrolled [`spd_solver`]'s), then one substitution per column of the identity,
+/// symmetrised. Above the statement budget, `N` calls of `solve` (which factorises each time).
+pub fn spd_inverse(
+    n: usize,
+    nonzero: &[(usize, usize)],
+    max_statements: usize,
+    solve: &Ident,
+) -> TokenStream {
+    use quote::format_ident;
+    let mut ops = OpCount::default();
+    let mut pattern: Pattern = nonzero.iter().map(|&(r, c)| (r.max(c), r.min(c))).collect();
+    let factor = ltdl_factor(n, &mut pattern, &mut ops);
+    let substitute = ltdl_substitute(n, &pattern, &mut ops);
+    let lets = factor
+        .clone()
+        .into_iter()
+        .chain(substitute.clone())
+        .filter(|t| matches!(t, proc_macro2::TokenTree::Ident(i) if i == "let"))
+        .count();
+    let mat = quote!(::cogdyn::nalgebra::SMatrix<T, #n, #n>);
+    let vec_n = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    let name = format_ident!("__inverse_of_mass_matrix");
+    let body = if lets <= max_statements {
+        let xs: Vec<TokenStream> = (0..n)
+            .map(|k| {
+                let x = format_ident!("x{}", k + 1);
+                quote!(#x)
+            })
+            .collect();
+        let column = vector(&xs);
+        quote! {
+            #factor
+            let mut inv = <#mat>::zeros();
+            for k in 0..#n {
+                let mut rhs = <#vec_n>::zeros();
+                rhs[k] = T::lit(1.0);
+                #substitute
+                inv.set_column(k, &#column);
+            }
+            ::cogdyn::check_finite("mass_matrix_inverse", &inv)?;
+        }
+    } else {
+        quote! {
+            let mut inv = <#mat>::zeros();
+            for k in 0..#n {
+                let mut e = <#vec_n>::zeros();
+                e[k] = T::lit(1.0);
+                let x = self.#solve(h, &e)?;
+                inv.set_column(k, &x);
+            }
+        }
+    };
+    quote! {
+        #[inline]
+        fn #name(&self, h: &#mat) -> ::core::result::Result<#mat, ::cogdyn::DynamicsError> {
+            #body
+            // Rounding leaves the two triangles a few ulps apart; `H⁻¹` is symmetric.
+            Ok((inv + inv.transpose()) * T::lit(0.5))
+        }
+    }
+}
+
 /// `Lᵀ y = rhs` from the last row up (`y{k}`), then `x = L⁻¹ D⁻¹ y` from the first row down
 /// (`x{k}`), over the factor's pattern.
 fn ltdl_substitute(n: usize, pattern: &Pattern, ops: &mut OpCount) -> TokenStream {

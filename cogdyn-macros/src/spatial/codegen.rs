@@ -670,6 +670,8 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             qd: &qd,
             coriolis: !m.manifold(),
             closed_form: Some(closed),
+            nonzero: &nonzero,
+            max_statements: m.max_statements,
         };
         let (kernels, real) = crate::derivatives::emit(&mut g, |g| &mut g.s.g, &inputs);
         methods.extend(kernels);
@@ -702,6 +704,8 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             qd: &qd,
             coriolis: false,
             closed_form: Some(closed),
+            nonzero: &nonzero,
+            max_statements: m.max_statements,
         };
         let k = crate::derivatives::inverse_dynamics_derivatives(&mut g.s.g, &inputs);
         methods.extend(emit::method(&mut g, k));
