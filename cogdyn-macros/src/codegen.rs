@@ -1132,6 +1132,7 @@ fn methods(g: &mut Gen) -> TokenStream {
             qd: &qd,
             coriolis: true,
             closed_form: None,
+            coriolis_closed_form: None,
             nonzero: &nonzero,
             max_statements,
         };
@@ -1152,6 +1153,7 @@ fn methods(g: &mut Gen) -> TokenStream {
             qd: &qd,
             coriolis: false,
             closed_form: None,
+            coriolis_closed_form: None,
             nonzero: &nonzero,
             max_statements,
         };

@@ -42,6 +42,10 @@ pub struct Inputs<'a> {
     /// spatial algebra); the kernel emits whichever of it and the forward-mode derivatives of
     /// `τ` executes fewer operations.
     pub closed_form: Option<Vec<NodeId>>,
+    /// With `coriolis`: a back end's own form of the same Christoffel `C` (the spatial one: the
+    /// world-frame `Σ_k J_kᵀ (I_k J̇_k + B_k J_k)`, which equals it for holonomic coordinates),
+    /// emitted instead of `½ ∂B/∂q̇` where it executes fewer operations.
+    pub coriolis_closed_form: Option<Vec<NodeId>>,
     /// The entries of `H`'s upper triangle that are not structurally zero (as given to
     /// [`crate::emit::forward_dynamics`]) and the statement budget: `H⁻¹`'s factorisation.
     pub nonzero: &'a [(usize, usize)],
@@ -85,6 +89,13 @@ fn directional_jacobian(g: &mut Graph, es: &[NodeId], dirs: &[Direction]) -> Vec
     out
 }
 
+/// The operations the emitted code for `outputs` executes.
+fn ops(g: &Graph, outputs: &[NodeId]) -> usize {
+    crate::sym::emit(g, outputs, &crate::sym::EmitOptions::default())
+        .ops
+        .total()
+}
+
 /// `[∂e_i/∂x_k]`, row-major (`i` rows, `k` columns).
 fn jacobian(g: &mut Graph, es: &[NodeId], xs: &[NodeId]) -> Vec<NodeId> {
     es.iter()
@@ -118,13 +129,32 @@ fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
         return out;
     }
     let dc = jacobian(g, x.bias, x.qd);
-    let coriolis: Vec<NodeId> = dc.into_iter().map(|d| g.scale(0.5, d)).collect();
+    let mut coriolis: Vec<NodeId> = dc.into_iter().map(|d| g.scale(0.5, d)).collect();
+    let mut doc = coriolis_doc(false);
+    if let Some(closed) = &x.coriolis_closed_form {
+        let (christoffel, spatial) = (ops(g, &coriolis), ops(g, closed));
+        if spatial < christoffel {
+            coriolis.clone_from(closed);
+            doc.truncate(4);
+            doc.push(
+                "Computed by world-frame spatial algebra, `C = Σ_k J_kᵀ (I_k J̇_k + B_k J_k)` with"
+                    .into(),
+            );
+            doc.push("`B_k = ½ ((v_k ×*) I_k − I_k (v_k ×) + (I_k v_k) ×̄*)` (Pinocchio's `computeCoriolisMatrix`),".into());
+            doc.push("which is the Christoffel form for these coordinates".into());
+        } else {
+            doc.push(String::new());
+        }
+        doc.push(format!(
+            "(about {christoffel} operations as `½ ∂B/∂q̇`, {spatial} by spatial algebra: the cheaper is emitted)."
+        ));
+    }
     out.push(Kernel::new(
         "coriolis_matrix",
         Args::QQd,
         coriolis,
         Shape::Matrix(n, n),
-        coriolis_doc(false),
+        doc,
     ));
     out
 }
@@ -162,11 +192,6 @@ pub fn inverse_dynamics_derivatives(g: &mut Graph, x: &Inputs) -> Kernel {
     let n = x.tau.len();
     let mut both = directional_jacobian(g, x.tau, x.q);
     both.extend(jacobian(g, x.tau, x.qd));
-    let ops = |g: &Graph, e: &[NodeId]| {
-        crate::sym::emit(g, e, &crate::sym::EmitOptions::default())
-            .ops
-            .total()
-    };
     let mut how = vec![
         "Forward-mode derivatives of the same expressions as `inverse_dynamics`, sharing its"
             .to_string(),

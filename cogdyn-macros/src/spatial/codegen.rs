@@ -670,6 +670,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             qd: &qd,
             coriolis: !m.manifold(),
             closed_form: Some(closed),
+            coriolis_closed_form: (!m.manifold()).then(|| g.s.coriolis_spatial()),
             nonzero: &nonzero,
             max_statements: m.max_statements,
         };
@@ -704,6 +705,7 @@ pub fn generate(m: &Mechanism) -> Result<TokenStream, syn::Error> {
             qd: &qd,
             coriolis: false,
             closed_form: Some(closed),
+            coriolis_closed_form: None,
             nonzero: &nonzero,
             max_statements: m.max_statements,
         };
