@@ -10,8 +10,8 @@
 //!
 //! Models: planar (a prismatic joint, a branched tree with pre-turned joints, a loop closed by
 //! `follows`), spatial (skewed
-//! axes, a prismatic joint along a skewed axis, a branch, a fixed joint) and a URDF with a mimic
-//! joint. Pinocchio's own derivatives are compared in `tests/spatial_pinocchio.rs`.
+//! axes, a prismatic joint along a skewed axis, a branch, a fixed joint), a URDF with a mimic
+//! joint and an 8-joint URDF chain whose `∂τ` and `C` are the world-frame closed forms. Pinocchio's own derivatives are compared in `tests/spatial_pinocchio.rs`.
 
 use cogdyn::cog_mechanism;
 use cogdyn::nalgebra::{SMatrix, SVector};
@@ -88,6 +88,14 @@ cog_mechanism! {
     /// The Panda with its gripper: `panda_finger_joint2` mimics `panda_finger_joint1` (URDF).
     pub struct PandaGripper;
     urdf: "models/panda.urdf";
+}
+
+cog_mechanism! {
+    /// An 8-joint chain with mixed axes (`scripts/make_tree_urdf.py`): the model where the
+    /// generator emits both world-frame closed forms (`∂τ` by spatial algebra, 10206 operations
+    /// against forward mode's 14346; `C` 6191 against `½ ∂B/∂q̇`'s 7237).
+    pub struct Chain8;
+    urdf: "models/chain8.urdf";
 }
 
 /// `v` with derivative direction `e_k` (or none).
@@ -244,6 +252,22 @@ derivative_checks!(planar_branched_tree, Branched, 5, 3.0);
 derivative_checks!(planar_explicit_closure, Parallelogram, 1, 3.0);
 derivative_checks!(spatial_skewed_tree, Tree4, 4, 0.5);
 derivative_checks!(urdf_with_mimic_joint, PandaGripper, 8, 1.0);
+derivative_checks!(urdf_chain_with_closed_forms, Chain8, 8, 1.0);
+
+/// Chain8's `∂τ` and `C` kernels are the world-frame closed forms (the counts of those forms:
+/// if the choice changes, so does what `urdf_chain_with_closed_forms` checks).
+#[test]
+fn chain8_emits_the_closed_forms() {
+    let total = |f: &str| {
+        let c = Chain8::<f64>::OPERATION_COUNTS
+            .iter()
+            .find(|c| c.function == f)
+            .unwrap();
+        c.add + c.mul + c.div + c.trig + c.sqrt
+    };
+    assert_eq!(total("inverse_dynamics_derivatives"), 10206);
+    assert_eq!(total("coriolis_matrix"), 6191);
+}
 
 /// The kernels are generic over the scalar: the same derivatives in `f32`.
 #[test]

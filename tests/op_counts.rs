@@ -131,7 +131,7 @@ const PANDA: &[Pinned] = &[
     ("inverse_dynamics_with_wrenches", 495, 572, 0, 7, 0),
     ("mass_matrix_and_bias", 645, 744, 0, 6, 0),
     ("solve_mass_matrix", 98, 126, 7, 0, 0),
-    ("inverse_dynamics_derivatives", 4510, 3163, 0, 7, 0),
+    ("inverse_dynamics_derivatives", 4042, 4557, 0, 6, 0),
     ("gravity_torques_derivative", 526, 727, 0, 6, 0),
     ("coriolis_matrix", 1976, 2352, 0, 6, 0),
     ("regressor", 872, 1209, 0, 6, 0),

@@ -39,12 +39,12 @@ pub struct Inputs<'a> {
     pub coriolis: bool,
     /// A closed form of `(∂τ/∂q, ∂τ/∂q̇)` (row-major, one matrix after the other) that a back end
     /// can build from its own structure (the spatial one: [`crate::spatial`]'s world-frame
-    /// spatial algebra); the kernel emits whichever of it and the forward-mode derivatives of
-    /// `τ` executes fewer operations.
+    /// spatial algebra); the kernel emits it instead of the forward-mode derivatives of `τ`
+    /// where it saves enough operations ([`cheaper`]).
     pub closed_form: Option<Vec<NodeId>>,
     /// With `coriolis`: a back end's own form of the same Christoffel `C` (the spatial one: the
     /// world-frame `Σ_k J_kᵀ (I_k J̇_k + B_k J_k)`, which equals it for holonomic coordinates),
-    /// emitted instead of `½ ∂B/∂q̇` where it executes fewer operations.
+    /// emitted instead of `½ ∂B/∂q̇` where it saves enough operations ([`cheaper`]).
     pub coriolis_closed_form: Option<Vec<NodeId>>,
     /// The entries of `H`'s upper triangle that are not structurally zero (as given to
     /// [`crate::emit::forward_dynamics`]) and the statement budget: `H⁻¹`'s factorisation.
@@ -87,6 +87,17 @@ fn directional_jacobian(g: &mut Graph, es: &[NodeId], dirs: &[Direction]) -> Vec
         }
     }
     out
+}
+
+/// Whether a back end's world-frame closed form (`ops` operations) is emitted instead of the
+/// derivatives of `τ`'s own link-frame expressions (`reference`): only when it saves at least
+/// 12%. Its temporaries live longer (composites accumulated from the leaves, world-frame
+/// 6-vectors), so an operation costs more time. Measured side by side
+/// (`scripts/bench_vs_pinocchio.sh`, minima of three runs): the Panda's `∂τ` with 11% fewer
+/// operations ran 3% slower; chain8 with 29% fewer 15% faster, tree31 with 21% fewer 3% faster;
+/// chain8's `C` with 14% fewer 14% faster.
+fn cheaper(ops: usize, reference: usize) -> bool {
+    (ops as f64) <= 0.88 * reference as f64
 }
 
 /// The operations the emitted code for `outputs` executes.
@@ -133,7 +144,7 @@ fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
     let mut doc = coriolis_doc(false);
     if let Some(closed) = &x.coriolis_closed_form {
         let (christoffel, spatial) = (ops(g, &coriolis), ops(g, closed));
-        if spatial < christoffel {
+        if cheaper(spatial, christoffel) {
             coriolis.clone_from(closed);
             doc.truncate(4);
             doc.push(
@@ -146,7 +157,7 @@ fn kernels(g: &mut Graph, x: &Inputs) -> Vec<Kernel> {
             doc.push(String::new());
         }
         doc.push(format!(
-            "(about {christoffel} operations as `½ ∂B/∂q̇`, {spatial} by spatial algebra: the cheaper is emitted)."
+            "(about {christoffel} operations as `½ ∂B/∂q̇`, {spatial} by spatial algebra: the latter is emitted when it saves 12% or more)."
         ));
     }
     out.push(Kernel::new(
@@ -202,15 +213,17 @@ pub fn inverse_dynamics_derivatives(g: &mut Graph, x: &Inputs) -> Kernel {
         let counts = format!(
             "(about {forward} operations by forward mode, {spatial} by world-frame spatial algebra:"
         );
-        if spatial < forward {
+        if cheaper(spatial, forward) {
             both.clone_from(closed);
             how = vec![
                 "World-frame spatial algebra in closed form, the analytical structure of Pinocchio's".into(),
                 "`computeRNEADerivatives` unrolled (`cogdyn-macros`' `spatial::rnea_derivatives`)".into(),
-                format!("{counts} the cheaper is emitted)."),
+                format!("{counts} the closed form is emitted when it saves 12% or more)."),
             ];
         } else {
-            how.push(format!("{counts} the cheaper is emitted)."));
+            how.push(format!(
+                "{counts} the closed form is emitted when it saves 12% or more)."
+            ));
         }
     }
     Kernel::new(
