@@ -131,6 +131,15 @@ fn tree_solve_above_the_budget_is_the_unrolled_one() {
             split.forward_dynamics(&q, &qd, &tau).unwrap(),
         );
         assert!((a - b).amax() < 1e-10 * a.amax().max(1.0));
+        // `H⁻¹`: one unrolled factorisation (whole) or one solve per column (split, above the
+        // budget), both against nalgebra's Cholesky inverse.
+        let want = h.cholesky().unwrap().inverse();
+        let scale = want.amax();
+        for inv in [whole.mass_matrix_inverse(&q), split.mass_matrix_inverse(&q)] {
+            let inv = inv.unwrap();
+            assert!((inv - want).amax() < 1e-12 * scale, "{inv} vs {want}");
+            assert_eq!(inv, inv.transpose());
+        }
     }
     // The same typed error from both paths.
     let h = -whole.mass_matrix(&v(1.0));
@@ -139,4 +148,12 @@ fn tree_solve_above_the_budget_is_the_unrolled_one() {
         whole.solve_mass_matrix(&h, &rhs),
         split.solve_mass_matrix(&h, &rhs)
     );
+    let mut bad = v(1.0);
+    bad[1] = f64::NAN;
+    let (a, b) = (
+        whole.mass_matrix_inverse(&bad),
+        split.mass_matrix_inverse(&bad),
+    );
+    assert!(a.is_err(), "{a:?}");
+    assert_eq!(a, b);
 }

@@ -944,7 +944,8 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
     #[doc = r""]
     #[doc = r" # Errors"]
     #[doc = r" As `solve_mass_matrix`: `NotPositiveDefinite` for an `H` that is not (e.g. a"]
-    #[doc = r" non-finite `q`); `NonFinite` when the inverse overflows."]
+    #[doc = r#" non-finite `q`); `NonFinite` naming `"mass_matrix_inverse"` (index in column-major"#]
+    #[doc = r" order) when the inverse overflows."]
     #[inline]
     pub fn mass_matrix_inverse(
         &self,
@@ -992,8 +993,9 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
                 ),
             );
         }
+        let inv = (inv + inv.transpose()) * T::lit(0.5);
         ::cogdyn::check_finite("mass_matrix_inverse", &inv)?;
-        Ok((inv + inv.transpose()) * T::lit(0.5))
+        Ok(inv)
     }
     #[doc = r" `(∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ = H⁻¹)` of `forward_dynamics` at `(q, q̇, τ)`: with"]
     #[doc = r" `q̈ = FD(q, q̇, τ)`, differentiating `τ = ID(q, q̇, q̈)` gives"]
@@ -1002,8 +1004,8 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
     #[doc = r""]
     #[doc = r" # Errors"]
     #[doc = r" As `forward_dynamics`: `NotPositiveDefinite` or `NonFinite`, which names"]
-    #[doc = r#" `"dqdd_dq"` or `"dqdd_dqd"` (index in column-major order) when a derivative"#]
-    #[doc = r" overflows; never `Ok` with a non-finite entry."]
+    #[doc = r#" `"mass_matrix_inverse"`, `"dqdd_dq"` or `"dqdd_dqd"` (index in column-major order)"#]
+    #[doc = r" when one of the three overflows; never `Ok` with a non-finite entry."]
     #[inline]
     pub fn forward_dynamics_derivatives(
         &self,

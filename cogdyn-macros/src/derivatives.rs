@@ -1,8 +1,11 @@
 //! Derivatives of the dynamics and the Coriolis matrix, for both languages, from the symbolic
-//! `τ`: every entry is a forward-mode derivative of the same expressions the inverse dynamics
-//! emits ([`crate::sym::Graph::diff`]), so the derivative kernels share `τ`'s sines, rotations
-//! and velocities, and a coordinate only reaches the bodies it moves (derivatives of the
-//! expressions that do not depend on it are the constant zero, never computed).
+//! `τ`. By default every entry is a forward-mode derivative of the same expressions the inverse
+//! dynamics emits ([`crate::sym::Graph::diff`]), so the derivative kernels share `τ`'s sines,
+//! rotations and velocities, and a coordinate only reaches the bodies it moves (derivatives of
+//! the expressions that do not depend on it are the constant zero, never computed). A back end
+//! may offer closed forms of `(∂τ/∂q, ∂τ/∂q̇)` and of `C` ([`Inputs::closed_form`],
+//! [`Inputs::coriolis_closed_form`]: the spatial one's world-frame spatial algebra); each is
+//! emitted instead where it saves at least 12% of the operations ([`cheaper`]).
 //!
 //! - `∂τ/∂q`, `∂τ/∂q̇`: the partial derivatives of `τ(q, q̇, q̈)` (`∂τ/∂q̈ = H`);
 //! - `∂g/∂q`: of the gravity torques;
@@ -92,10 +95,11 @@ fn directional_jacobian(g: &mut Graph, es: &[NodeId], dirs: &[Direction]) -> Vec
 /// Whether a back end's world-frame closed form (`ops` operations) is emitted instead of the
 /// derivatives of `τ`'s own link-frame expressions (`reference`): only when it saves at least
 /// 12%. Its temporaries live longer (composites accumulated from the leaves, world-frame
-/// 6-vectors), so an operation costs more time. Measured side by side
-/// (`scripts/bench_vs_pinocchio.sh`, minima of three runs): the Panda's `∂τ` with 11% fewer
-/// operations ran 3% slower; chain8 with 29% fewer 15% faster, tree31 with 21% fewer 3% faster;
-/// chain8's `C` with 14% fewer 14% faster.
+/// 6-vectors), so an operation costs more time. The margin comes from the first side-by-side
+/// runs (`scripts/bench_vs_pinocchio.sh`, cogdyn's minima, three runs a side, AMD EPYC; the same
+/// unchanged kernel moves by about 2% between runs there): the Panda's `∂τ` with 11% fewer
+/// operations ran 3% slower, chain8's with 29% fewer 15% faster, tree31's with 21% fewer 3%
+/// faster, chain8's `C` with 14% fewer 14% faster. A heuristic, not a measurement per model.
 fn cheaper(ops: usize, reference: usize) -> bool {
     (ops as f64) <= 0.88 * reference as f64
 }
@@ -286,7 +290,8 @@ fn real_methods(b: &impl Backend, x: &Inputs) -> TokenStream {
         ///
         /// # Errors
         /// As `solve_mass_matrix`: `NotPositiveDefinite` for an `H` that is not (e.g. a
-        /// non-finite `q`); `NonFinite` when the inverse overflows.
+        /// non-finite `q`); `NonFinite` naming `"mass_matrix_inverse"` (index in column-major
+        /// order) when the inverse overflows.
         #[inline]
         pub fn #inv(&self, q: &#vec_q) -> #res<#mat, #err> {
             let h = self.#mm(q);
@@ -302,8 +307,8 @@ fn real_methods(b: &impl Backend, x: &Inputs) -> TokenStream {
         ///
         /// # Errors
         /// As `forward_dynamics`: `NotPositiveDefinite` or `NonFinite`, which names
-        /// `"dqdd_dq"` or `"dqdd_dqd"` (index in column-major order) when a derivative
-        /// overflows; never `Ok` with a non-finite entry.
+        /// `"mass_matrix_inverse"`, `"dqdd_dq"` or `"dqdd_dqd"` (index in column-major order)
+        /// when one of the three overflows; never `Ok` with a non-finite entry.
         #[inline]
         pub fn #fdd(&self, q: &#vec_q, qd: &#vec_n, tau: &#vec_n) -> #res<(#mat, #mat, #mat), #err> {
             let (h, b) = self.#hb(q, qd);

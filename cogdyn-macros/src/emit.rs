@@ -477,9 +477,11 @@ fn ltdl_factor(n: usize, pattern: &mut Pattern, ops: &mut OpCount) -> TokenStrea
 }
 
 /// The private `__inverse_of_mass_matrix(h)` behind `mass_matrix_inverse` and
-/// `forward_dynamics_derivatives`: `H⁻¹` from one `L D Lᵀ` factorisation over `H`'s structure
+/// `forward_dynamics_derivatives`: `H⁻¹` from one `Lᵀ D L` factorisation over `H`'s structure
 /// (the unrolled [`spd_solver`]'s), then one substitution per column of the identity,
-/// symmetrised. Above the statement budget, `N` calls of `solve` (which factorises each time).
+/// symmetrised. Above the statement budget (the factorisation and one substitution counted
+/// once), `N` calls of `solve` (which factorises each time). Either way a non-finite entry is
+/// `NonFinite` naming `"mass_matrix_inverse"` (column-major index), checked after symmetrising.
 pub fn spd_inverse(
     n: usize,
     nonzero: &[(usize, usize)],
@@ -499,6 +501,7 @@ pub fn spd_inverse(
         .count();
     let mat = quote!(::cogdyn::nalgebra::SMatrix<T, #n, #n>);
     let vec_n = quote!(::cogdyn::nalgebra::SVector<T, #n>);
+    let err = quote!(::cogdyn::DynamicsError);
     let name = format_ident!("__inverse_of_mass_matrix");
     let body = if lets <= max_statements {
         let xs: Vec<TokenStream> = (0..n)
@@ -517,7 +520,6 @@ pub fn spd_inverse(
                 #substitute
                 inv.set_column(k, &#column);
             }
-            ::cogdyn::check_finite("mass_matrix_inverse", &inv)?;
         }
     } else {
         quote! {
@@ -525,17 +527,25 @@ pub fn spd_inverse(
             for k in 0..#n {
                 let mut e = <#vec_n>::zeros();
                 e[k] = T::lit(1.0);
-                let x = self.#solve(h, &e)?;
+                let x = self.#solve(h, &e).map_err(|e| match e {
+                    #err::NonFinite { index, .. } => #err::NonFinite {
+                        argument: "mass_matrix_inverse",
+                        index: k * #n + index,
+                    },
+                    e => e,
+                })?;
                 inv.set_column(k, &x);
             }
         }
     };
     quote! {
         #[inline]
-        fn #name(&self, h: &#mat) -> ::core::result::Result<#mat, ::cogdyn::DynamicsError> {
+        fn #name(&self, h: &#mat) -> ::core::result::Result<#mat, #err> {
             #body
             // Rounding leaves the two triangles a few ulps apart; `H⁻¹` is symmetric.
-            Ok((inv + inv.transpose()) * T::lit(0.5))
+            let inv = (inv + inv.transpose()) * T::lit(0.5);
+            ::cogdyn::check_finite("mass_matrix_inverse", &inv)?;
+            Ok(inv)
         }
     }
 }

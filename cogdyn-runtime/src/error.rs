@@ -25,7 +25,9 @@ pub enum DynamicsError {
     /// of forward dynamics is reported as `"qdd"`. [`solve_spd`](crate::solve_spd), the solve of
     /// `H θ̈ = τ − B`, reports a non-finite right-hand side `τ − B` as `"tau"` (through the
     /// unchecked `forward_dynamics` that is `τ` itself, or a `B` made non-finite by a bad `q̇`;
-    /// the `*_checked` entry points name the input precisely).
+    /// the `*_checked` entry points name the input precisely). A derivative or inverse that
+    /// overflows names itself: `"mass_matrix_inverse"`, `"dqdd_dq"`, `"dqdd_dqd"` (index in
+    /// column-major order).
     NonFinite {
         /// Name of the offending argument.
         argument: &'static str,

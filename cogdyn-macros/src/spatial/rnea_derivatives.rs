@@ -368,6 +368,45 @@ mod tests {
         check(build(fixed_tree()), &[0.0, 0.7, -1.3]);
     }
 
+    /// A mimic joint (URDF `<mimic>`: `θ = k θ_master + o`) drives its own slot with the factor
+    /// `k`: both the rows and the columns of the master's coordinate collect it.
+    #[test]
+    fn a_mimic_joint_matches_forward_mode() {
+        let inertial = |m: f64, c: &str| {
+            format!(
+                r#"<inertial><origin xyz="{c}" rpy="0.1 -0.2 0.3"/><mass value="{m}"/><inertia ixx="0.004" ixy="0.0003" ixz="-0.0002" iyy="0.005" iyz="0.0001" izz="0.003"/></inertial>"#
+            )
+        };
+        let text = format!(
+            r#"<?xml version="1.0"?>
+<robot name="mimic">
+  <link name="base"/>
+  <link name="a">{}</link>
+  <link name="b">{}</link>
+  <link name="c">{}</link>
+  <link name="d">{}</link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><origin xyz="0 0 0.3" rpy="0 0 0"/><axis xyz="0 0.6 0.8"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0.1 0.2 0.1" rpy="0.2 0 0.4"/><axis xyz="1 0 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j3" type="revolute"><parent link="b"/><child link="c"/><origin xyz="0 0.25 0" rpy="0 0.3 0"/><axis xyz="0 0 1"/><mimic joint="j2" multiplier="-0.7" offset="0.1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j4" type="prismatic"><parent link="a"/><child link="d"/><origin xyz="0 -0.1 0.2" rpy="0 0 0"/><axis xyz="0.36 0.48 0.8"/><mimic joint="j1" multiplier="0.5"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+</robot>
+"#,
+            inertial(1.1, "0.05 0 0.1"),
+            inertial(0.8, "0 0.1 0.02"),
+            inertial(0.5, "0.03 0 0.01"),
+            inertial(0.4, "0 0 -0.05"),
+        );
+        let dir =
+            std::env::temp_dir().join(format!("cogdyn-rnea-derivatives-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("mimic.urdf");
+        std::fs::write(&path, text).unwrap();
+        let p = path.to_str().unwrap().to_string();
+        let s = build(quote! { pub struct T; urdf: #p; });
+        assert_eq!(s.nv(), 2, "two coordinates drive four joints");
+        check(s, &[0.0, 0.6, -1.1]);
+    }
+
     #[test]
     fn floating_bases_and_ball_joints_match_forward_mode_in_the_tangent_space() {
         let free = quote!(joint root: free { child: torso });
