@@ -22,6 +22,7 @@
 //!   with three actuators: the same checks.
 
 #[path = "shared/spatial_loops.rs"]
+#[macro_use]
 mod spatial_loops;
 
 use cogdyn::closed::ClosedMechanism;
@@ -408,8 +409,8 @@ fn passive_urdf_loop() {
 
 /// The four-bar on a turntable about x has 2 degrees of freedom (the out-of-plane row, redundant
 /// only in the turning frame, is dropped). Held at a table angle ψ (ψ̇ = ψ̈ = 0), the torque at D
-/// is the planar four-bar's (checked against absolute coordinates in `closed_loops`) under the
-/// in-plane gravity `g cos ψ`; a free 2-DOF motion (table spinning, linkage swinging) keeps the
+/// is the planar four-bar's (Fig. 4(b), checked against absolute coordinates in `closed_loops`)
+/// under the in-plane gravity `g cos ψ` ([`held_table_against_planar`]); a free 2-DOF motion (table spinning, linkage swinging) keeps the
 /// loop closed and conserves energy.
 #[test]
 fn a_four_bar_on_a_turntable_about_x() {
@@ -417,30 +418,8 @@ fn a_four_bar_on_a_turntable_about_x() {
     assert_eq!(TurntableFourBar::<f64>::COORDINATE_NAMES, ["T", "D"]);
     assert_eq!(TurntableFourBar::<f64>::LOOP_ROWS, ["C: x gap", "C: y gap"]);
     let table = TurntableFourBar::new();
-    let (start, end) = (60f64.to_radians(), 120f64.to_radians());
-    let mut worst = 0.0f64;
-    for psi in [0.0f64, 0.4, -1.1, 2.5] {
-        let mut planar = FourBar::new();
-        planar.g = 9.81 * f64::cos(psi);
-        let mut warm_p = Vector3::new(start, -start, start);
-        let mut warm_t = Vector4::new(psi, start, -start, start);
-        for i in 0..=20 {
-            let (th, dth, ddth) = quintic(start, end, 1.0, i as f64 * 0.05);
-            let qp = planar.solve_from(&Vector1::new(th), &mut warm_p).unwrap().q;
-            let qt = table
-                .solve_from(&Vector2::new(psi, th), &mut warm_t)
-                .unwrap()
-                .q;
-            assert!((qt.fixed_rows::<3>(1) - qp).amax() <= 1e-11, "{qt} vs {qp}");
-            let want = planar
-                .inverse_dynamics_at(&qp, &Vector1::new(dth), &Vector1::new(ddth))
-                .unwrap()[0];
-            let got = table
-                .inverse_dynamics_at(&qt, &Vector2::new(0.0, dth), &Vector2::new(0.0, ddth))
-                .unwrap();
-            worst = worst.max((got[1] - want).abs() / (1.0 + want.abs()));
-        }
-    }
+    let worst = held_table_against_planar(&table, [1.0, 0.0, 0.0]);
+    let start = 60f64.to_radians();
     assert!(worst <= 1e-10, "τD vs the planar four-bar: {worst:e}");
 
     // A frame of the closed mechanism in (ψ, θD): `J E` against central differences of its
@@ -967,26 +946,11 @@ fn redundant_bar<M: ClosedMechanism<f64, 4, 1, 3, 1>>(m: &M) -> f64 {
     worst
 }
 
-cog_mechanism! {
-    /// The turntable four-bar with the table turning about a skew axis: the loop's plane tilts
-    /// out of every world plane as the table turns.
-    pub struct SkewTurntableFourBar;
-    spatial;
-    param g = 9.81;
-    gravity: [0.0, -g, 0.0];
-    link table   { mass: 2.0, inertia: [0.05, 0.04, 0.03], cog: [0.1, 0.02, 0.0] }
-    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    joint T: revolute { parent: ground, child: table, axis: [0.36, 0.48, 0.8], active }
-    joint A: revolute { parent: table, child: crank, axis: [0.0, 0.0, 1.0] }
-    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
-    joint D: revolute { parent: table, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
-    loop C: revolute {
-        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
-        axis: [0.0, 0.0, 1.0]
-    }
-}
+turntable_four_bar!(
+    "The turntable four-bar with the table turning about a skew axis: the loop's plane tilts out of every world plane as the table turns.",
+    SkewTurntableFourBar,
+    [0.36, 0.48, 0.8]
+);
 
 cog_mechanism! {
     /// The planar four-bar under any in-plane gravity.
@@ -1013,14 +977,24 @@ fn a_four_bar_on_a_turntable_about_a_skew_axis() {
         SkewTurntableFourBar::<f64>::LOOP_ROWS,
         ["C: x gap", "C: y gap"]
     );
-    let table = SkewTurntableFourBar::new();
-    let axis = [0.36, 0.48, 0.8];
+    let worst = held_table_against_planar(&SkewTurntableFourBar::new(), [0.36, 0.48, 0.8]);
+    eprintln!("skew turntable: τD vs the planar four-bar under in-plane gravity, {worst:.1e}");
+    assert!(worst <= 1e-10, "τD vs the planar four-bar: {worst:e}");
+}
+
+/// The turntable four-bar (table axis `axis`) held at table angles ψ (ψ̇ = ψ̈ = 0) along a quintic
+/// crank motion, against the planar four-bar under the in-plane part of gravity, `R(a, ψ)ᵀ g`
+/// (Rodrigues, with −ψ) projected on the table's xy plane: the same joint angles, and the
+/// largest relative difference of the torque at D, which is returned.
+fn held_table_against_planar<M: ClosedMechanism<f64, 4, 2, 2, 2>>(
+    table: &M,
+    axis: [f64; 3],
+) -> f64 {
     let (start, end) = (60f64.to_radians(), 120f64.to_radians());
+    let g = [0.0, -9.81, 0.0];
     let mut worst = 0.0f64;
     for psi in [0.0f64, 0.4, -1.1, 2.5] {
-        // R(a, ψ)ᵀ g with g = (0, −9.81, 0): Rodrigues with −ψ.
         let (s, c) = (-psi).sin_cos();
-        let g = [0.0, -9.81, 0.0];
         let dot: f64 = (0..3).map(|k| axis[k] * g[k]).sum();
         let cross = [
             axis[1] * g[2] - axis[2] * g[1],
@@ -1051,6 +1025,5 @@ fn a_four_bar_on_a_turntable_about_a_skew_axis() {
             worst = worst.max((got[1] - want).abs() / (1.0 + want.abs()));
         }
     }
-    eprintln!("skew turntable: τD vs the planar four-bar under in-plane gravity, {worst:.1e}");
-    assert!(worst <= 1e-10, "τD vs the planar four-bar: {worst:e}");
+    worst
 }

@@ -51,25 +51,38 @@ cog_mechanism! {
     loop C: spherical { parent: coupler, child: fork, xyz: [0.3, 0.0, 0.0], child_xyz: [0.0, 0.0, 0.2] }
 }
 
-cog_mechanism! {
-    /// Issue 10's turntable: the four-bar in the table's xy plane, the table turning about the
-    /// world x axis (in the four-bar's plane). 2 degrees of freedom; the loop's out-of-plane
-    /// gap is redundant, but only in a frame that turns with the table.
-    pub struct TurntableFourBar;
-    spatial;
-    param g = 9.81;
-    gravity: [0.0, -g, 0.0];
-    link table   { mass: 2.0, inertia: [0.05, 0.04, 0.03], cog: [0.1, 0.02, 0.0] }
-    link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
-    joint T: revolute { parent: ground, child: table, axis: [1.0, 0.0, 0.0], active }
-    joint A: revolute { parent: table, child: crank, axis: [0.0, 0.0, 1.0] }
-    joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
-    joint D: revolute { parent: table, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
-    loop C: revolute {
-        parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
-        axis: [0.0, 0.0, 1.0]
-    }
-    frame mid { link: coupler, xyz: [0.10, 0.0, 0.0] }
+/// Issue 10's turntable four-bar, the four-bar in the table's xy plane, with the table turning
+/// about `axis` (a unit vector, world frame): `turntable_four_bar!(doc, Name, [x, y, z], items)`,
+/// `items` added to the definition. 2 degrees of freedom for every axis; unless the axis is z,
+/// the loop's out-of-plane gap is redundant only in a frame that turns with the table.
+macro_rules! turntable_four_bar {
+    ($doc:literal, $name:ident, $axis:tt $(, $($extra:tt)*)?) => {
+        cog_mechanism! {
+            #[doc = $doc]
+            pub struct $name;
+            spatial;
+            param g = 9.81;
+            gravity: [0.0, -g, 0.0];
+            link table   { mass: 2.0, inertia: [0.05, 0.04, 0.03], cog: [0.1, 0.02, 0.0] }
+            link crank   { mass: 0.628, inertia: [1.0e-4, 2.2e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+            link coupler { mass: 0.628, inertia: [2.0e-4, 2.3e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+            link rocker  { mass: 0.628, inertia: [3.0e-4, 2.4e-3, 2.11e-3], cog: [0.10, 0.0, 0.0] }
+            joint T: revolute { parent: ground, child: table, axis: $axis, active }
+            joint A: revolute { parent: table, child: crank, axis: [0.0, 0.0, 1.0] }
+            joint B: revolute { parent: crank, child: coupler, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0] }
+            joint D: revolute { parent: table, child: rocker, xyz: [0.20, 0.0, 0.0], axis: [0.0, 0.0, 1.0], active }
+            loop C: revolute {
+                parent: coupler, child: rocker, xyz: [0.20, 0.0, 0.0], child_xyz: [0.20, 0.0, 0.0],
+                axis: [0.0, 0.0, 1.0]
+            }
+            $($($extra)*)?
+        }
+    };
 }
+
+turntable_four_bar!(
+    "Issue 10's turntable: the table turning about the world x axis (in the four-bar's plane).",
+    TurntableFourBar,
+    [1.0, 0.0, 0.0],
+    frame mid { link: coupler, xyz: [0.10, 0.0, 0.0] }
+);
