@@ -1021,9 +1021,12 @@ impl<T: ::cogdyn::Real> TwoLink<T> {
         ::cogdyn::DynamicsError,
     > {
         let (h, b) = self.mass_matrix_and_bias(q, qd);
-        let qdd = self.solve_mass_matrix(&h, &(tau - b))?;
-        let (dq, dqd) = self.inverse_dynamics_derivatives(q, qd, &qdd);
         let minv = self.__inverse_of_mass_matrix(&h)?;
+        let rhs = tau - b;
+        ::cogdyn::check_finite("tau", &rhs)?;
+        let qdd = minv * rhs;
+        ::cogdyn::check_finite("qdd", &qdd)?;
+        let (dq, dqd) = self.inverse_dynamics_derivatives(q, qd, &qdd);
         let (a, v) = (-(minv * dq), -(minv * dqd));
         for (argument, m) in [("dqdd_dq", &a), ("dqdd_dqd", &v)] {
             if let Some(index) = m.iter().position(|x| !x.is_finite()) {

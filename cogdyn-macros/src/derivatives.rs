@@ -312,9 +312,13 @@ fn real_methods(b: &impl Backend, x: &Inputs) -> TokenStream {
         #[inline]
         pub fn #fdd(&self, q: &#vec_q, qd: &#vec_n, tau: &#vec_n) -> #res<(#mat, #mat, #mat), #err> {
             let (h, b) = self.#hb(q, qd);
-            let qdd = self.#solve(&h, &(tau - b))?;
-            let (dq, dqd) = self.#idd(q, qd, &qdd);
+            // One factorisation for all three: `q̈ = H⁻¹ (τ − B)` from the same `H⁻¹`.
             let minv = self.#inverse_of(&h)?;
+            let rhs = tau - b;
+            ::cogdyn::check_finite("tau", &rhs)?;
+            let qdd = minv * rhs;
+            ::cogdyn::check_finite("qdd", &qdd)?;
+            let (dq, dqd) = self.#idd(q, qd, &qdd);
             let (a, v) = (-(minv * dq), -(minv * dqd));
             for (argument, m) in [("dqdd_dq", &a), ("dqdd_dqd", &v)] {
                 if let Some(index) = m.iter().position(|x| !x.is_finite()) {
